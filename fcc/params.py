@@ -1,0 +1,125 @@
+"""Parameter definitions and the parameter store.
+
+Every gain, rate, threshold and failsafe setting of the FCC is a named
+parameter (MAVLink limits names to 16 characters). Each module declares its
+parameters next to the code that uses them, as a module-level ``PARAMS``
+tuple of :class:`Param`; :func:`collect` gathers them into one table.
+
+Airframe files (``fcc/airframes/*.toml``) override defaults per vehicle, the
+way PX4 airframe scripts do; a per-instance file on disk overrides both.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from typing import Iterable, Mapping
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name (<= 16 chars), default, bounds, type and meaning."""
+
+    name: str
+    default: float
+    min: float
+    max: float
+    doc: str
+    integer: bool = False
+
+    def __post_init__(self):
+        if len(self.name) > 16:
+            raise ValueError(f"parameter name {self.name!r} longer than 16 characters")
+        if not (self.min <= self.default <= self.max):
+            raise ValueError(f"default of {self.name} outside [{self.min}, {self.max}]")
+
+    def check(self, value: float) -> float:
+        """Return ``value`` coerced to this parameter's type, or raise ValueError."""
+        value = float(value)
+        if math.isnan(value) or not (self.min <= value <= self.max):
+            raise ValueError(f"{self.name}={value:g} outside [{self.min:g}, {self.max:g}]")
+        return float(round(value)) if self.integer else value
+
+
+def collect(groups: Iterable[Iterable[Param]]) -> dict[str, Param]:
+    """Merge per-module PARAMS tuples into one table; a name may be declared once."""
+    table: dict[str, Param] = {}
+    for group in groups:
+        for p in group:
+            if p.name in table:
+                raise ValueError(f"parameter {p.name} declared twice")
+            table[p.name] = p
+    return table
+
+
+class ParamStore(Mapping[str, float]):
+    """Current parameter values, validated against their definitions.
+
+    Reads are plain dict lookups (cheap enough for configure-time use; hot
+    paths copy the values they need into attributes in ``configure``).
+    ``path`` is the per-instance file the values persist to (atomically:
+    temp file + rename, so a kill never leaves half a file).
+    """
+
+    def __init__(self, table: Mapping[str, Param], overrides: Mapping[str, float] | None = None,
+                 path: str | None = None):
+        self.table = dict(sorted(table.items()))
+        self._values = {name: p.default for name, p in self.table.items()}
+        self.path = path
+        self._listeners = []
+        for name, value in (overrides or {}).items():
+            self._values[name] = self._definition(name).check(value)
+        if path and os.path.exists(path):
+            self._load(path)
+
+    def _definition(self, name: str) -> Param:
+        try:
+            return self.table[name]
+        except KeyError:
+            raise KeyError(f"unknown parameter {name!r}") from None
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def __iter__(self):
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def index(self, name: str) -> int:
+        return list(self._values).index(name)
+
+    def on_change(self, callback) -> None:
+        """Register ``callback(store, name)`` run after each accepted set."""
+        self._listeners.append(callback)
+
+    def set(self, name: str, value: float, persist: bool = True) -> float:
+        """Validate and store a value; raise KeyError/ValueError when refused."""
+        value = self._definition(name).check(value)
+        self._values[name] = value
+        if persist and self.path:
+            self.save()
+        for callback in self._listeners:
+            callback(self, name)
+        return value
+
+    def save(self) -> None:
+        folder = os.path.dirname(os.path.abspath(self.path))
+        os.makedirs(folder, exist_ok=True)
+        changed = {n: v for n, v in self._values.items() if v != self.table[n].default}
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".params-", suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump(changed, f, indent=1, sort_keys=True)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+
+    def _load(self, path: str) -> None:
+        with open(path) as f:
+            stored = json.load(f)
+        for name, value in stored.items():
+            if name in self.table:
+                self._values[name] = self.table[name].check(value)

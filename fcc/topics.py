@@ -1,0 +1,128 @@
+"""Typed topic messages and the bus the FCC modules talk through.
+
+In the spirit of PX4's uORB: each module publishes small typed messages and
+reads the latest message of the topics it needs; no module reaches into
+another. A topic is its message class. Messages are plain ``__slots__``
+classes (cheap to build on the per-tick hot path), all in SI units, NED world
+frame, FRD body frame; ``t_us`` is the FCC clock (simulated time in lockstep).
+
+Frames used by the seed-004 control law: *lon/lat/down* is NED rotated by the
+yaw angle only (seed 004, Eq. 1).
+"""
+from __future__ import annotations
+
+
+class Msg:
+    """Base: keyword construction, readable repr, a dict for logs."""
+
+    __slots__ = ("t_us",)
+
+    def __init__(self, **fields):
+        for name in self.__slots__:
+            setattr(self, name, fields.pop(name, 0.0))
+        if fields:
+            raise TypeError(f"{type(self).__name__}: unknown fields {sorted(fields)}")
+
+    def as_dict(self) -> dict:
+        return {name: getattr(self, name) for name in self.__slots__}
+
+    def __repr__(self):
+        body = ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items())
+        return f"{type(self).__name__}({body})"
+
+
+class SensorImu(Msg):
+    """Accelerometer specific force (m/s^2) and gyro rate (rad/s), FRD body."""
+    __slots__ = ("t_us", "ax", "ay", "az", "gx", "gy", "gz")
+
+
+class SensorMag(Msg):
+    """Magnetic field, FRD body, gauss."""
+    __slots__ = ("t_us", "x", "y", "z")
+
+
+class SensorBaro(Msg):
+    """Static pressure (hPa), pressure altitude (m AMSL), temperature (degC)."""
+    __slots__ = ("t_us", "pressure_hpa", "alt_m", "temperature_c")
+
+
+class SensorGps(Msg):
+    """GNSS fix: degrees, metres AMSL, NED velocity m/s, eph/epv in metres."""
+    __slots__ = ("t_us", "lat_deg", "lon_deg", "alt_m", "vn", "ve", "vd",
+                 "fix_type", "satellites", "eph", "epv")
+
+
+class VehicleAttitude(Msg):
+    """Estimated attitude: quaternion body->NED (w, x, y, z), Euler angles (rad),
+    bias-corrected body rates p, q, r (rad/s)."""
+    __slots__ = ("t_us", "qw", "qx", "qy", "qz", "roll", "pitch", "yaw", "p", "q", "r")
+
+
+class VehicleLocalPosition(Msg):
+    """Estimated position (m), velocity (m/s) and acceleration (m/s^2, from the
+    IMU rotated to NED, gravity removed), local NED about the reference point
+    ``ref_lat``/``ref_lon``/``ref_alt`` (deg, deg, m AMSL)."""
+    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az",
+                 "xy_valid", "z_valid", "ref_lat", "ref_lon", "ref_alt")
+
+
+class AccelEstimate(Msg):
+    """Linear acceleration in the lon/lat/down frame: measured (IMU) and
+    Luenberger-observed (seed 004, Table 2)."""
+    __slots__ = ("t_us", "meas_lon", "meas_lat", "meas_down", "lon", "lat", "down")
+
+
+class TrajectorySetpoint(Msg):
+    """Guidance reference, local NED. NaN position/velocity components mean
+    'not controlled'; acceleration is feed-forward (0 when unused)."""
+    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate")
+
+
+class AccelSetpoint(Msg):
+    """Linear-acceleration command A_cmd in the lon/lat/down frame (m/s^2) and
+    the yaw-rate command (rad/s): the interface between guidance and the
+    FL controller (seed 004, Fig. 1)."""
+    __slots__ = ("t_us", "lon", "lat", "down", "yaw_rate")
+
+
+class AttitudeSetpoint(Msg):
+    """Roll/pitch commands (rad) and collective throttle u_thr (0..1) from the
+    acceleration controller; yaw-rate command (rad/s)."""
+    __slots__ = ("t_us", "roll", "pitch", "yaw_rate", "thrust")
+
+
+class ActuatorControls(Msg):
+    """Mixer inputs: aileron, elevator, rudder (normalised torque commands,
+    -1..1) and collective throttle (0..1) -- the paper's delta_ail/ele/rud/thr."""
+    __slots__ = ("t_us", "roll", "pitch", "yaw", "thrust")
+
+
+class ActuatorOutputs(Msg):
+    """Motor commands 0..1 in output order (PX4 order for the quad)."""
+    __slots__ = ("t_us", "motors")
+
+
+class VehicleStatus(Msg):
+    """Commander state: armed flag, PX4 main/sub mode, landed state
+    (MAV_LANDED_STATE), and the controller selected for acceleration."""
+    __slots__ = ("t_us", "armed", "main_mode", "sub_mode", "landed_state", "ground_contact")
+
+
+class Bus:
+    """Latest-value store keyed by message class.
+
+    ``publish`` replaces the topic's latest message; ``get`` returns it (or
+    None before the first publication). Deliberately minimal: the scheduler
+    orders the publishers before the readers each tick.
+    """
+
+    __slots__ = ("_latest",)
+
+    def __init__(self):
+        self._latest: dict[type, Msg] = {}
+
+    def publish(self, msg: Msg) -> None:
+        self._latest[type(msg)] = msg
+
+    def get(self, topic: type):
+        return self._latest.get(topic)

@@ -1,0 +1,1 @@
+"""Launcher: starts sim_bridge and fcc together, flies scripted SITL flights."""
