@@ -55,7 +55,7 @@ class SensorGps(Msg):
 class VehicleAttitude(Msg):
     """Estimated attitude: quaternion body->NED (w, x, y, z), Euler angles (rad),
     bias-corrected body rates p, q, r (rad/s)."""
-    __slots__ = ("t_us", "qw", "qx", "qy", "qz", "roll", "pitch", "yaw", "p", "q", "r")
+    __slots__ = ("t_us", "qw", "qx", "qy", "qz", "roll", "pitch", "yaw", "p", "q", "r", "converged")
 
 
 class VehicleLocalPosition(Msg):
@@ -72,6 +72,13 @@ class AccelEstimate(Msg):
     __slots__ = ("t_us", "meas_lon", "meas_lat", "meas_down", "lon", "lat", "down")
 
 
+class NavTarget(Msg):
+    """What the navigator asks guidance for, local NED: a position to reach
+    (NaN component = fly that axis by velocity ``vx``/``vy``/``vz`` instead),
+    a heading, and the speeds to approach it with."""
+    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "yaw", "speed_h", "speed_up", "speed_down", "reached")
+
+
 class TrajectorySetpoint(Msg):
     """Guidance reference, local NED. NaN position/velocity components mean
     'not controlled'; acceleration is feed-forward (0 when unused)."""
@@ -79,16 +86,19 @@ class TrajectorySetpoint(Msg):
 
 
 class AccelSetpoint(Msg):
-    """Linear-acceleration command A_cmd in the lon/lat/down frame (m/s^2) and
-    the yaw-rate command (rad/s): the interface between guidance and the
-    FL controller (seed 004, Fig. 1)."""
-    __slots__ = ("t_us", "lon", "lat", "down", "yaw_rate")
+    """Linear-acceleration command A_cmd in the lon/lat/down frame (m/s^2),
+    heading set point (rad; NaN = rate only) and yaw-rate feed-forward
+    (rad/s): the interface between guidance and the FL controller (seed
+    004, Fig. 1)."""
+    __slots__ = ("t_us", "lon", "lat", "down", "yaw", "yaw_rate")
 
 
 class AttitudeSetpoint(Msg):
     """Roll/pitch commands (rad) and collective throttle u_thr (0..1) from the
-    acceleration controller; yaw-rate command (rad/s)."""
-    __slots__ = ("t_us", "roll", "pitch", "yaw_rate", "thrust")
+    acceleration controller; heading set point (rad, NaN = none) and yaw-rate
+    feed-forward (rad/s) passed through from guidance. ``active`` is False
+    while the vehicle idles on the ground (attitude loops held in reset)."""
+    __slots__ = ("t_us", "roll", "pitch", "yaw", "yaw_rate", "thrust", "active")
 
 
 class ActuatorControls(Msg):
@@ -105,24 +115,35 @@ class ActuatorOutputs(Msg):
 class VehicleStatus(Msg):
     """Commander state: armed flag, PX4 main/sub mode, landed state
     (MAV_LANDED_STATE), and the controller selected for acceleration."""
-    __slots__ = ("t_us", "armed", "main_mode", "sub_mode", "landed_state", "ground_contact")
+    __slots__ = ("t_us", "armed", "main_mode", "sub_mode", "landed_state", "ground_contact",
+                 "home_x", "home_y", "home_z", "home_yaw", "home_valid", "takeoff_alt")
 
 
 class Bus:
-    """Latest-value store keyed by message class.
+    """Latest-value store keyed by message class, plus an event queue.
 
     ``publish`` replaces the topic's latest message; ``get`` returns it (or
     None before the first publication). Deliberately minimal: the scheduler
-    orders the publishers before the readers each tick.
+    orders the publishers before the readers each tick. Events (things a
+    ground station must not miss, even two in one tick) are queued instead.
     """
 
-    __slots__ = ("_latest",)
+    __slots__ = ("_latest", "_events")
 
     def __init__(self):
         self._latest: dict[type, Msg] = {}
+        self._events: list[tuple[int, str]] = []
 
     def publish(self, msg: Msg) -> None:
         self._latest[type(msg)] = msg
 
     def get(self, topic: type):
         return self._latest.get(topic)
+
+    def emit(self, severity: int, text: str) -> None:
+        """Queue an event for the ground station (MAV_SEVERITY, text)."""
+        self._events.append((severity, text))
+
+    def drain_events(self) -> list[tuple[int, str]]:
+        events, self._events = self._events, []
+        return events

@@ -1,0 +1,69 @@
+"""``python -m fcc``: run the flight control computer on its own.
+
+Connects to a simulator speaking the PX4 simulator MAVLink API on TCP
+4560 + instance (ours, or any other), and serves ground stations on UDP
+(14550 / 14540 + instance).
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from fcc.app import FlightControlComputer
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m fcc", description=__doc__.splitlines()[0])
+    ap.add_argument("--vehicle", default="quad_x", help="airframe name in fcc/airframes or a .toml path")
+    ap.add_argument("--instance", type=int, default=0, help="shifts every port by N")
+    ap.add_argument("--state-dir", default=None, help="per-instance folder for parameters (default state/<instance>)")
+    ap.add_argument("--gcs-sync-hz", type=float, default=0.0,
+                    help="hold GCS lockstep with a scripted ground station on the API port at this sim rate")
+    ap.add_argument("--report", default=None, help="write scheduler/link statistics as JSON here on exit")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a parameter for this run (not stored)")
+    return ap
+
+
+def _overrides(items) -> dict:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--param expects NAME=VALUE, got {item!r}")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise SystemExit(f"--param {name}: {value!r} is not a number") from None
+    return out
+
+
+def _terminate(signum, frame):
+    raise SystemExit(0)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)
+    state_dir = args.state_dir or f"state/{args.instance}"
+    try:
+        fcc = FlightControlComputer(args.vehicle, instance=args.instance, state_dir=state_dir,
+                                    gcs_sync_hz=args.gcs_sync_hz, overrides=_overrides(args.param))
+    except (KeyError, ValueError, OSError) as exc:
+        print(f"fcc: {exc}", file=sys.stderr)
+        return 2
+    try:
+        fcc.run()
+    except ConnectionError as exc:
+        print(f"fcc: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        fcc.shutdown(args.report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,118 @@
+"""The flight control computer: modules, the task table, and the main loop.
+
+This file is the FCC's wiring diagram. Modules talk only through the bus;
+the task table below is the whole timing of the firmware (AP_Scheduler
+style), and the IMU samples arriving from the simulator pace it.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from fcc import commander, guidance, land_detector, model, navigator  # noqa: E402
+from fcc.airframes import load_airframe  # noqa: E402
+from fcc.commander import Commander  # noqa: E402
+from fcc.control import cascade  # noqa: E402
+from fcc.estimation import estimator  # noqa: E402
+from fcc.links.gcs import default_endpoints  # noqa: E402
+from fcc.links.hil import SimLink  # noqa: E402
+from fcc.navigator import Navigator  # noqa: E402
+from fcc.params import ParamStore, collect  # noqa: E402
+from fcc.scheduler import Scheduler, Task  # noqa: E402
+from fcc.services.commands import CommandService  # noqa: E402
+from fcc.services.router import Router  # noqa: E402
+from fcc.services.telemetry import Telemetry  # noqa: E402
+from fcc.topics import Bus  # noqa: E402
+
+LOOP_HZ = 250.0
+
+PARAM_GROUPS = (model.PARAMS, commander.PARAMS, land_detector.PARAMS, navigator.PARAMS,
+                guidance.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+
+
+class FlightControlComputer:
+    def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
+                 gcs_sync_hz: float = 0.0, overrides: dict | None = None):
+        self.airframe = load_airframe(airframe)
+        self.params = ParamStore(collect(PARAM_GROUPS), self.airframe.params,
+                                 path=os.path.join(state_dir, "params.json"))
+        for name, value in (overrides or {}).items():
+            self.params.set(name, value, persist=False)
+        self.bus = Bus()
+        self.link = SimLink(self.bus, instance, mav_type=self.airframe.mav_type)
+        self._build_modules()
+        self._build_gcs(instance, gcs_sync_hz)
+        self.scheduler = Scheduler(self._task_table(), LOOP_HZ)
+        self.params.on_change(self._reconfigure)
+
+    def _build_modules(self) -> None:
+        p, bus = self.params, self.bus
+        self.estimator = estimator.EstimatorModule(bus, p)
+        self.commander = Commander(bus, p)
+        self.navigator = Navigator(bus, p)
+        self.position = cascade.PositionModule(bus, p)
+        self.accel = cascade.AccelModule(bus, p)
+        self.attitude = cascade.AttitudeModule(bus, p)
+        self.mixer = cascade.MixerModule(bus, p, self.airframe.rotors)
+        self.modules = (self.estimator, self.commander, self.navigator, self.position,
+                        self.accel, self.attitude, self.mixer)
+
+    def _build_gcs(self, instance: int, gcs_sync_hz: float) -> None:
+        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        clock = lambda: self.link.now_us  # noqa: E731 -- the FCC clock is the simulator's time
+        endpoints = default_endpoints(instance, mav, clock, gcs_on_sim_clock=gcs_sync_hz > 0)
+        if gcs_sync_hz > 0:
+            endpoints[1].sync_period_us = int(1e6 / gcs_sync_hz)
+        self.router = Router(endpoints, self.bus)
+        self.router.add_streams(Telemetry(self.bus, self.airframe.mav_type, clock).streams())
+        CommandService(self.commander).register(self.router)
+
+    def _task_table(self) -> list[Task]:
+        """The firmware's timing, in one table: (task, rate_hz, budget_us, priority)."""
+        return [
+            Task("estimator", self.estimator.update, 250, 80, 0),
+            Task("commander", self.commander.update, 50, 40, 10),
+            Task("navigator", self.navigator.update, 10, 40, 20),
+            Task("position", self.position.update, 50, 40, 30),
+            Task("accel_ctrl", self.accel.update, 125, 40, 40),
+            Task("attitude", self.attitude.update, 250, 30, 50),
+            Task("mixer", self.mixer.update, 250, 25, 60),
+            Task("gcs", self.router.update, 50, 300, 90),
+        ]
+
+    def _reconfigure(self, params, name) -> None:
+        for module in self.modules:
+            module.configure(params)
+
+    def _tick(self, now_us: int):
+        self.scheduler.tick(now_us)
+        return self.mixer.outputs, self.commander.armed
+
+    def run(self) -> None:
+        """Connect to the simulator and fly until it goes away."""
+        self.link.connect()
+        self.link.run(self._tick)
+
+    def report(self) -> dict:
+        return {
+            "sim_time_s": self.link.now_us / 1e6,
+            "ticks": self.link.ticks,
+            "scheduler": self.scheduler.report(),
+            "load": self.scheduler.load,
+            "long_loops": self.scheduler.long_loops,
+            "hil_bad_frames": self.link.bad_frames,
+            "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.router.endpoints},
+        }
+
+    def shutdown(self, report_path: str | None = None) -> None:
+        self.link.close()
+        for ep in self.router.endpoints:
+            ep.close()
+        if report_path:
+            tmp = report_path + ".tmp"
+            with open(tmp, "w") as f:
+                json.dump(self.report(), f, indent=1)
+            os.replace(tmp, report_path)

@@ -1,0 +1,183 @@
+"""The seed-004 control cascade as four scheduler modules (Fig. 1).
+
+    NavTarget --PositionModule--> AccelSetpoint --AccelModule--> AttitudeSetpoint
+      --AttitudeModule--> ActuatorControls --MixerModule--> motor outputs
+
+- PositionModule (50 Hz): guidance reference (fcc.guidance) tracked by the
+  position PD of Eq. 33-34; acceleration command rotated into lon/lat/down.
+- AccelModule (125 Hz): the FL controller (section 2.2) or, with
+  ACC_CTRL = 1, the FF-PID baseline of section 4.1, on the Luenberger-
+  observed acceleration.
+- AttitudeModule (250 Hz): roll/pitch PID and heading hold + yaw-rate FF-PI.
+- MixerModule (250 Hz): allocation with angular-rate feedback.
+
+Ground handling, like PX4's spool-up: disarmed -> motors off; armed on the
+ground (not taking off) -> motors at idle with every integrator held in
+reset; take-off starts the acceleration loop from ACC_TKO_FRAC of hover
+throttle, and until the vehicle is airborne the horizontal command equals
+the observed acceleration, so no tilt winds up against ground friction.
+"""
+from __future__ import annotations
+
+import math
+
+from fcc import modes
+from fcc.commander import ON_GROUND
+from fcc.control import attitude, ffpid_accel, fl_accel, mixer, position
+from fcc.control.attitude import AttitudeController
+from fcc.control.ffpid_accel import FFPIDAccelController
+from fcc.control.fl_accel import FLAccelController
+from fcc.control.mixer import Mixer
+from fcc.control.position import PositionController
+from fcc.guidance import Reference
+from fcc.model import G, ned_to_lld
+from fcc.params import Param
+from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
+                        NavTarget, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+
+PARAMS = (
+    Param("ACC_CTRL", 0, 0, 1, "Acceleration controller: 0 = feedback linearisation, 1 = FF-PID (sec. 4.1)",
+          integer=True),
+    Param("ACC_TKO_FRAC", 0.8, 0.0, 1.0, "Throttle at take-off start, fraction of hover throttle"),
+)
+PARAM_GROUPS = (PARAMS, attitude.PARAMS, ffpid_accel.PARAMS, fl_accel.PARAMS, mixer.PARAMS, position.PARAMS)
+
+
+def _flying(status) -> bool:
+    """Armed and either airborne or taking off: the loops are live."""
+    if status is None or not status.armed:
+        return False
+    return status.landed_state != ON_GROUND or (status.main_mode, status.sub_mode) == modes.TAKEOFF
+
+
+def _dt(module, now_us: int, default: float) -> float:
+    last, module._last_us = module._last_us, now_us
+    if last is None or now_us <= last:
+        return default
+    return (now_us - last) * 1e-6
+
+
+class PositionModule:
+    def __init__(self, bus, p):
+        self.bus = bus
+        self.ref = Reference(p)
+        self.pd = PositionController(p)
+        self._last_us = None
+        self._live = False
+
+    def configure(self, p) -> None:
+        self.ref.configure(p)
+        self.pd.configure(p)
+
+    def update(self, now_us: int) -> None:
+        dt = _dt(self, now_us, 0.02)
+        target = self.bus.get(NavTarget)
+        pos = self.bus.get(VehicleLocalPosition)
+        att = self.bus.get(VehicleAttitude)
+        if target is None or pos is None or att is None:
+            return
+        live = _flying(self.bus.get(VehicleStatus))
+        if not live or not self._live:
+            self.ref.reset(pos.x, pos.y, pos.z)
+        self._live = live
+        ref = self.ref
+        ref.update(target, pos, dt)
+        an, ae, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, ref.x, ref.y, ref.z,
+                                    ref.vx, ref.vy, ref.vz, ref.ax, ref.ay, ref.az)
+        lon, lat = ned_to_lld(an, ae, att.yaw)
+        self.bus.publish(TrajectorySetpoint(t_us=now_us, x=ref.x, y=ref.y, z=ref.z, vx=ref.vx, vy=ref.vy,
+                                            vz=ref.vz, ax=ref.ax, ay=ref.ay, az=ref.az, yaw=target.yaw,
+                                            yaw_rate=0.0))
+        self.bus.publish(AccelSetpoint(t_us=now_us, lon=lon, lat=lat, down=ad, yaw=target.yaw, yaw_rate=0.0))
+
+
+class AccelModule:
+    def __init__(self, bus, p):
+        self.bus = bus
+        self.fl = FLAccelController(p)
+        self.ffpid = FFPIDAccelController(p)
+        self.configure(p)
+        self._last_us = None
+        self._live = False
+
+    def configure(self, p) -> None:
+        self.fl.configure(p)
+        self.ffpid.configure(p)
+        self.ctrl = self.ffpid if p["ACC_CTRL"] == 1 else self.fl
+        self.u_hover = G / p["MDL_C_THR"]
+        self.u_takeoff = p["ACC_TKO_FRAC"] * self.u_hover
+        self.u_idle = p["FL_THR_MIN"]
+
+    def update(self, now_us: int) -> None:
+        dt = _dt(self, now_us, 0.008)
+        status = self.bus.get(VehicleStatus)
+        sp = self.bus.get(AccelSetpoint)
+        est = self.bus.get(AccelEstimate)
+        att = self.bus.get(VehicleAttitude)
+        live = _flying(status) and sp is not None and est is not None
+        if not live:
+            self._live = False
+            self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=0.0, pitch=0.0, yaw=math.nan, yaw_rate=0.0,
+                                              thrust=self.u_idle if status and status.armed else 0.0,
+                                              active=False))
+            return
+        if not self._live:
+            self.ctrl.reset(self.u_takeoff if status.landed_state == ON_GROUND else self.u_hover)
+            self._live = True
+        a_lon, a_lat = (est.lon, est.lat) if status.landed_state == ON_GROUND else (sp.lon, sp.lat)
+        roll, pitch, thrust = self.ctrl.update(a_lon, a_lat, sp.down, est.lon, est.lat, est.down,
+                                               att.roll, att.pitch, att.r, dt)
+        self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=roll, pitch=pitch, yaw=sp.yaw, yaw_rate=sp.yaw_rate,
+                                          thrust=thrust, active=True))
+
+
+class AttitudeModule:
+    def __init__(self, bus, p):
+        self.bus = bus
+        self.ctrl = AttitudeController(p)
+        self._last_us = None
+        self._live = False
+
+    def configure(self, p) -> None:
+        self.ctrl.configure(p)
+
+    def update(self, now_us: int) -> None:
+        dt = _dt(self, now_us, 0.004)
+        sp = self.bus.get(AttitudeSetpoint)
+        att = self.bus.get(VehicleAttitude)
+        if sp is None or att is None:
+            return
+        if not sp.active:
+            if self._live:
+                self.ctrl.reset()
+                self._live = False
+            self.bus.publish(ActuatorControls(t_us=now_us, roll=0.0, pitch=0.0, yaw=0.0, thrust=sp.thrust))
+            return
+        self._live = True
+        r_cmd = sp.yaw_rate if math.isnan(sp.yaw) else self.ctrl.heading_rate(sp.yaw, att.yaw, sp.yaw_rate)
+        d_ail, d_ele, d_rud = self.ctrl.update(sp.roll, sp.pitch, r_cmd, att.roll, att.pitch,
+                                               att.p, att.q, att.r, dt)
+        self.bus.publish(ActuatorControls(t_us=now_us, roll=d_ail, pitch=d_ele, yaw=d_rud, thrust=sp.thrust))
+
+
+class MixerModule:
+    def __init__(self, bus, p, rotors):
+        self.bus = bus
+        self.mixer = Mixer(rotors, p)
+        self.outputs = [0.0] * self.mixer.n
+
+    def configure(self, p) -> None:
+        self.mixer.configure(p)
+
+    def update(self, now_us: int) -> None:
+        status = self.bus.get(VehicleStatus)
+        ctl = self.bus.get(ActuatorControls)
+        att = self.bus.get(VehicleAttitude)
+        n = self.mixer.n
+        if status is None or not status.armed or ctl is None or att is None:
+            self.outputs = [0.0] * n
+        elif not self.bus.get(AttitudeSetpoint).active:
+            self.outputs = [self.mixer.idle] * n
+        else:
+            self.outputs = self.mixer.update(ctl.thrust, ctl.roll, ctl.pitch, ctl.yaw, att.p, att.q, att.r)
+        self.bus.publish(ActuatorOutputs(t_us=now_us, motors=self.outputs))

@@ -1,0 +1,154 @@
+"""Feedback-linearisation (FL) linear-acceleration controller (seed 004, section 2.2).
+
+Frame lon/lat/down = NED rotated by yaw (Eq. 1). Write the specific thrust
+of Eq. 2-4 as the vector (X, Y, Z) with T = C_thr*u_thr,
+
+    X = T cos(phi) sin(theta),  Y = T sin(phi),  Z = T cos(phi) cos(theta)
+    a_lon  = -X - C_lon v_lon,air                                      (2)
+    a_lat  =  Y - C_lat v_lat,air                                      (3)
+    a_down = -Z + g - C_down v_down                                    (4)
+
+Linearisation (rebuilt; the seed's Eq. 7-18 are lost, see paper-notes).
+Horizontal, f_h = (-X, Y), steady wind, symmetric vehicle C_lon = C_lat =
+C_h: the lon/lat frame turns at the yaw rate r, so d/dt of R(yaw)^T v_air
+adds r*J(v_air) with J(x, y) = (y, -x), and C_h v_air = f_h - a_h:
+
+    d/dt a_h = f_h_dot - C_h a_h + r J(a_h - f_h)
+
+Setting d/dt a = u_FL and solving for the thrust rate gives the pure
+integrator the seed describes ("considers yaw rate compensation"):
+
+    X_dot = -u_lon - C_lon a_lon + r (a_lat - Y)
+    Y_dot =  u_lat + C_lat a_lat + r (a_lon + X)
+    Z_dot = -u_down - C_down a_down                 (from Eq. 4, no wind)
+
+(per-axis C_lon, C_lat in the damping terms; the rotation term is exact for
+C_lon = C_lat.) X, Y, Z are integrated (forward Euler) and clamped, so the
+output is smooth and the plant seen from u_FL is G(s) = 1/s (Eq. 19).
+
+Linear loop, per axis (Eq. 20-22): u_FL = K_P e + K_I/(s + F_f) e with e =
+A_cmd - a, giving CL(s) = (K_P s + K_P F_f + K_I)/(s^2 + (K_P + F_f) s +
+K_P F_f + K_I) ~ K_P/(s + K_P): bandwidth ~ K_P. A held acceleration
+command ends with u_FL = 0, hence e = 0, whatever C_thr's error (the
+integrator, not the model, holds the thrust).
+
+Attitude/throttle compensation (Eq. 5-6 and the "throttle", "roll
+compensation for longitudinal" items of the seed), with measured roll and
+pitch and T = |(X, Y, Z)|:
+
+    u_thr = Z / (C_thr cos(phi_meas) cos(theta_meas))
+    sin(phi_cmd) = Y/T,   sin(theta_cmd) = X/(T cos(phi_meas))
+
+Wind term (Eq. 5-6, theta_sum = theta_FL + theta_wind,comp): an estimated
+wind velocity (lon, lat) adds (X, Y) += FL_WIND_COMP * (C_lon w_lon,
+-C_lat w_lat) outside the integrator, cancelling the C*v_wind drag part.
+
+Anti-windup: besides the forgetting factor of the PI, the thrust vector is
+clamped (never wrapped): Z to [T_min, T_max], then the horizontal part,
+direction kept, to tilt <= FL_TILT_MAX and |thrust| <= T_max (vertical
+first, like PX4's MPC).
+"""
+from __future__ import annotations
+
+import math
+
+from fcc.control.pid import PID, clamp
+from fcc.params import Param
+
+PARAMS = (
+    Param("FL_H_KP", 3.0, 0.0, 20.0,
+          "FL horizontal PI K_P (1/s), Eq. 20; closed-loop bandwidth ~ K_P (Eq. 22)"),
+    Param("FL_H_KI", 0.3, 0.0, 20.0, "FL horizontal PI K_I (1/s^2), Eq. 20; << K_P"),
+    Param("FL_H_FF", 0.1, 0.0, 10.0, "FL horizontal forgetting factor F_f (1/s), Eq. 20"),
+    Param("FL_V_KP", 4.0, 0.0, 20.0, "FL vertical PI K_P (1/s), Eq. 20"),
+    Param("FL_V_KI", 0.4, 0.0, 20.0, "FL vertical PI K_I (1/s^2), Eq. 20"),
+    Param("FL_V_FF", 0.1, 0.0, 10.0, "FL vertical forgetting factor F_f (1/s), Eq. 20"),
+    Param("FL_TILT_MAX", 35.0, 5.0, 80.0,
+          "Max tilt of the commanded thrust vector (deg); shared by FL and FF-PID"),
+    Param("FL_THR_MIN", 0.1, 0.01, 1.0,
+          "Min collective throttle u_thr in flight (0..1); T_min = C_thr*FL_THR_MIN"),
+    Param("FL_THR_MAX", 0.9, 0.0, 1.0,
+          "Max collective throttle u_thr (0..1); T_max = C_thr*FL_THR_MAX"),
+    Param("FL_WIND_COMP", 1.0, 0.0, 1.0,
+          "Gain of the wind-compensation term (Eq. 5-6), 0 = off, 1 = cancel C*v_wind"),
+)
+
+
+class ThrustVectorMap:
+    """Thrust-vector limits and the conversion (X, Y, Z) -> (roll, pitch, u_thr)
+    shared by the FL controller and the FF-PID baseline."""
+
+    def configure(self, p) -> None:
+        self.c_thr = p["MDL_C_THR"]
+        self.c_lon, self.c_lat, self.c_down = p["MDL_C_LON"], p["MDL_C_LAT"], p["MDL_C_DOWN"]
+        tilt = math.radians(p["FL_TILT_MAX"])
+        self._tan_tilt, self._sin_tilt, self._cos_tilt = math.tan(tilt), math.sin(tilt), math.cos(tilt)
+        self.thr_min, self.thr_max = p["FL_THR_MIN"], min(p["FL_THR_MAX"], 1.0)
+        if self.thr_min >= self.thr_max:
+            raise ValueError("FL_THR_MIN must be below FL_THR_MAX")
+        self.t_min, self.t_max = self.c_thr * self.thr_min, self.c_thr * self.thr_max
+        self._kw_lon = p["FL_WIND_COMP"] * self.c_lon
+        self._kw_lat = -p["FL_WIND_COMP"] * self.c_lat
+
+    def limit(self, x: float, y: float, z: float):
+        """Clamp the thrust vector: Z to [T_min, T_max], then (X, Y) scaled to
+        tilt <= max and |thrust| <= T_max."""
+        z = clamp(z, self.t_min, self.t_max)
+        h_max = min(z * self._tan_tilt, math.sqrt(self.t_max * self.t_max - z * z))
+        h2 = x * x + y * y
+        if h2 > h_max * h_max:
+            k = h_max / math.sqrt(h2)
+            return x * k, y * k, z
+        return x, y, z
+
+    def attitude(self, x: float, y: float, z: float, roll: float, pitch: float):
+        """(X, Y, Z) -> (roll_cmd, pitch_cmd, u_thr) with the measured-attitude
+        compensation; cosines of the measured angles floored at cos(tilt max)."""
+        t = math.sqrt(x * x + y * y + z * z)
+        cr = max(math.cos(roll), self._cos_tilt)
+        s_pitch = clamp(x / (t * cr), -self._sin_tilt, self._sin_tilt)
+        u_thr = z / (self.c_thr * max(cr * math.cos(pitch), self._cos_tilt))
+        return (math.asin(y / t), math.asin(s_pitch),
+                clamp(u_thr, self.thr_min, self.thr_max))
+
+
+class FLAccelController(ThrustVectorMap):
+    """``update(acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down, roll, pitch,
+    r, dt, wind_lon=0, wind_lat=0) -> (roll_cmd, pitch_cmd, u_thr)``.
+
+    Accelerations in m/s^2 (lon, lat, down), angles rad, r rad/s, wind m/s
+    (lon, lat), dt s. ``a`` is the observed acceleration (Table 2 observer).
+    """
+
+    def __init__(self, p):
+        self._pi = (PID(0.0), PID(0.0), PID(0.0))
+        self.configure(p)
+        self.reset()
+
+    def configure(self, p) -> None:
+        super().configure(p)
+        lon, lat, down = self._pi
+        for pi, axis in zip(self._pi, "HHV"):
+            pi.set_gains(p[f"FL_{axis}_KP"], p[f"FL_{axis}_KI"], p[f"FL_{axis}_FF"])
+
+    def reset(self, u_thr: float = 0.0) -> None:
+        """X = Y = 0, Z = C_thr*u_thr (idle on the ground, hover trim in the air)."""
+        self.x = self.y = 0.0
+        self.z = self.c_thr * u_thr
+        for pi in self._pi:
+            pi.reset()
+
+    def update(self, acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down,
+               roll, pitch, r, dt, wind_lon=0.0, wind_lat=0.0):
+        lon, lat, down = self._pi
+        u_lon = lon.update(acmd_lon, a_lon, dt)
+        u_lat = lat.update(acmd_lat, a_lat, dt)
+        u_down = down.update(acmd_down, a_down, dt)
+        x, y = self.x, self.y
+        wx, wy = self._kw_lon * wind_lon, self._kw_lat * wind_lat
+        x, y, z = self.limit(
+            x + dt * (-u_lon - self.c_lon * a_lon + r * (a_lat - y)) + wx,
+            y + dt * (u_lat + self.c_lat * a_lat + r * (a_lon + x)) + wy,
+            self.z + dt * (-u_down - self.c_down * a_down))
+        self.x, self.y, self.z = x - wx, y - wy, z
+        return self.attitude(x, y, z, roll, pitch)

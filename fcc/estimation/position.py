@@ -1,0 +1,307 @@
+"""Local NED position/velocity from GPS, barometer and the accelerometer.
+
+Model, per NED axis (three independent copies), states s = (p, v, b):
+
+    p_dot = v,   v_dot = a_meas - b - w_a,   b_dot = w_b                  (1)
+
+a_meas is the IMU specific force rotated to NED with the attitude estimate
+plus gravity (R f + g); b absorbs the accelerometer bias *and* the slowly
+varying tilt error of the attitude estimate seen in NED. w_a (density
+EKF_ACC_NSD) and w_b (EKF_ACCB_NSD) are white. Prediction at IMU rate is the
+exact discretisation of (1) with a_meas held over dt:
+
+    a = a_meas - b,   p += v dt + a dt^2/2,   v += a dt                    (2)
+
+Corrections use constant gains: the steady-state Kalman gain of (1)
+discretised over the measurement interval T (Van Loan), from
+``scipy.linalg.solve_discrete_are`` at configure time (Simon, "Optimal State
+Estimation", 2006, Sec. 7.3):
+
+- horizontal: GPS position and velocity every T = 1/EKF_GPS_HZ,
+  H = [[1,0,0],[0,1,0]], R = diag(EKF_GPS_P_STD^2, EKF_GPS_V_STD^2).
+- vertical: baro every T = 1/EKF_BARO_HZ plus GPS altitude and vertical
+  velocity (low weight) every n = EKF_BARO_HZ/EKF_GPS_HZ baro intervals. The
+  GPS information is spread over the baro rate (variance x n) for the Riccati
+  equation and its gain is applied x n when a fix arrives; against the exact
+  periodic Riccati solution this is within ~5 % for the defaults.
+
+Innovation is measurement minus H s; s += K * innovation.
+
+GPS delay: a fix received at ``t_us`` was valid at t_us - EKF_GPS_DELAY. A
+ring buffer holds the estimated (p, v) of every predict step; the innovation
+is taken against the buffered estimate nearest that time, and the correction
+K*y is propagated over the delay D by the model's transition matrix before
+it is added to the current state (dp += D dv - D^2/2 db, dv -= D db). The
+buffer stores states minus the running sum of all corrections, so a past
+estimate read back includes the corrections made after it (no double
+counting when the delay exceeds the GPS interval). The estimator's clock is
+the FCC time of its latest predict: it starts at the first update's t_us
+and advances by each predict's dt (call predict before the same tick's
+updates); a message stamped later than the clock, or more than 0.5 s
+earlier, re-anchors it.
+
+GPS gate: a fix whose horizontal position innovation exceeds EKF_GPS_GATE
+standard deviations of its steady-state innovation is rejected; after
+EKF_TIMEOUT s of rejections the horizontal state is reset to the GPS.
+
+Reference point: the first fix with fix_type >= 3 sets ref_lat/ref_lon/
+ref_alt; local NED about it uses a sphere of radius 6378137 m:
+north = dlat R, east = dlon R cos(ref_lat), down = -(alt - ref_alt), the
+model the simulator uses. At that fix the local origin moves to the
+vehicle (x, y, z := v * delay) and the baro offset is re-taken so that
+z_baro = -(alt_baro - baro_ref) agrees (before the first fix, z is relative
+to the first baro sample). The horizontal frame is the GPS's own, so ref
+noise cancels; the vertical frame is the baro's, so for EKF_REF_T seconds
+ref_alt is refined as the mean of (GPS alt + z at the fix's time): the AMSL
+altitude of z = 0, which keeps local and global altitudes consistent (one
+fix alone would leave a ~0.15 m offset). Each refinement moves ref_alt by
+less than the GPS altitude noise.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from fcc.params import Param
+
+PARAMS = (
+    Param("EKF_ACC_NSD", 0.05, 1e-4, 10.0,
+          "Noise density of the NED acceleration input (m/s^2/sqrt(Hz)) in the filter "
+          "model; the IMU's own 1.86e-3 inflated for attitude error and vibration."),
+    Param("EKF_ACCB_NSD", 0.1, 1e-5, 1.0,
+          "Random walk of the NED acceleration bias state (m/s^2/sqrt(s)). Fast enough to "
+          "follow attitude tilt errors (see fcc.estimation.attitude on the coupling)."),
+    Param("EKF_GPS_P_STD", 0.05, 0.01, 50.0, "GPS horizontal position noise std (m)."),
+    Param("EKF_GPS_V_STD", 0.05, 0.01, 10.0, "GPS velocity noise std, horizontal (m/s)."),
+    Param("EKF_GPS_ALT_STD", 0.5, 0.01, 100.0,
+          "GPS altitude noise std (m) as used: large, so the baro dominates."),
+    Param("EKF_GPS_VD_STD", 0.2, 0.01, 10.0, "GPS vertical velocity noise std as used (m/s)."),
+    Param("EKF_BARO_STD", 0.1, 0.01, 20.0, "Baro altitude noise std (m)."),
+    Param("EKF_GPS_DELAY", 0.1, 0.0, 0.5, "GPS measurement age at its t_us (s)."),
+    Param("EKF_GPS_HZ", 10.0, 1.0, 50.0, "GPS rate (Hz) assumed for the steady-state gains."),
+    Param("EKF_BARO_HZ", 50.0, 1.0, 250.0, "Baro rate (Hz) assumed for the steady-state gains."),
+    Param("EKF_GPS_GATE", 10.0, 1.0, 100.0,
+          "GPS horizontal position innovation gate (standard deviations)."),
+    Param("EKF_REF_T", 10.0, 0.0, 600.0,
+          "Time (s) after the first fix during which ref_alt is refined (mean of GPS alt + z)."),
+    Param("EKF_TIMEOUT", 1.0, 0.1, 10.0,
+          "Sensor timeout (s): xy/z invalid without an accepted fix/baro sample this long; "
+          "GPS rejected this long resets the horizontal state."),
+)
+
+EARTH_R = 6378137.0
+_BUF_N = 256                    # predict steps kept: 1.02 s at 250 Hz
+_RESYNC_US = 5e5
+_AXES = (("x", "vx", "bx", "_cx", "_cvx"), ("y", "vy", "by", "_cy", "_cvy"),
+         ("z", "vz", "bz", "_cz", "_cvz"))
+_A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]])
+
+
+def local_from_global(lat, lon, alt, ref_lat, ref_lon, ref_alt):
+    """(deg, deg, m AMSL) -> local NED (m) about the reference, spherical earth."""
+    dlon = (lon - ref_lon + 180.0) % 360.0 - 180.0
+    return (math.radians(lat - ref_lat) * EARTH_R,
+            math.radians(dlon) * EARTH_R * math.cos(math.radians(ref_lat)),
+            ref_alt - alt)
+
+
+def global_from_local(x, y, z, ref_lat, ref_lon, ref_alt):
+    """Local NED (m) about the reference -> (lat deg, lon deg, alt m AMSL)."""
+    lon = ref_lon + math.degrees(y / (EARTH_R * math.cos(math.radians(ref_lat))))
+    return ref_lat + math.degrees(x / EARTH_R), (lon + 180.0) % 360.0 - 180.0, ref_alt - z
+
+
+def steady_state_gain(t, q_acc, q_bias, h, r):
+    """Steady-state Kalman gain K (3 x m) and innovation covariance S (m x m)
+    of model (1) with measurements h (m x 3), noise covariance r, every t s."""
+    qc = np.diag([0.0, q_acc, q_bias])
+    m = np.zeros((6, 6))                      # Van Loan: expm([[-A, Qc], [0, A^T]] t)
+    m[:3, :3], m[:3, 3:], m[3:, 3:] = -_A, qc, _A.T
+    e = scipy.linalg.expm(m * t)
+    f = e[3:, 3:].T
+    q = f @ e[:3, 3:]
+    p = scipy.linalg.solve_discrete_are(f.T, h.T, q, r)
+    s = h @ p @ h.T + r
+    return p @ h.T @ np.linalg.inv(s), s
+
+
+class PositionEstimator:
+    """Per-axis (pos, vel, accel-bias) filter with constant Kalman gains.
+
+    Outputs (attributes): ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``ax, ay, az``
+    (bias-corrected NED acceleration, m/s^2), ``bx, by, bz`` (bias state),
+    ``ref_lat, ref_lon, ref_alt`` (None before the first fix), and the
+    properties ``xy_valid``, ``z_valid``.
+    """
+
+    __slots__ = ("x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "bx", "by", "bz",
+                 "ref_lat", "ref_lon", "ref_alt",
+                 "_cx", "_cy", "_cz", "_cvx", "_cvy", "_cvz",
+                 "_kh", "_kvg", "_kb", "_gate2", "_delay", "_delay_us", "_tout_us",
+                 "_buf", "_n", "_t_us", "_dt_us", "_synced",
+                 "_baro_ref", "_gps_ok_us", "_baro_ok_us", "_gps_bad_since",
+                 "_ref_t_us", "_ref_until_us", "_ref_n", "_ref_sum")
+
+    def __init__(self, p=None):
+        self.configure(p if p is not None else {d.name: d.default for d in PARAMS})
+        self.reset()
+
+    def configure(self, p):
+        q_acc, q_bias = p["EKF_ACC_NSD"] ** 2, p["EKF_ACCB_NSD"] ** 2
+        kh, sh = steady_state_gain(1.0 / p["EKF_GPS_HZ"], q_acc, q_bias, np.eye(2, 3),
+                                   np.diag([p["EKF_GPS_P_STD"] ** 2, p["EKF_GPS_V_STD"] ** 2]))
+        n = max(1.0, round(p["EKF_BARO_HZ"] / p["EKF_GPS_HZ"]))
+        kv, _ = steady_state_gain(1.0 / p["EKF_BARO_HZ"], q_acc, q_bias,
+                                  np.array([[1.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]]),
+                                  np.diag([p["EKF_BARO_STD"] ** 2, n * p["EKF_GPS_ALT_STD"] ** 2,
+                                           n * p["EKF_GPS_VD_STD"] ** 2]))
+        self._kh = tuple(float(k) for k in kh.ravel())           # rows p, v, b; cols pos, vel
+        self._kvg = tuple(float(k) for k in (n * kv[:, 1:]).ravel())
+        self._kb = tuple(float(k) for k in kv[:, 0])
+        self._gate2 = p["EKF_GPS_GATE"] ** 2 * float(sh[0, 0])
+        self._delay = p["EKF_GPS_DELAY"]
+        self._delay_us = self._delay * 1e6
+        self._tout_us = p["EKF_TIMEOUT"] * 1e6
+        self._ref_t_us = p["EKF_REF_T"] * 1e6
+
+    def reset(self):
+        self.x = self.y = self.z = self.vx = self.vy = self.vz = 0.0
+        self.ax = self.ay = self.az = self.bx = self.by = self.bz = 0.0
+        self._cx = self._cy = self._cz = self._cvx = self._cvy = self._cvz = 0.0
+        self.ref_lat = self.ref_lon = self.ref_alt = None
+        self._buf = [(0.0,) * 6] * _BUF_N
+        self._n = 0
+        self._t_us, self._dt_us, self._synced = 0.0, 4000.0, False
+        self._baro_ref = None
+        self._gps_ok_us = self._baro_ok_us = self._gps_bad_since = -math.inf
+        self._ref_until_us, self._ref_n, self._ref_sum = -math.inf, 0, 0.0
+
+    @property
+    def xy_valid(self):
+        return self.ref_lat is not None and self._t_us - self._gps_ok_us < self._tout_us
+
+    @property
+    def z_valid(self):
+        return self._t_us - max(self._gps_ok_us, self._baro_ok_us) < self._tout_us
+
+    def predict(self, ax, ay, az, dt):
+        """Propagate with the measured NED acceleration (R f + g, m/s^2) over dt (s)."""
+        ax -= self.bx
+        ay -= self.by
+        az -= self.bz
+        self.ax, self.ay, self.az = ax, ay, az
+        h = 0.5 * dt * dt
+        vx, vy, vz = self.vx, self.vy, self.vz
+        x = self.x + vx * dt + ax * h
+        y = self.y + vy * dt + ay * h
+        z = self.z + vz * dt + az * h
+        vx += ax * dt
+        vy += ay * dt
+        vz += az * dt
+        self.x, self.y, self.z, self.vx, self.vy, self.vz = x, y, z, vx, vy, vz
+        self._buf[self._n % _BUF_N] = (x - self._cx, y - self._cy, z - self._cz,
+                                       vx - self._cvx, vy - self._cvy, vz - self._cvz)
+        self._n += 1
+        self._dt_us = dt * 1e6
+        self._t_us += self._dt_us
+
+    def _sync(self, t_us):
+        if not self._synced or t_us > self._t_us or self._t_us - t_us > _RESYNC_US:
+            self._t_us, self._synced = float(t_us), True
+
+    def _past(self, t_us):
+        """Buffered (x, y, z, vx, vy, vz) nearest FCC time t_us, with later corrections."""
+        back = int((self._t_us - t_us) / self._dt_us + 0.5)
+        back = min(max(0, back), max(0, min(self._n, _BUF_N) - 1))
+        s = self._buf[(self._n - 1 - back) % _BUF_N]
+        return (s[0] + self._cx, s[1] + self._cy, s[2] + self._cz,
+                s[3] + self._cvx, s[4] + self._cvy, s[5] + self._cvz)
+
+    def _apply(self, axis, dp, dv, db):
+        """Add a correction to one axis's state and to its running correction sum."""
+        p, v, b, cp, cv = _AXES[axis]
+        setattr(self, p, getattr(self, p) + dp)
+        setattr(self, v, getattr(self, v) + dv)
+        setattr(self, b, getattr(self, b) + db)
+        setattr(self, cp, getattr(self, cp) + dp)
+        setattr(self, cv, getattr(self, cv) + dv)
+
+    def _apply_delayed(self, axis, k, yp, yv):
+        """Correction K*(yp, yv) at the fix's time, propagated over the delay."""
+        d = self._delay
+        dp = k[0] * yp + k[1] * yv
+        dv = k[2] * yp + k[3] * yv
+        db = k[4] * yp + k[5] * yv
+        self._apply(axis, dp + d * dv - 0.5 * d * d * db, dv - d * db, db)
+
+    def _jump(self, axis, p, v):
+        """Set an axis's position and velocity (reference set, GPS reset)."""
+        name_p, name_v = _AXES[axis][:2]
+        self._apply(axis, p - getattr(self, name_p), v - getattr(self, name_v), 0.0)
+
+    def update_baro(self, t_us, alt_m):
+        """Baro pressure altitude (m) at FCC time t_us."""
+        self._sync(t_us)
+        if self._baro_ref is None:
+            self._baro_ref = alt_m
+        y = self._baro_ref - alt_m - self.z
+        kb = self._kb
+        self._apply(2, kb[0] * y, kb[1] * y, kb[2] * y)
+        self._baro_ok_us = self._t_us
+
+    def update_gps(self, t_us, lat, lon, alt, vn, ve, vd, fix_type):
+        """GPS fix received at FCC time t_us (deg, deg, m AMSL, NED m/s).
+        Returns True when the fix was used."""
+        if fix_type < 3:
+            return False
+        self._sync(t_us)
+        if self.ref_lat is None:
+            self._set_reference(lat, lon, alt, vn, ve, vd)
+            return True
+        n, e, _ = self.local_from_global(lat, lon, alt)
+        px, py, pz, pvx, pvy, pvz = self._past(t_us - self._delay_us)
+        yx, yy = n - px, e - py
+        if yx * yx + yy * yy > self._gate2:
+            return self._reject(n, e, vn, ve)
+        self._gps_ok_us = self._t_us
+        self._gps_bad_since = -math.inf
+        if self._t_us < self._ref_until_us:
+            self._ref_n += 1
+            self._ref_sum += alt + pz
+            self.ref_alt = self._ref_sum / self._ref_n
+        self._apply_delayed(0, self._kh, yx, vn - pvx)
+        self._apply_delayed(1, self._kh, yy, ve - pvy)
+        self._apply_delayed(2, self._kvg, self.ref_alt - alt - pz, vd - pvz)
+        return True
+
+    def _reject(self, n, e, vn, ve):
+        """Gate a fix out; reset the horizontal state after EKF_TIMEOUT of rejections."""
+        if self._gps_bad_since == -math.inf:
+            self._gps_bad_since = self._t_us
+        elif self._t_us - self._gps_bad_since >= self._tout_us:
+            self._jump(0, n + vn * self._delay, vn)
+            self._jump(1, e + ve * self._delay, ve)
+            self._gps_ok_us = self._t_us
+            self._gps_bad_since = -math.inf
+            return True
+        return False
+
+    def _set_reference(self, lat, lon, alt, vn, ve, vd):
+        """First good fix: it defines the local origin; the baro offset is re-taken."""
+        d = self._delay
+        self.ref_lat, self.ref_lon, self.ref_alt = lat, lon, alt
+        self._ref_until_us, self._ref_n, self._ref_sum = self._t_us + self._ref_t_us, 1, alt
+        if self._baro_ref is not None:
+            self._baro_ref -= self.z - vd * d
+        self._jump(0, vn * d, vn)
+        self._jump(1, ve * d, ve)
+        self._jump(2, vd * d, vd)
+        self._gps_ok_us = self._t_us
+
+    def local_from_global(self, lat, lon, alt):
+        return local_from_global(lat, lon, alt, self.ref_lat, self.ref_lon, self.ref_alt)
+
+    def global_from_local(self, x, y, z):
+        return global_from_local(x, y, z, self.ref_lat, self.ref_lon, self.ref_alt)

@@ -1,0 +1,165 @@
+"""Ground-station endpoints: MAVLink over UDP, PX4 SITL port conventions.
+
+Each endpoint binds a local UDP port and sends to a remote port on
+localhost until a ground station is heard, then to whoever spoke last
+(QGC/MAVProxy listen on 14550, MAVSDK on 14540; both shifted by instance).
+
+Each endpoint carries the *clock of the ground station behind it*
+(DESIGN.md, 'Time'): the wall clock for an external client, or the
+simulated clock for a scripted ground station that runs on sim time. Stream
+schedules and every timer that waits on a ground station read that clock,
+so a real client at any speed-up sees its usual rates and timeouts.
+
+Sim-clock ground stations can also hold the FCC in *GCS lockstep*: every
+``sync_period_us`` of sim time the FCC sends TIMESYNC(tc1=0, ts1=now) and
+processes that endpoint's messages until the matching reply
+TIMESYNC(tc1!=0, ts1=now) arrives (the standard TIMESYNC answer). Whatever
+the ground station sent in reaction to the telemetry of that instant is then
+applied at exactly that instant, which makes scripted flights reproducible.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+GCS_PORT = 14550
+API_PORT = 14540
+LOCAL_GCS_PORT = 18570
+LOCAL_API_PORT = 14580
+SYNC_RESEND_S = 0.5
+SYNC_GIVE_UP_S = 30.0
+
+
+class _Sink:
+    def write(self, data):
+        pass
+
+
+class LinkStats:
+    """Counters of what arrived on an endpoint, for telemetry."""
+
+    __slots__ = ("rx_msgs", "tx_msgs", "bad_frames", "foreign_target")
+
+    def __init__(self):
+        self.rx_msgs = self.tx_msgs = self.bad_frames = self.foreign_target = 0
+
+
+class GcsEndpoint:
+    """One UDP endpoint towards one kind of ground station."""
+
+    def __init__(self, name: str, local_port: int, remote_port: int, mav: mavlink.MAVLink,
+                 clock, host: str = "127.0.0.1"):
+        self.name = name
+        self.mav = mav
+        self.clock = clock
+        self.remote = (host, remote_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, local_port))
+        self.sock.setblocking(False)
+        self.parser = mavlink.MAVLink(_Sink())
+        self.parser.robust_parsing = True
+        self.stats = LinkStats()
+        self.heard = False
+        self.sync_period_us = 0
+        self._next_sync_us = 0
+
+    def now_us(self) -> int:
+        return self.clock()
+
+    def send(self, msg) -> None:
+        try:
+            self.sock.sendto(msg.pack(self.mav), self.remote)
+            self.stats.tx_msgs += 1
+        except OSError:
+            pass  # nobody listening yet: UDP drops it, as on a radio link
+
+    def poll(self) -> list:
+        """Every complete message waiting on the socket (non-blocking)."""
+        msgs = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                return msgs
+            except OSError:
+                return msgs  # e.g. ICMP port unreachable surfaced on Linux
+            msgs.extend(self._decode(data, addr))
+
+    def _decode(self, data: bytes, addr) -> list:
+        try:
+            msgs = self.parser.parse_buffer(data) or []
+        except mavlink.MAVError:
+            self.stats.bad_frames += 1
+            return []
+        good = []
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                self.stats.bad_frames += 1
+                continue
+            good.append(msg)
+        if good:
+            self.remote = addr
+            self.heard = True
+            self.stats.rx_msgs += len(good)
+        return good
+
+    def sync_due(self, sim_now_us: int) -> bool:
+        return self.sync_period_us > 0 and sim_now_us >= self._next_sync_us
+
+    def sync(self, sim_now_us: int, handle) -> None:
+        """GCS lockstep barrier (see module docstring); ``handle(msg, ep)``
+        processes every message that arrives before the reply."""
+        self._next_sync_us = sim_now_us + self.sync_period_us
+        ts = sim_now_us * 1000
+        request = mavlink.MAVLink_timesync_message(0, ts)
+        start = last_sent = time.monotonic()
+        self.send(request)
+        self.sock.setblocking(True)
+        self.sock.settimeout(SYNC_RESEND_S)
+        try:
+            while True:
+                for msg in self._blocking_poll():
+                    if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_TIMESYNC and msg.tc1 != 0 and msg.ts1 == ts:
+                        return
+                    handle(msg, self)
+                now = time.monotonic()
+                if now - start > SYNC_GIVE_UP_S:
+                    self.sync_period_us = 0  # the scripted GCS is gone: run on without it
+                    return
+                if now - last_sent >= SYNC_RESEND_S:
+                    self.send(request)
+                    last_sent = now
+        finally:
+            self.sock.setblocking(False)
+
+    def _blocking_poll(self) -> list:
+        try:
+            data, addr = self.sock.recvfrom(65536)
+        except (socket.timeout, OSError):
+            return []
+        return self._decode(data, addr)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def wall_clock_us() -> int:
+    return int(time.monotonic() * 1e6)
+
+
+def default_endpoints(instance: int, mav: mavlink.MAVLink, sim_clock, gcs_on_sim_clock: bool):
+    """The two PX4-style links: ground stations (14550) and API clients (14540).
+
+    With ``gcs_on_sim_clock`` (``sitl fly``, tests) the API link faces a
+    scripted ground station on the simulated clock; otherwise both face the
+    wall clock of real clients.
+    """
+    api_clock = sim_clock if gcs_on_sim_clock else wall_clock_us
+    return [
+        GcsEndpoint("gcs", LOCAL_GCS_PORT + instance, GCS_PORT + instance, mav, wall_clock_us),
+        GcsEndpoint("api", LOCAL_API_PORT + instance, API_PORT + instance, mav, api_clock),
+    ]

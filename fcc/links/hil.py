@@ -1,0 +1,131 @@
+"""The FCC's side of the PX4 simulator MAVLink API (TCP client, lockstep).
+
+The FCC connects to the simulator on TCP 4560 + instance (retrying while it
+starts), sends one HEARTBEAT, then for every HIL_SENSOR runs one loop tick
+and answers with HIL_ACTUATOR_CONTROLS stamped with the sensor's time: the
+simulator's ``time_usec`` *is* the FCC clock. HIL_GPS is turned into a GPS
+topic; HIL_STATE_QUATERNION (ground truth) is never read for control.
+
+``fields_updated`` decides which sensor topics a HIL_SENSOR carries, group
+by group, as PX4 does: a group counts only if all its bits are set.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from fcc.topics import SensorBaro, SensorGps, SensorImu, SensorMag  # noqa: E402
+
+BASE_PORT = 4560
+ACCEL_GYRO = 0x3F
+MAG = 0x1C0
+BARO = 0x200 | 0x800 | 0x1000
+MODE_ARMED = 1 | 128
+FLAG_LOCKSTEP = 1
+
+
+class _Sink:
+    def write(self, data):
+        pass
+
+
+class SimLink:
+    """TCP link to the simulator; ``run(on_tick)`` drives the FCC loop."""
+
+    def __init__(self, bus, instance: int = 0, host: str = "127.0.0.1", mav_type: int = 2):
+        self.bus = bus
+        self.addr = (host, BASE_PORT + instance)
+        self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
+        self.parser = mavlink.MAVLink(_Sink())
+        self.parser.robust_parsing = True
+        self.mav_type = mav_type
+        self.sock = None
+        self.now_us = 0
+        self.bad_frames = 0
+        self.ticks = 0
+        self._controls = [0.0] * 16
+
+    def connect(self, timeout_s: float = 30.0) -> None:
+        """Connect, retrying while the simulator starts (PX4 does the same)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.sock = socket.create_connection(self.addr, timeout=2.0)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise ConnectionError(f"no simulator on tcp:{self.addr[0]}:{self.addr[1]}") from None
+                time.sleep(0.1)
+        self.sock.settimeout(None)
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        hb = self.mav.heartbeat_encode(self.mav_type, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
+        self.sock.sendall(hb.pack(self.mav))
+
+    def run(self, on_tick, should_stop=lambda: False) -> None:
+        """Receive until the simulator closes; one ``on_tick(now_us)`` per IMU sample.
+
+        ``on_tick`` returns the motor outputs (list, 0..1) and the armed flag.
+        """
+        recv = self.sock.recv
+        parse = self.parser.parse_buffer
+        while not should_stop():
+            try:
+                data = recv(65536)
+            except (ConnectionError, OSError):
+                return
+            if not data:
+                return
+            try:
+                msgs = parse(data)
+            except mavlink.MAVError:
+                self.bad_frames += 1
+                continue
+            for msg in msgs or ():
+                if self._handle(msg):
+                    motors, armed = on_tick(self.now_us)
+                    self._send_actuators(motors, armed)
+
+    def _handle(self, msg) -> bool:
+        """Publish the message's sensor topics; True when it is an IMU sample (a tick)."""
+        mid = msg.get_msgId()
+        if mid == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
+            return self._sensor(msg)
+        if mid == mavlink.MAVLINK_MSG_ID_HIL_GPS:
+            self.bus.publish(SensorGps(
+                t_us=msg.time_usec, lat_deg=msg.lat * 1e-7, lon_deg=msg.lon * 1e-7, alt_m=msg.alt * 1e-3,
+                vn=msg.vn * 0.01, ve=msg.ve * 0.01, vd=msg.vd * 0.01, fix_type=msg.fix_type,
+                satellites=msg.satellites_visible, eph=msg.eph * 0.01, epv=msg.epv * 0.01))
+        elif msg.get_type() == "BAD_DATA":
+            self.bad_frames += 1
+        return False
+
+    def _sensor(self, msg) -> bool:
+        bits = msg.fields_updated
+        t = msg.time_usec
+        self.now_us = t
+        if bits & MAG == MAG:
+            self.bus.publish(SensorMag(t_us=t, x=msg.xmag, y=msg.ymag, z=msg.zmag))
+        if bits & BARO == BARO:
+            self.bus.publish(SensorBaro(t_us=t, pressure_hpa=msg.abs_pressure, alt_m=msg.pressure_alt,
+                                        temperature_c=msg.temperature))
+        if bits & ACCEL_GYRO != ACCEL_GYRO:
+            return False
+        self.bus.publish(SensorImu(t_us=t, ax=msg.xacc, ay=msg.yacc, az=msg.zacc,
+                                   gx=msg.xgyro, gy=msg.ygyro, gz=msg.zgyro))
+        self.ticks += 1
+        return True
+
+    def _send_actuators(self, motors, armed: bool) -> None:
+        controls = self._controls
+        n = len(motors)
+        controls[:n] = motors
+        msg = self.mav.hil_actuator_controls_encode(self.now_us, controls, MODE_ARMED if armed else 0, FLAG_LOCKSTEP)
+        self.sock.sendall(msg.pack(self.mav))
+
+    def close(self) -> None:
+        if self.sock:
+            self.sock.close()

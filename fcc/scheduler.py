@@ -1,0 +1,122 @@
+"""Fixed-rate task scheduler modelled on ArduPilot's AP_Scheduler.
+
+The whole timing of the FCC is one table of :class:`Task` rows
+``(name, rate_hz, budget_us, priority)``. The main loop is paced by IMU
+samples: each sample is one *tick* of the loop (``loop_hz``). A task whose
+rate divides the loop rate runs every ``loop_hz / rate_hz`` ticks; tasks due
+in the same tick run in priority order (lower first), as the order of
+AP_Scheduler's table does.
+
+Accounting, per task: runs, overruns (a run took longer than its budget),
+slips (the task was due but ran after the tick's time was already spent, so
+on hardware it would have run late), and the loop's load =
+busy time / loop period. ArduPilot sheds a task that doesn't fit the time
+left in the tick; here the deadline is *virtual* in lockstep (the simulator
+waits for us), so slipped tasks still run and are only counted -- shedding
+would make a run depend on the host's speed and break reproducibility.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from time import perf_counter_ns
+from typing import Callable
+
+
+@dataclass
+class Task:
+    """One row of the task table. ``fn(now_us)`` does the work."""
+
+    name: str
+    fn: Callable[[int], None]
+    rate_hz: float
+    budget_us: int
+    priority: int = 50
+    runs: int = 0
+    overruns: int = 0
+    slips: int = 0
+    busy_ns: int = 0
+    max_ns: int = 0
+    _every: int = 1
+
+    @property
+    def mean_us(self) -> float:
+        return self.busy_ns / self.runs / 1000.0 if self.runs else 0.0
+
+
+class Scheduler:
+    """Runs the task table once per tick; see the module docstring."""
+
+    def __init__(self, tasks: list[Task], loop_hz: float):
+        self.loop_hz = float(loop_hz)
+        self.period_ns = int(1e9 / loop_hz)
+        self.tasks = sorted(tasks, key=lambda t: t.priority)
+        for task in self.tasks:
+            every = loop_hz / task.rate_hz
+            if task.rate_hz > loop_hz or abs(every - round(every)) > 1e-9:
+                raise ValueError(f"task {task.name}: {task.rate_hz} Hz does not divide the {loop_hz} Hz loop")
+            task._every = int(round(every))
+        self.ticks = 0
+        self.long_loops = 0
+        self.busy_ns = 0
+        self._window_busy_ns = 0
+        self._window_ticks = 0
+        self.load = 0.0
+
+    def tick(self, now_us: int) -> None:
+        """Run every task due at this tick (call once per IMU sample)."""
+        tick = self.ticks
+        start = perf_counter_ns()
+        deadline = start + self.period_ns
+        for task in self.tasks:
+            if tick % task._every:
+                continue
+            t0 = perf_counter_ns()
+            if t0 > deadline:
+                task.slips += 1
+            task.fn(now_us)
+            took = perf_counter_ns() - t0
+            task.runs += 1
+            task.busy_ns += took
+            if took > task.max_ns:
+                task.max_ns = took
+            if took > task.budget_us * 1000:
+                task.overruns += 1
+        busy = perf_counter_ns() - start
+        self.busy_ns += busy
+        if busy > 1.2 * self.period_ns:
+            self.long_loops += 1
+        self._update_load(busy)
+        self.ticks = tick + 1
+
+    def _update_load(self, busy_ns: int) -> None:
+        """Load over one-second windows, like AP_Scheduler's 'load' figure."""
+        self._window_busy_ns += busy_ns
+        self._window_ticks += 1
+        if self._window_ticks >= self.loop_hz:
+            self.load = self._window_busy_ns / (self._window_ticks * self.period_ns)
+            self._window_busy_ns = 0
+            self._window_ticks = 0
+
+    @property
+    def overruns(self) -> int:
+        return sum(t.overruns for t in self.tasks)
+
+    @property
+    def slips(self) -> int:
+        return sum(t.slips for t in self.tasks)
+
+    def report(self) -> list[dict]:
+        """Per-task statistics for telemetry and logs."""
+        return [dict(name=t.name, rate_hz=t.rate_hz, budget_us=t.budget_us, priority=t.priority,
+                     runs=t.runs, overruns=t.overruns, slips=t.slips,
+                     mean_us=round(t.mean_us, 2), max_us=round(t.max_ns / 1000.0, 1))
+                for t in self.tasks]
+
+    def table(self) -> str:
+        """The task table and its counters as readable text (ArduPilot's PERF dump)."""
+        lines = [f"{'task':<14}{'Hz':>6}{'budget':>8}{'prio':>5}{'runs':>9}{'over':>6}{'slip':>6}{'mean_us':>9}{'max_us':>8}"]
+        for r in self.report():
+            lines.append(f"{r['name']:<14}{r['rate_hz']:>6g}{r['budget_us']:>8}{r['priority']:>5}{r['runs']:>9}"
+                         f"{r['overruns']:>6}{r['slips']:>6}{r['mean_us']:>9.1f}{r['max_us']:>8.1f}")
+        lines.append(f"load {self.load:.3f}  long loops {self.long_loops}  ticks {self.ticks}")
+        return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""MAVLink services the FCC offers ground stations: routing, commands, telemetry."""

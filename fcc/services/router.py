@@ -1,0 +1,66 @@
+"""Routes ground-station traffic: endpoints in, services' answers out.
+
+One scheduler task: drain every endpoint, hand each message to the service
+registered for its type, send the telemetry streams that are due on each
+endpoint's own clock, turn queued events into STATUSTEXT, and last hold the
+GCS-lockstep barrier when it is due (so a scripted ground station decides on
+the telemetry of this very instant). Messages addressed to another system or
+component are counted and dropped.
+"""
+from __future__ import annotations
+
+from fcc.links.gcs import GcsEndpoint
+from fcc.services.telemetry import statustext
+
+
+class Router:
+    def __init__(self, endpoints: list[GcsEndpoint], bus, sysid: int = 1, compid: int = 1):
+        self.endpoints = endpoints
+        self.bus = bus
+        self.sysid = sysid
+        self.compid = compid
+        self.handlers = {}
+        self.streams = []
+        self.unhandled = 0
+
+    def register(self, msg_type: str, handler) -> None:
+        """``handler(msg, endpoint)`` for every message of ``msg_type``."""
+        self.handlers[msg_type] = handler
+
+    def add_streams(self, streams) -> None:
+        self.streams.extend(streams)
+
+    def update(self, now_us: int) -> None:
+        for ep in self.endpoints:
+            for msg in ep.poll():
+                self.dispatch(msg, ep)
+        for ep in self.endpoints:
+            for stream in self.streams:
+                stream.send_if_due(ep)
+        for severity, text in self.bus.drain_events():
+            self.broadcast_text(severity, text)
+        for ep in self.endpoints:
+            if ep.sync_due(now_us):
+                ep.sync(now_us, self.dispatch)
+
+    def dispatch(self, msg, ep: GcsEndpoint) -> None:
+        if not self._addressed_to_us(msg):
+            ep.stats.foreign_target += 1
+            return
+        handler = self.handlers.get(msg.get_type())
+        if handler is None:
+            self.unhandled += 1
+            return
+        handler(msg, ep)
+
+    def _addressed_to_us(self, msg) -> bool:
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        return system in (0, self.sysid) and component in (0, self.compid)
+
+    def broadcast(self, msg) -> None:
+        for ep in self.endpoints:
+            ep.send(msg)
+
+    def broadcast_text(self, severity: int, text: str) -> None:
+        self.broadcast(statustext(severity, text))

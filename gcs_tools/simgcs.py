@@ -1,0 +1,148 @@
+"""A scripted ground station that lives on the simulated clock.
+
+``sitl fly`` and the tests drive the FCC with it. It listens where MAVSDK
+would (UDP 14540 + instance) and holds the FCC in *GCS lockstep* (see
+fcc/links/gcs.py): the FCC stops at each TIMESYNC request until we answer,
+so everything we send in reaction to what we saw at sim time T is applied
+at T. Scripts read as plain sequential code::
+
+    gcs.wait_heartbeat()
+    gcs.command(MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    gcs.wait(lambda: gcs.armed, timeout_s=5)
+
+``wait`` evaluates its condition only at barrier instants, on the telemetry
+received up to them, and times out in *simulated* seconds -- which is what
+makes scripted runs reproducible. A wall-clock guard catches a dead FCC.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from fcc import modes  # noqa: E402
+
+API_PORT = 14540
+WALL_GUARD_S = 60.0
+
+
+class GcsTimeout(RuntimeError):
+    """A wait ran out of simulated (or wall-clock guard) time."""
+
+
+class SimClockGcs:
+    def __init__(self, instance: int = 0, sysid: int = 255, compid: int = 190):
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{API_PORT + instance}",
+                                               source_system=sysid, source_component=compid)
+        self.mav = self.conn.mav
+        self.sim_ns = 0
+        self.latest = {}
+        self.statustexts = []
+        self.acks = []
+        self.reached = []
+        self._pending_sync = None
+        self._next_heartbeat_ns = 0
+
+    # -- clock and state --
+
+    @property
+    def sim_s(self) -> float:
+        return self.sim_ns / 1e9
+
+    @property
+    def armed(self) -> bool:
+        hb = self.latest.get("HEARTBEAT")
+        return bool(hb and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def mode(self) -> tuple[int, int] | None:
+        hb = self.latest.get("HEARTBEAT")
+        return modes.decode(hb.custom_mode) if hb else None
+
+    @property
+    def landed_state(self) -> int:
+        ext = self.latest.get("EXTENDED_SYS_STATE")
+        return ext.landed_state if ext else 0
+
+    # -- sending --
+
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+
+    def command(self, command: int, *params: float, target=(1, 1)) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.mav.command_long_send(target[0], target[1], command, 0, *p)
+
+    def command_ack(self, command: int, timeout_s: float = 3.0) -> int:
+        """Send-and-wait helpers use this: the result of the next ACK for ``command``."""
+        start = len(self.acks)
+        self.wait(lambda: any(a.command == command for a in self.acks[start:]), timeout_s,
+                  what=f"COMMAND_ACK for {command}")
+        return next(a.result for a in self.acks[start:] if a.command == command)
+
+    def command_ok(self, command: int, *params: float, timeout_s: float = 3.0) -> int:
+        self.command(command, *params)
+        return self.command_ack(command, timeout_s)
+
+    # -- waiting --
+
+    def wait(self, condition, timeout_s: float, what: str = "condition") -> None:
+        """Run the FCC until ``condition()`` holds at a barrier instant."""
+        deadline_ns = self.sim_ns + int(timeout_s * 1e9)
+        while True:
+            if self._pending_sync is not None:
+                if condition():
+                    return
+                if self.sim_ns > deadline_ns:
+                    raise GcsTimeout(f"{what}: not met within {timeout_s:g} s sim time (t={self.sim_s:.2f} s)")
+                self._release()
+            self._receive_until_barrier(what)
+
+    def wait_heartbeat(self, timeout_s: float = 30.0) -> None:
+        self.wait(lambda: "HEARTBEAT" in self.latest, timeout_s, "vehicle heartbeat")
+
+    def hold(self, seconds: float) -> None:
+        """Let ``seconds`` of sim time pass."""
+        end = self.sim_ns + int(seconds * 1e9)
+        self.wait(lambda: self.sim_ns >= end, seconds + 1.0, "hold")
+
+    def _release(self) -> None:
+        if self.sim_ns >= self._next_heartbeat_ns:
+            self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._next_heartbeat_ns = self.sim_ns + 1_000_000_000
+        self.mav.timesync_send(self.sim_ns or 1, self._pending_sync)
+        self._pending_sync = None
+
+    def _receive_until_barrier(self, what: str) -> None:
+        guard = time.monotonic() + WALL_GUARD_S
+        while self._pending_sync is None:
+            msg = self.conn.recv_match(blocking=True, timeout=1.0)
+            if msg is None:
+                if time.monotonic() > guard:
+                    raise GcsTimeout(f"{what}: FCC silent for {WALL_GUARD_S:g} s wall time")
+                continue
+            self._absorb(msg)
+
+    def _absorb(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "TIMESYNC":
+            if msg.tc1 == 0:
+                self.sim_ns = max(self.sim_ns, msg.ts1)
+                self._pending_sync = msg.ts1
+            return
+        self.latest[kind] = msg
+        if kind == "STATUSTEXT":
+            self.statustexts.append((self.sim_s, msg.severity, msg.text))
+        elif kind == "COMMAND_ACK":
+            self.acks.append(msg)
+        elif kind == "MISSION_ITEM_REACHED":
+            self.reached.append((self.sim_s, msg.seq))
+
+    def close(self) -> None:
+        """Release a pending barrier and stop listening."""
+        if self._pending_sync is not None:
+            self._release()
+        self.conn.close()

@@ -1,0 +1,70 @@
+"""``python -m sim_bridge``: run the physics process on its own.
+
+Listens on TCP 4560 + instance for one autopilot (ours or PX4), runs in
+lockstep with it and exits when it disconnects.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from sim_bridge.server import SimServer
+from sim_bridge.simulation import Simulation
+
+
+def parse_speed(text: str) -> float:
+    """'max' (free-running) -> 0, otherwise a positive real-time factor."""
+    if text == "max":
+        return 0.0
+    value = float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError("speed must be > 0 or 'max'")
+    return value
+
+
+def _json_dict(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError("expected a JSON object")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m sim_bridge", description=__doc__.splitlines()[0])
+    ap.add_argument("--vehicle", default="quad_x", help="vehicle name in sim_bridge/vehicles or a .toml path")
+    ap.add_argument("--instance", type=int, default=0, help="shifts the TCP port: 4560 + instance")
+    ap.add_argument("--speed", type=parse_speed, default=1.0, help="real-time factor, or 'max' to run free")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rate", type=float, default=250.0, help="physics/IMU rate in Hz")
+    ap.add_argument("--env", type=_json_dict, default={}, help="environment config as JSON (wind, gust, turbulence)")
+    ap.add_argument("--sensors", type=_json_dict, default={}, help="sensor config as JSON (noise, rates)")
+    ap.add_argument("--truth-log", help="write ground truth to this .npz when the run ends")
+    ap.add_argument("--max-sim-s", type=float, default=float("inf"), help="stop after this much sim time")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate)
+    except (ValueError, OSError) as exc:
+        print(f"sim_bridge: {exc}", file=sys.stderr)
+        return 2
+    server = SimServer(sim, instance=args.instance, speed=args.speed, truth_log=args.truth_log,
+                       max_sim_s=args.max_sim_s)
+    srv = server.listen()
+    print(f"sim_bridge: {sim.vehicle.name} listening on tcp:{server.host}:{server.port}", flush=True)
+    try:
+        server.serve(srv)
+    except KeyboardInterrupt:
+        pass
+    print(f"sim_bridge: stopped after {server.steps} steps ({sim.time_usec / 1e6:.1f} s sim)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

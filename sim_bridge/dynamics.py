@@ -1,0 +1,274 @@
+"""Six-degree-of-freedom multirotor rigid body with first-order motors and ground contact.
+
+Frames and state: NED world (z down, ground plane z = 0, the CG rests at z = 0),
+FRD body; ``p`` position and ``v`` velocity in NED (m, m/s), ``q = (w, x, y, z)``
+the unit quaternion rotating body vectors into NED, ``omega = (p, q, r)`` the
+body rate (rad/s), ``w`` the normalised rotor speeds in [0, 1].
+
+Motors (per rotor i, command u_i clamped to [0, 1], NaN -> 0)::
+
+    dw_i/dt = (u_i - w_i) / tau,   tau = tau_up if u_i > w_i else tau_down
+    T_i = T_max * w_i^2,           Q_i = k_m * T_i * spin_i   (spin +1 CCW, -1 CW)
+
+The command is held over the step (zero-order hold), so the lag is integrated
+*exactly*: ``w(t) = u + (w0 - u) * exp(-t/tau)``; the solution never crosses u, so
+the up/down choice is fixed for the whole step. The rotor speeds only drive the
+rigid body (one-way coupling), so the RK4 stages use the exact rotor speeds at
+t, t + dt/2 and t + dt.
+
+Rigid body (seed 004 Eq. 1-4 for the forces; Euler's equation for the rotation)::
+
+    dv/dt = R(q) [0, 0, -sum T_i]/m + [0, 0, g] + a_drag
+    a_drag = -R_psi diag(C_lon, C_lat, C_down) R_psi^T (v - v_wind)
+    dq/dt = q * (0, omega) / 2
+    I domega/dt = tau - c omega - omega x (I omega)
+    tau = sum r_i x [0, 0, -T_i] + [0, 0, sum Q_i]  = (sum -y_i T_i, sum x_i T_i, sum Q_i)
+
+R_psi is the rotation by yaw only (the seed's lon/lat/down frame); with
+C_lon = C_lat the horizontal drag is simply -C_lon * v_air. Seed 004 applies the
+vertical drag to the inertial vertical velocity, assuming no vertical wind
+(assumption d); here it acts on the vertical air velocity, which is the same
+thing in that case and stays physical when a gust has a vertical part.
+
+Integration: one classical RK4 step per call (dt = 1/250 s in the simulation),
+quaternion renormalised after it. Accuracy against dt/8 is measured in
+tests/test_sim_dynamics.py and docs/sim_bridge.md.
+
+Ground contact: while resting (z = 0) and the free vertical acceleration
+points down, the vehicle stays at z = 0 with v_down = 0; roll and pitch decay
+to level with ``level_tau`` (the landing gear), body rates are zero (yaw angle
+kept), and horizontal motion sees Coulomb friction ``mu * N`` plus viscous
+friction, stepped semi-implicitly so that a vehicle at rest stays at rest. It
+lifts off as soon as the thrust's upward acceleration exceeds gravity. A
+flight step that ends below the ground is clamped to z = 0 (no tunnelling)
+and recorded in ``touchdowns`` with its vertical speed.
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+from sim_bridge.vehicle import VehicleDef
+
+G = 9.80665
+Touchdown = namedtuple("Touchdown", "time_s v_down")
+LEVEL_SNAP_RAD = 1e-7   # roll/pitch below this are set to exactly 0 while resting
+
+
+def ned_to_body(q, x: float, y: float, z: float):
+    """R(q)^T [x, y, z]: a NED vector expressed in body axes."""
+    qw, qx, qy, qz = q
+    return ((1 - 2 * (qy * qy + qz * qz)) * x + 2 * (qx * qy + qw * qz) * y + 2 * (qx * qz - qw * qy) * z,
+            2 * (qx * qy - qw * qz) * x + (1 - 2 * (qx * qx + qz * qz)) * y + 2 * (qy * qz + qw * qx) * z,
+            2 * (qx * qz + qw * qy) * x + 2 * (qy * qz - qw * qx) * y + (1 - 2 * (qx * qx + qy * qy)) * z)
+
+
+def quat_to_euler(q):
+    """(roll, pitch, yaw) in rad, ZYX (yaw-pitch-roll) convention."""
+    qw, qx, qy, qz = q
+    sp = 2 * (qw * qy - qz * qx)
+    return (math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)),
+            math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp)),
+            math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
+
+
+def quat_from_euler(roll: float, pitch: float, yaw: float):
+    """Quaternion (w, x, y, z) of ZYX Euler angles (rad)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def _axpy(s, k, h):
+    return [a + h * b for a, b in zip(s, k)]
+
+
+class Multirotor:
+    """Rigid-body multirotor of a :class:`VehicleDef`; call :meth:`step` once per physics tick."""
+
+    def __init__(self, vdef: VehicleDef):
+        self.vehicle = vdef
+        ixx, iyy, izz = vdef.inertia
+        c = vdef.rot_damping
+        # Euler's equation per axis: domega_x = tau_x/Ixx - c/Ixx*p - (Izz-Iyy)/Ixx*q*r, etc.
+        self._rot = (1 / ixx, 1 / iyy, 1 / izz, c / ixx, c / iyy, c / izz,
+                     (izz - iyy) / ixx, (ixx - izz) / iyy, (iyy - ixx) / izz)
+        tm, km = vdef.max_thrust, vdef.moment_constant
+        # Per rotor: (thrust, roll torque, pitch torque, yaw torque) per unit w^2.
+        self._coef = tuple((tm, -r.position[1] * tm, r.position[0] * tm, km * r.spin * tm)
+                           for r in vdef.rotors)
+        self._drag = (vdef.drag[1], vdef.drag[0] - vdef.drag[1], vdef.drag[2])
+        self._lag_dt = None
+        self.touchdowns: list[Touchdown] = []
+        self.t = 0.0
+        self.set_mass(vdef.mass)
+        self.reset()
+
+    def set_mass(self, mass: float) -> None:
+        """Change the mass (e.g. a gripped payload); inertia is kept."""
+        if not mass > 0:
+            raise ValueError(f"mass must be > 0, got {mass!r}")
+        self.mass = float(mass)
+        self._m_inv = 1.0 / self.mass
+
+    def reset(self, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
+              omega=(0.0, 0.0, 0.0), rotor_speed: float = 0.0) -> None:
+        """Set the state (only this way: it refreshes the cached thrust); z >= 0 means on the ground at z = 0."""
+        n = math.sqrt(sum(c * c for c in q))
+        self.q = tuple(c / n for c in q)
+        self.p, self.v = tuple(map(float, position)), tuple(map(float, velocity))
+        self.omega = tuple(map(float, omega))
+        self.on_ground = self.p[2] >= 0.0
+        if self.on_ground:
+            self.p, self.v = (self.p[0], self.p[1], 0.0), (self.v[0], self.v[1], 0.0)
+        self.w = [float(rotor_speed)] * self.vehicle.n_motors
+        self._wrench0 = self._wrench(self.w)
+        self.accel_ned = (0.0, 0.0, 0.0) if self.on_ground else self._lin_accel(
+            *self.v, *self.q, self._wrench0[0], (0.0, 0.0, 0.0))
+
+    # -- public per-tick interface -------------------------------------------------
+
+    def step(self, dt: float, motor_cmds, wind_ned) -> None:
+        """Advance by ``dt`` with motor commands (first n_motors used) held constant, in the given wind."""
+        w_mid, w_end = self._spin_motors(dt, motor_cmds)
+        wr_mid, wr_end = self._wrench(w_mid), self._wrench(w_end)
+        self.t += dt
+        if self.on_ground and self._lin_accel(*self.v, *self.q, wr_end[0], wind_ned)[2] >= 0.0:
+            self._rest(dt, wr_end[0], wind_ned)
+        else:
+            self._fly(dt, self._wrench0, wr_mid, wr_end, wind_ned)
+        self._wrench0 = wr_end
+
+    def specific_force_body(self):
+        """What an ideal accelerometer reads: R^T (a - g), m/s^2 FRD; (0, 0, -g) at rest, level."""
+        an, ae, ad = self.accel_ned
+        return ned_to_body(self.q, an, ae, ad - G)
+
+    def euler(self):
+        """(roll, pitch, yaw) in rad."""
+        return quat_to_euler(self.q)
+
+    # -- model -----------------------------------------------------------------------
+
+    def _spin_motors(self, dt, cmds):
+        """Exact first-order lag over dt; returns rotor speeds at dt/2 and dt, updates self.w."""
+        if dt != self._lag_dt:
+            veh = self.vehicle
+            self._lag_dt = dt
+            self._lag = (math.exp(-0.5 * dt / veh.tau_up), math.exp(-dt / veh.tau_up),
+                         math.exp(-0.5 * dt / veh.tau_down), math.exp(-dt / veh.tau_down))
+        up_half, up_full, down_half, down_full = self._lag
+        w_mid = []
+        w_end = []
+        for u, w in zip(cmds, self.w):
+            u = 0.0 if not u > 0.0 else (1.0 if u > 1.0 else u)   # NaN -> 0
+            d = w - u
+            if u > w:
+                w_mid.append(u + d * up_half)
+                w_end.append(u + d * up_full)
+            else:
+                w_mid.append(u + d * down_half)
+                w_end.append(u + d * down_full)
+        self.w = w_end
+        return w_mid, w_end
+
+    def _wrench(self, ws):
+        """(total thrust N, roll, pitch, yaw torque N m) for rotor speeds ``ws``."""
+        t = x = y = z = 0.0
+        for (ct, cx, cy, cz), w in zip(self._coef, ws):
+            f = w * w
+            t += ct * f
+            x += cx * f
+            y += cy * f
+            z += cz * f
+        return t, x, y, z
+
+    def _lin_accel(self, vn, ve, vd, qw, qx, qy, qz, thrust, wind):
+        """NED acceleration: thrust along body -z, gravity, seed-004 linear drag on air velocity."""
+        c_lat, c_diff, c_down = self._drag
+        an, ae, ad = vn - wind[0], ve - wind[1], vd - wind[2]
+        a = -thrust * self._m_inv
+        dn = -c_lat * an
+        de = -c_lat * ae
+        if c_diff:   # C_lon != C_lat: extra drag along the heading (lon) axis
+            hx, hy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz)
+            norm = math.hypot(hx, hy) or 1.0
+            hx /= norm
+            hy /= norm
+            lon = c_diff * (hx * an + hy * ae)
+            dn -= lon * hx
+            de -= lon * hy
+        return (a * 2 * (qx * qz + qw * qy) + dn,
+                a * 2 * (qy * qz - qw * qx) + de,
+                a * (1 - 2 * (qx * qx + qy * qy)) + G - c_down * ad)
+
+    def _deriv(self, s, wrench, wind):
+        """Time derivative of (v, q, omega) for the 10-state ``s``."""
+        vn, ve, vd, qw, qx, qy, qz, p, q, r = s
+        thrust, tx, ty, tz = wrench
+        ixi, iyi, izi, cx, cy, cz, kx, ky, kz = self._rot
+        an, ae, ad = self._lin_accel(vn, ve, vd, qw, qx, qy, qz, thrust, wind)
+        return (an, ae, ad,
+                -0.5 * (qx * p + qy * q + qz * r), 0.5 * (qw * p + qy * r - qz * q),
+                0.5 * (qw * q + qz * p - qx * r), 0.5 * (qw * r + qx * q - qy * p),
+                tx * ixi - cx * p - kx * q * r, ty * iyi - cy * q - ky * r * p,
+                tz * izi - cz * r - kz * p * q)
+
+    def _fly(self, h, wr0, wr_mid, wr_end, wind):
+        """One RK4 step of (p, v, q, omega); p uses p += h v0 + h^2/6 (k1v + k2v + k3v)."""
+        s = (*self.v, *self.q, *self.omega)
+        k1 = self._deriv(s, wr0, wind)
+        k2 = self._deriv(_axpy(s, k1, 0.5 * h), wr_mid, wind)
+        k3 = self._deriv(_axpy(s, k2, 0.5 * h), wr_mid, wind)
+        k4 = self._deriv(_axpy(s, k3, h), wr_end, wind)
+        h6 = h / 6.0
+        vn, ve, vd, qw, qx, qy, qz, p, q, r = [a + h6 * (b + 2.0 * (c + d) + e)
+                                               for a, b, c, d, e in zip(s, k1, k2, k3, k4)]
+        hh6 = h * h6
+        pn, pe, pd = self.p
+        v0n, v0e, v0d = self.v
+        pn += h * v0n + hh6 * (k1[0] + k2[0] + k3[0])
+        pe += h * v0e + hh6 * (k1[1] + k2[1] + k3[1])
+        pd += h * v0d + hh6 * (k1[2] + k2[2] + k3[2])
+        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        self.q = (qw * n, qx * n, qy * n, qz * n)
+        self.omega = (p, q, r)
+        self.accel_ned = self._lin_accel(vn, ve, vd, *self.q, wr_end[0], wind)
+        was_resting, self.on_ground = self.on_ground, pd >= 0.0
+        if self.on_ground:   # contact: clamp; a lift-off attempt that sank back is no touchdown
+            if not was_resting:
+                self.touchdowns.append(Touchdown(self.t, vd))
+            pd = vd = 0.0
+            self.omega = (0.0, 0.0, 0.0)
+            self.accel_ned = (self.accel_ned[0], self.accel_ned[1], 0.0)
+        self.p = (pn, pe, pd)
+        self.v = (vn, ve, vd)
+
+    def _rest(self, dt, thrust, wind):
+        """Resting on the ground: friction-limited horizontal motion, gear levels roll/pitch."""
+        vn0, ve0, _ = self.v
+        an, ae, normal = self._lin_accel(vn0, ve0, 0.0, *self.q, thrust, wind)
+        veh = self.vehicle
+        vn, ve = vn0 + an * dt, ve0 + ae * dt
+        speed = math.hypot(vn, ve)
+        stop = veh.friction_mu * normal * dt
+        k = 0.0 if speed <= stop else (1.0 - stop / speed) / (1.0 + veh.friction_viscous * dt)
+        vn *= k
+        ve *= k
+        self.v = (vn, ve, 0.0)
+        self.p = (self.p[0] + vn * dt, self.p[1] + ve * dt, 0.0)
+        self.accel_ned = ((vn - vn0) / dt, (ve - ve0) / dt, 0.0)
+        self.omega = (0.0, 0.0, 0.0)
+        if self.q[1] or self.q[2]:
+            self.q = self._levelled(dt)
+
+    def _levelled(self, dt):
+        """Attitude after the landing gear has pulled roll and pitch towards 0 for dt."""
+        roll, pitch, yaw = quat_to_euler(self.q)
+        k = math.exp(-dt / self.vehicle.level_tau)
+        roll, pitch = roll * k, pitch * k
+        if abs(roll) < LEVEL_SNAP_RAD and abs(pitch) < LEVEL_SNAP_RAD:
+            roll = pitch = 0.0
+        return quat_from_euler(roll, pitch, yaw)

@@ -1,0 +1,159 @@
+"""The PX4 simulator MAVLink API over TCP, in lockstep, with pacing.
+
+Protocol (PX4-Autopilot ``simulator_mavlink``): the simulator listens on TCP
+4560 + instance and the autopilot connects. Each step the simulator sends
+HIL_GPS (when a fix is due), HIL_STATE_QUATERNION (ground truth, at the rate
+the autopilot asked with SET_MESSAGE_INTERVAL; off until asked) and HIL_SENSOR
+-- always last, because the IMU sample is what clocks the autopilot's loop,
+so everything of the same instant is already in its buffer. The autopilot
+answers with HIL_ACTUATOR_CONTROLS and only then does the simulator step:
+lockstep. Every actuator message steps it, lockstep flag or not (a
+non-lockstep autopilot then simply runs at the simulator's pace).
+
+Pacing: ``speed`` > 0 holds sim time = speed x wall time by sleeping;
+``speed`` = 0 runs free. When the autopilot disconnects the server returns
+cleanly (after writing the truth log, if asked for one).
+"""
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from sim_bridge.simulation import Simulation  # noqa: E402
+from sim_bridge.truth_log import TruthLog  # noqa: E402
+
+BASE_PORT = 4560
+HIL_STATE_QUATERNION = 115
+
+
+class _Sink:
+    """pymavlink wants a file to write to; we send packed bytes ourselves."""
+
+    def write(self, data):
+        pass
+
+
+class SimServer:
+    """One simulator instance serving one autopilot connection."""
+
+    def __init__(self, sim: Simulation, instance: int = 0, speed: float = 0.0,
+                 host: str = "127.0.0.1", truth_log: str | None = None,
+                 truth_rate_hz: float = 50.0, max_sim_s: float = math.inf):
+        self.sim = sim
+        self.port = BASE_PORT + instance
+        self.host = host
+        self.speed = speed
+        self.max_sim_s = max_sim_s
+        self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=51)
+        self.parser = mavlink.MAVLink(_Sink())
+        self.parser.robust_parsing = True
+        self.truth_interval_us = 0
+        self._next_truth_us = 0
+        self.log = TruthLog(truth_log, sim, truth_rate_hz) if truth_log else None
+        self.steps = 0
+        self.bad_frames = 0
+
+    def listen(self) -> socket.socket:
+        srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        srv.bind((self.host, self.port))
+        srv.listen(1)
+        return srv
+
+    def serve(self, srv: socket.socket) -> None:
+        """Accept one autopilot and run lockstep until it disconnects."""
+        conn, _ = srv.accept()
+        srv.close()
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        try:
+            self._run(conn)
+        finally:
+            conn.close()
+            if self.log:
+                self.log.write()
+
+    def _run(self, conn: socket.socket) -> None:
+        sim = self.sim
+        wall0 = time.monotonic()
+        conn.sendall(self._outgoing())
+        max_us = self.max_sim_s * 1e6
+        while sim.time_usec < max_us:
+            controls = self._wait_actuators(conn)
+            if controls is None:
+                return
+            sim.step(controls)
+            self.steps += 1
+            if self.log:
+                self.log.record()
+            if self.speed > 0:
+                lag = sim.time_usec / 1e6 / self.speed - (time.monotonic() - wall0)
+                if lag > 0:
+                    time.sleep(lag)
+            conn.sendall(self._outgoing())
+
+    def _wait_actuators(self, conn: socket.socket):
+        """Block until HIL_ACTUATOR_CONTROLS arrives; None when the link closes."""
+        while True:
+            try:
+                data = conn.recv(4096)
+            except ConnectionError:
+                return None
+            if not data:
+                return None
+            controls = None
+            for msg in self._parse(data):
+                mid = msg.get_msgId()
+                if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                    controls = msg.controls
+                elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+                    self._command(msg)
+            if controls is not None:
+                return controls
+
+    def _parse(self, data: bytes):
+        try:
+            return self.parser.parse_buffer(data) or ()
+        except mavlink.MAVError:
+            self.bad_frames += 1
+            return ()
+
+    def _command(self, msg) -> None:
+        """SET_MESSAGE_INTERVAL (as COMMAND_LONG 511) for the ground-truth stream."""
+        if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and int(msg.param1) == HIL_STATE_QUATERNION:
+            self.truth_interval_us = max(0, int(msg.param2))
+            self._next_truth_us = self.sim.time_usec
+
+    def _outgoing(self) -> bytes:
+        """Everything for the current instant, HIL_SENSOR last."""
+        sim, mav = self.sim, self.mav
+        out = []
+        gps = sim.gps_sample()
+        if gps is not None:
+            out.append(mav.hil_gps_encode(
+                gps.time_usec, gps.fix_type, gps.lat, gps.lon, gps.alt, gps.eph, gps.epv,
+                gps.vel, gps.vn, gps.ve, gps.vd, gps.cog, gps.satellites_visible).pack(mav))
+        if self.truth_interval_us and sim.time_usec >= self._next_truth_us:
+            self._next_truth_us += self.truth_interval_us
+            out.append(self._truth_msg().pack(mav))
+        s = sim.sensor_sample()
+        out.append(mav.hil_sensor_encode(
+            s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
+            s.xmag, s.ymag, s.zmag, s.abs_pressure, 0.0, s.pressure_alt, s.temperature,
+            s.fields_updated, 0).pack(mav))
+        return b"".join(out)
+
+    def _truth_msg(self):
+        t = self.sim.truth()
+        vn, ve, vd = t.vel_ned
+        an, ae, ad = t.accel_ned
+        return self.mav.hil_state_quaternion_encode(
+            t.time_usec, list(t.q), t.p, t.q_rate, t.r,
+            int(round(t.lat_deg * 1e7)), int(round(t.lon_deg * 1e7)), int(round(t.alt_m * 1000)),
+            int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)),
+            int(round(t.airspeed * 100)), int(round(t.airspeed * 100)),
+            int(round(an / 9.80665 * 1000)), int(round(ae / 9.80665 * 1000)), int(round(ad / 9.80665 * 1000)))

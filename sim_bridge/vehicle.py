@@ -1,0 +1,192 @@
+"""Vehicle definitions: the physical constants of one multirotor, read from TOML.
+
+A definition lives in ``sim_bridge/vehicles/<name>.toml`` (or any path) and is
+pure data; every number in those files carries a comment with its source.
+Layout (all keys required, SI units, FRD body axes, metres)::
+
+    name = "quad_x"
+    mav_type = 2                    # MAV_TYPE sent in HEARTBEAT by the FCC side
+    mass_kg = 1.5
+    inertia_kg_m2 = [Ixx, Iyy, Izz] # principal axes = body axes (X frames are symmetric)
+
+    [motor]                         # identical motors
+    max_thrust_n = 7.07             # thrust at w = 1;  T = max_thrust_n * w^2
+    moment_constant_m = 0.06        # yaw reaction torque = k_m * T * spin
+    tau_up_s = 0.0125               # rotor-speed lag when accelerating
+    tau_down_s = 0.025              # ... when decelerating
+
+    [[rotor]]                       # one table per motor, in output order
+    position_m = [x, y, z]
+    spin = "ccw"                    # seen from above; ccw -> reaction torque about +z (nose right)
+
+    [drag]                          # seed 004 Eq. 2-4, accelerations per unit air velocity
+    c_lon = 0.2313
+    c_lat = 0.2313
+    c_down = 0.1166
+    rot_damping_nms = 0.002         # torque = -rot_damping_nms * omega
+
+    [ground]
+    friction_mu = 0.5               # Coulomb coefficient of the landing gear
+    friction_viscous_per_s = 1.0    # viscous part, deceleration per unit speed
+    level_tau_s = 0.05              # time constant with which the gear levels roll/pitch
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+VEHICLES_DIR = Path(__file__).with_name("vehicles")
+SPIN = {"ccw": 1, "cw": -1}
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """One rotor: position in FRD body axes (m) and spin sign (+1 CCW, -1 CW seen from above)."""
+
+    position: tuple[float, float, float]
+    spin: int
+
+
+@dataclass(frozen=True)
+class VehicleDef:
+    """Physical constants of one multirotor (see the module docstring for meanings)."""
+
+    name: str
+    mav_type: int
+    mass: float
+    inertia: tuple[float, float, float]
+    rotors: tuple[Rotor, ...]
+    max_thrust: float
+    moment_constant: float
+    tau_up: float
+    tau_down: float
+    drag: tuple[float, float, float]
+    rot_damping: float
+    friction_mu: float
+    friction_viscous: float
+    level_tau: float
+
+    @property
+    def n_motors(self) -> int:
+        return len(self.rotors)
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """Total maximum thrust over weight (g = 9.80665 m/s^2)."""
+        return self.n_motors * self.max_thrust / (self.mass * 9.80665)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+class _Table:
+    """Typed, checked access to one TOML table; errors name the file and field."""
+
+    def __init__(self, data: dict, where: str, path: Path):
+        self.data, self.where, self.path = data, where, path
+        self.used: set[str] = set()
+
+    def fail(self, key: str, why: str):
+        raise ValueError(f"{self.path}: {self.where}{key}: {why}")
+
+    def get(self, key: str):
+        if key not in self.data:
+            self.fail(key, "missing")
+        self.used.add(key)
+        return self.data[key]
+
+    def number(self, key: str, positive: bool = True) -> float:
+        """A number > 0 (``positive``) or >= 0."""
+        value = self.get(key)
+        if not _is_number(value):
+            self.fail(key, f"expected a finite number, got {value!r}")
+        if value < 0 or (positive and value == 0):
+            self.fail(key, f"{value!r} must be {'> 0' if positive else '>= 0'}")
+        return float(value)
+
+    def vector(self, key: str, n: int = 3, positive: bool = False) -> tuple[float, ...]:
+        value = self.get(key)
+        ok = isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)
+        if not ok or (positive and min(value) <= 0):
+            self.fail(key, f"expected {n} {'positive ' if positive else ''}numbers, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def table(self, key: str) -> "_Table":
+        value = self.get(key)
+        if not isinstance(value, dict):
+            self.fail(key, "expected a table")
+        return _Table(value, f"[{key}] ", self.path)
+
+    def done(self):
+        extra = sorted(set(self.data) - self.used)
+        if extra:
+            self.fail(extra[0], "unknown field")
+
+
+def _rotor(raw, index: int, path: Path) -> Rotor:
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: [[rotor]] {index + 1}: expected a table")
+    t = _Table(raw, f"[[rotor]] {index + 1} ", path)
+    position = t.vector("position_m")
+    spin = t.get("spin")
+    if spin not in SPIN:
+        t.fail("spin", f"expected 'ccw' or 'cw', got {spin!r}")
+    t.done()
+    return Rotor(position, SPIN[spin])
+
+
+def parse_vehicle(data: dict, path: Path) -> VehicleDef:
+    """Build a VehicleDef from parsed TOML; ValueError names ``path`` and the bad field."""
+    top = _Table(data, "", path)
+    motor, drag, ground = top.table("motor"), top.table("drag"), top.table("ground")
+    rotors_raw = top.get("rotor")
+    if not isinstance(rotors_raw, list) or not rotors_raw:
+        top.fail("rotor", "expected one or more [[rotor]] tables")
+    name = top.get("name")
+    if not isinstance(name, str):
+        top.fail("name", f"expected a string, got {name!r}")
+    mav_type = top.get("mav_type")
+    if isinstance(mav_type, bool) or not isinstance(mav_type, int):
+        top.fail("mav_type", f"expected an integer MAV_TYPE, got {mav_type!r}")
+    vdef = VehicleDef(
+        name=name,
+        mav_type=mav_type,
+        mass=top.number("mass_kg"),
+        inertia=top.vector("inertia_kg_m2", positive=True),
+        rotors=tuple(_rotor(r, i, path) for i, r in enumerate(rotors_raw)),
+        max_thrust=motor.number("max_thrust_n"),
+        moment_constant=motor.number("moment_constant_m", positive=False),
+        tau_up=motor.number("tau_up_s"),
+        tau_down=motor.number("tau_down_s"),
+        drag=(drag.number("c_lon", positive=False), drag.number("c_lat", positive=False),
+              drag.number("c_down", positive=False)),
+        rot_damping=drag.number("rot_damping_nms", positive=False),
+        friction_mu=ground.number("friction_mu", positive=False),
+        friction_viscous=ground.number("friction_viscous_per_s", positive=False),
+        level_tau=ground.number("level_tau_s"),
+    )
+    for t in (top, motor, drag, ground):
+        t.done()
+    return vdef
+
+
+def vehicle_path(name_or_path: str | Path) -> Path:
+    """``quad_x`` -> ``sim_bridge/vehicles/quad_x.toml``; anything with a suffix or a slash is a path."""
+    p = Path(name_or_path)
+    return p if p.suffix or len(p.parts) > 1 else VEHICLES_DIR / f"{p}.toml"
+
+
+def load_vehicle(name_or_path: str | Path) -> VehicleDef:
+    """Load a vehicle by name (``sim_bridge/vehicles/<name>.toml``) or from a TOML path."""
+    path = vehicle_path(name_or_path)
+    if not path.is_file():
+        known = ", ".join(sorted(f.stem for f in VEHICLES_DIR.glob("*.toml")))
+        raise ValueError(f"{path}: no such vehicle file (known vehicles: {known})")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    return parse_vehicle(data, path)

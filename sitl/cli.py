@@ -1,0 +1,100 @@
+"""``sitl``: the launcher.
+
+    sitl run  [--speed 1|N|max] [--vehicle quad_x|x8] [--instance N]
+        start sim_bridge + fcc in lockstep and leave them up for ground stations
+    sitl fly  [--takeoff-alt 10] [--hover 20] [--json]
+        start both free-running, fly a scripted take-off/hover/land on the sim
+        clock, stop both, print a summary (non-zero exit when the flight failed)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from sim_bridge.__main__ import parse_speed
+from sitl.flight import HoverPlan, run_flight
+from sitl.processes import SitlConfig, SitlProcesses
+from sitl.summary import format_summary
+
+
+def _gust(text: str) -> dict:
+    try:
+        n, e, d, length, start = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError("gust is N,E,D,LENGTH_M,START_S (m/s, m/s, m/s, m, s)") from None
+    return {"amplitude": [n, e, d], "length_m": length, "start_s": start}
+
+
+def _common(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--vehicle", default="quad_x", help="quad_x (Iris-like) or x8 (seed-004 octorotor)")
+    ap.add_argument("--instance", type=int, default=0, help="shifts every port by N")
+    ap.add_argument("--seed", type=int, default=0, help="seed of every noise source")
+    ap.add_argument("--wind-speed", type=float, default=0.0, help="steady wind (m/s)")
+    ap.add_argument("--wind-dir", type=float, default=0.0, help="direction the wind blows from (deg)")
+    ap.add_argument("--gust", type=_gust, help="1-cosine gust N,E,D,LENGTH_M,START_S")
+    ap.add_argument("--turbulence", type=float, default=0.0, help="Dryden turbulence, wind at 20 ft (m/s)")
+    ap.add_argument("--no-noise", action="store_true", help="ideal sensors")
+    ap.add_argument("--run-dir", default=None, help="folder for logs (default runs/<command>-<instance>)")
+    ap.add_argument("--no-pin", action="store_true", help="don't pin sim and fcc to one CPU core")
+
+
+def _config(args, command: str) -> SitlConfig:
+    env = {"wind_speed": args.wind_speed, "wind_dir_deg": args.wind_dir}
+    if args.gust:
+        env["gust"] = args.gust
+    if args.turbulence:
+        env["turbulence"] = {"w20": args.turbulence}
+    return SitlConfig(vehicle=args.vehicle, instance=args.instance, seed=args.seed, env=env,
+                      sensors={"noise": not args.no_noise}, pin=not args.no_pin,
+                      run_dir=args.run_dir or f"runs/{command}-{args.instance}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="sitl", description="Python MAVLink SITL: launcher",
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="start SITL for ground stations")
+    _common(run)
+    run.add_argument("--speed", type=parse_speed, default=1.0, help="real-time factor, or 'max'")
+    fly = sub.add_parser("fly", help="fly a scripted take-off, hover and landing")
+    _common(fly)
+    fly.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off altitude above home (m)")
+    fly.add_argument("--hover", type=float, default=20.0, help="hover time (s, sim)")
+    fly.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return ap
+
+
+def cmd_run(args) -> int:
+    cfg = _config(args, "run")
+    cfg.speed = args.speed
+    procs = SitlProcesses(cfg)
+    procs.start()
+    i = args.instance
+    speed = "max" if args.speed <= 0 else f"{args.speed:g}x"
+    print(f"SITL up: {args.vehicle}, lockstep at {speed} real time, logs in {cfg.run_dir}\n"
+          f"  ground stations (QGC, MAVProxy): FCC sends to udp:127.0.0.1:{14550 + i}\n"
+          f"  API clients (MAVSDK udpin://0.0.0.0:{14540 + i}): FCC sends to udp:127.0.0.1:{14540 + i}\n"
+          f"  simulator: tcp:127.0.0.1:{4560 + i}\n"
+          f"Ctrl-C to stop.", flush=True)
+    try:
+        procs.wait()
+    except KeyboardInterrupt:
+        procs.stop()
+    return 0
+
+
+def cmd_fly(args) -> int:
+    plan = HoverPlan(takeoff_alt=args.takeoff_alt, hover_s=args.hover)
+    summary = run_flight(_config(args, "fly"), plan)
+    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+    return 0 if summary.get("ok") else 1
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    return {"run": cmd_run, "fly": cmd_fly}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,94 @@
+"""Scripted flights: what ``sitl fly`` does, phase by phase, on the sim clock.
+
+The script is an ordinary ground station (gcs_tools.simgcs) talking MAVLink
+to the FCC: arm, take off, hover, land, wait for the disarm. It records the
+sim time of each phase; the accuracy figures come afterwards from the
+simulator's ground truth (sitl.summary).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fcc import modes
+from gcs_tools.simgcs import GcsTimeout, SimClockGcs
+from sitl.processes import SitlConfig, SitlProcesses
+from sitl.summary import summarise
+
+
+@dataclass
+class HoverPlan:
+    takeoff_alt: float = 10.0
+    hover_s: float = 20.0
+    arm_timeout_s: float = 60.0
+    climb_timeout_s: float = 60.0
+    land_timeout_s: float = 120.0
+
+
+@dataclass
+class FlightRecord:
+    phases: dict = field(default_factory=dict)       # phase -> sim time (s)
+    phase_wall: dict = field(default_factory=dict)   # phase -> wall time since start (s)
+    events: list = field(default_factory=list)
+    error: str | None = None
+    wall_s: float = 0.0
+    wall0: float = field(default_factory=time.monotonic)
+
+    def mark(self, phase: str, gcs: SimClockGcs) -> None:
+        self.phases[phase] = gcs.sim_s
+        self.phase_wall[phase] = time.monotonic() - self.wall0
+
+
+def arm_when_ready(gcs: SimClockGcs, timeout_s: float) -> None:
+    """Retry arming once per sim second until the pre-arm checks pass."""
+    deadline = gcs.sim_s + timeout_s
+    while True:
+        if gcs.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED:
+            return
+        if gcs.sim_s > deadline:
+            raise GcsTimeout(f"could not arm within {timeout_s:g} s sim time")
+        gcs.hold(1.0)
+
+
+def fly_hover(gcs: SimClockGcs, plan: HoverPlan, rec: FlightRecord) -> None:
+    gcs.wait_heartbeat()
+    arm_when_ready(gcs, plan.arm_timeout_s)
+    rec.mark("armed", gcs)
+    result = gcs.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, plan.takeoff_alt)
+    if result != mavlink.MAV_RESULT_ACCEPTED:
+        raise RuntimeError(f"take-off refused (MAV_RESULT {result})")
+    rec.mark("takeoff", gcs)
+    gcs.wait(lambda: gcs.mode == modes.LOITER and gcs.landed_state == 2, plan.climb_timeout_s, "take-off complete")
+    rec.mark("hover_start", gcs)
+    gcs.hold(plan.hover_s)
+    rec.mark("hover_end", gcs)
+    gcs.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, float("nan"))
+    gcs.wait(lambda: not gcs.armed, plan.land_timeout_s, "landed and disarmed")
+    rec.mark("disarmed", gcs)
+
+
+def run_flight(cfg: SitlConfig, plan: HoverPlan, script=fly_hover) -> dict:
+    """Start SITL, fly ``script``, stop everything, return the summary dict."""
+    cfg.gcs_on_sim_clock = True
+    cfg.speed = 0.0
+    rec = FlightRecord()
+    gcs = SimClockGcs(cfg.instance)
+    procs = SitlProcesses(cfg)
+    try:
+        procs.start()
+        script(gcs, plan, rec)
+    except (GcsTimeout, RuntimeError) as exc:
+        rec.error = str(exc)
+    finally:
+        rec.wall_s = time.monotonic() - rec.wall0
+        rec.events = gcs.statustexts
+        gcs.close()
+        procs.stop()
+    summary = summarise(procs, plan, rec)
+    if rec.error:
+        summary["error"] = rec.error
+        summary["fcc_log_tail"] = procs.log_tail("fcc.log")
+        summary["sim_log_tail"] = procs.log_tail("sim_bridge.log")
+    return summary

@@ -1,0 +1,134 @@
+"""Start and stop the two SITL processes (sim_bridge, fcc) as real OS processes.
+
+Both always run in lockstep. With ``pin`` both are tied to one CPU core: in
+lockstep only one of them runs at any moment, and a hand-over between
+processes on the same core costs a context switch (about 9 us measured on
+the 2-core CI machines) where a cross-core wake-up costs about 80 us --
+the largest single item of the per-tick budget. The ground-station side
+keeps the other core.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+
+@dataclass
+class SitlConfig:
+    vehicle: str = "quad_x"
+    instance: int = 0
+    speed: float = 0.0          # 0 = free-running ('max')
+    seed: int = 0
+    env: dict = field(default_factory=dict)
+    sensors: dict = field(default_factory=dict)
+    run_dir: str = "runs/latest"
+    gcs_on_sim_clock: bool = False
+    gcs_sync_hz: float = 10.0
+    pin: bool = True
+    profile: bool = False      # run both under cProfile, .prof files in run_dir
+    fcc_args: list = field(default_factory=list)
+
+
+def _pin_cpu() -> int | None:
+    cpus = sorted(os.sched_getaffinity(0))
+    return cpus[-1] if len(cpus) >= 2 else None
+
+
+class SitlProcesses:
+    """The sim_bridge and fcc children of one SITL instance."""
+
+    def __init__(self, cfg: SitlConfig):
+        self.cfg = cfg
+        os.makedirs(cfg.run_dir, exist_ok=True)
+        self.truth_path = os.path.join(cfg.run_dir, "truth.npz")
+        self.fcc_report = os.path.join(cfg.run_dir, "fcc_report.json")
+        self.sim = None
+        self.fcc = None
+        self._logs = []
+
+    def start(self) -> None:
+        cfg = self.cfg
+        cpu = _pin_cpu() if cfg.pin else None
+        sim_cmd = [*self._python("sim_bridge"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
+                   "--speed", "max" if cfg.speed <= 0 else str(cfg.speed), "--seed", str(cfg.seed),
+                   "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
+                   "--truth-log", self.truth_path]
+        fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
+                   "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report,
+                   *cfg.fcc_args]
+        if cfg.gcs_on_sim_clock:
+            fcc_cmd += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]
+        self.sim = self._spawn(sim_cmd, "sim_bridge.log", cpu)
+        self._wait_for_line(self.sim, "listening", "sim_bridge.log")
+        self.fcc = self._spawn(fcc_cmd, "fcc.log", cpu)
+
+    def _python(self, module: str) -> list:
+        if self.cfg.profile:
+            return [sys.executable, "-m", "cProfile", "-o", os.path.join(self.cfg.run_dir, f"{module}.prof"),
+                    "-m", module]
+        return [sys.executable, "-m", module]
+
+    def _spawn(self, cmd, log_name: str, cpu) -> subprocess.Popen:
+        log = open(os.path.join(self.cfg.run_dir, log_name), "w")
+        self._logs.append(log)
+        preexec = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=preexec, env=env)
+
+    def _wait_for_line(self, proc, text: str, log_name: str, timeout_s: float = 20.0) -> None:
+        path = os.path.join(self.cfg.run_dir, log_name)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with open(path) as f:
+                if text in f.read():
+                    return
+            if proc.poll() is not None:
+                raise RuntimeError(f"{log_name}: process exited early:\n{open(path).read()}")
+            time.sleep(0.02)
+        raise RuntimeError(f"{log_name}: no '{text}' within {timeout_s} s")
+
+    def alive(self) -> bool:
+        return all(p is not None and p.poll() is None for p in (self.sim, self.fcc))
+
+    def wait(self) -> None:
+        """Block until the FCC ends (e.g. Ctrl-C), then stop both."""
+        try:
+            self.fcc.wait()
+        finally:
+            self.stop()
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """Stop the FCC (it closes the HIL link, so the simulator writes its
+        truth log and exits by itself), then make sure both are gone."""
+        _end(self.fcc, signal.SIGTERM, timeout_s)
+        if self.sim is not None:
+            try:
+                self.sim.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                _end(self.sim, signal.SIGINT, timeout_s)
+        for log in self._logs:
+            log.close()
+        self._logs = []
+
+    def log_tail(self, name: str, lines: int = 20) -> str:
+        path = os.path.join(self.cfg.run_dir, name)
+        if not os.path.exists(path):
+            return ""
+        with open(path) as f:
+            return "".join(f.readlines()[-lines:])
+
+
+def _end(proc, sig, timeout_s: float) -> None:
+    if proc is None or proc.poll() is not None:
+        return
+    proc.send_signal(sig)
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

@@ -1,0 +1,75 @@
+"""Mean wind, 1-cosine gust and Dryden turbulence of sim_bridge.environment."""
+import math
+import statistics
+
+import pytest
+
+from sim_bridge.environment import FT, GUST_MIN_CONVECTION, Environment, dryden_low_altitude
+
+POS = (0.0, 0.0, -3.0)
+
+
+def test_calm_by_default_and_wind_direction_is_where_it_blows_from():
+    assert Environment({}).wind_ned(5.0, POS) == (0.0, 0.0, 0.0)
+    assert Environment({"wind_speed": 5.0}).wind_ned(0.0, POS) == pytest.approx((-5.0, 0.0, 0.0))
+    assert Environment({"wind_speed": 5.0, "wind_dir_deg": 90}).wind_ned(0.0, POS) == \
+        pytest.approx((0.0, -5.0, 0.0))
+    with pytest.raises(ValueError, match="unknown keys"):
+        Environment({"wind": 3})
+
+
+@pytest.mark.parametrize("wind_speed", [0.0, 10.0])
+def test_one_minus_cosine_gust_profile(wind_speed):
+    amp, length, start = (5.0, -5.0, 2.5), 10.0, 2.0
+    env = Environment({"wind_speed": wind_speed, "gust": {"amplitude": list(amp), "length_m": length,
+                                                          "start_s": start}})
+    u = max(wind_speed, GUST_MIN_CONVECTION)
+    t_peak, t_end = start + length / u, start + 2 * length / u
+    assert env.gust_ned(start - 0.01) == (0.0, 0.0, 0.0)
+    assert env.gust_ned(t_peak) == pytest.approx(amp)
+    assert env.gust_ned(start + 0.5 * length / u) == pytest.approx(tuple(a / 2 for a in amp))   # x = L/2
+    assert env.gust_ned(start + 1.5 * length / u) == pytest.approx(tuple(a / 2 for a in amp))   # symmetric
+    assert env.gust_ned(t_end + 0.01) == (0.0, 0.0, 0.0)
+    ts = [start + k * 0.01 for k in range(round((t_end - start) / 0.01) + 1)]
+    peak_t = max(ts, key=lambda t: env.gust_ned(t)[0])
+    assert peak_t == pytest.approx(t_peak, abs=0.01)
+    assert env.wind_ned(t_peak, POS) == pytest.approx((amp[0] - wind_speed, amp[1], amp[2]))
+
+
+def test_dryden_parameters_follow_mil_f_8785c():
+    su, sw, lu, lw = dryden_low_altitude(15.0, 1000 * FT)     # at 1000 ft the three axes coincide
+    assert (su, sw) == pytest.approx((1.5, 1.5)) and (lu, lw) == pytest.approx((1000 * FT, 1000 * FT))
+    su, sw, lu, lw = dryden_low_altitude(15.0, 0.0)           # clipped at 10 ft
+    assert lw == pytest.approx(10 * FT)
+    assert su / sw == pytest.approx(1 / (0.177 + 0.00823) ** 0.4)
+    assert lu == pytest.approx(10 * FT / (0.177 + 0.00823) ** 1.2)
+
+
+def turbulence(seed, seconds=600.0, dt=0.01, airspeed=20.0, w20=15.0):
+    env = Environment({"wind_speed": 0.0, "turbulence": {"w20": w20}}, seed=seed)
+    return [env.wind_ned(k * dt, POS, airspeed) for k in range(round(seconds / dt))]
+
+
+def test_turbulence_intensity_and_time_scale():
+    su, sw, lu, lw = dryden_low_altitude(15.0, 3.0)           # 2.94, 1.5 m/s; 23.0, 3.05 m
+    series = turbulence(seed=1)
+    for axis, sigma in ((0, su), (1, su), (2, sw)):
+        xs = [w[axis] for w in series]
+        assert statistics.pstdev(xs) == pytest.approx(sigma, rel=0.15)
+        assert abs(statistics.fmean(xs)) < 0.3 * sigma
+    # u is first-order: autocorrelation exp(-tau V / L_u) = exp(-1) at tau = L_u / V
+    lag = round(lu / 20.0 / 0.01)
+    xs = [w[0] for w in series]
+    m = statistics.fmean(xs)
+    rho = statistics.fmean((a - m) * (b - m) for a, b in zip(xs, xs[lag:])) / statistics.pvariance(xs)
+    assert rho == pytest.approx(math.exp(-1), abs=0.12)
+
+
+def test_turbulence_seeded_and_advanced_once_per_time():
+    a, b, c = turbulence(3, 5.0), turbulence(3, 5.0), turbulence(4, 5.0)
+    assert a == b and a != c
+    env = Environment({"turbulence": {"w20": 7.7}}, seed=3)
+    first = env.wind_ned(0.1, POS)
+    assert env.wind_ned(0.1, POS) == first                     # same t: no advance
+    assert env.wind_ned(0.2, POS) != first
+    assert Environment({"turbulence": {"w20": 0.0}}).wind_ned(1.0, POS) == (0.0, 0.0, 0.0)
