@@ -73,14 +73,14 @@ class FlightControlComputer:
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority)."""
         return [
-            Task("estimator", self.estimator.update, 250, 80, 0),
-            Task("commander", self.commander.update, 50, 40, 10),
-            Task("navigator", self.navigator.update, 10, 40, 20),
-            Task("position", self.position.update, 50, 40, 30),
-            Task("accel_ctrl", self.accel.update, 125, 40, 40),
-            Task("attitude", self.attitude.update, 250, 30, 50),
-            Task("mixer", self.mixer.update, 250, 25, 60),
-            Task("gcs", self.router.update, 50, 300, 90),
+            Task("estimator", self.estimator.update, 250, 100, 0),
+            Task("commander", self.commander.update, 50, 50, 10),
+            Task("navigator", self.navigator.update, 10, 50, 20),
+            Task("position", self.position.update, 50, 60, 30),
+            Task("accel_ctrl", self.accel.update, 125, 50, 40),
+            Task("attitude", self.attitude.update, 250, 40, 50),
+            Task("mixer", self.mixer.update, 250, 40, 60),
+            Task("gcs", self.router.update, 50, 400, 90),
         ]
 
     def _reconfigure(self, params, name) -> None:
@@ -89,6 +89,7 @@ class FlightControlComputer:
 
     def _tick(self, now_us: int):
         self.scheduler.tick(now_us)
+        self.router.hold_barriers(now_us)
         return self.mixer.outputs, self.commander.armed
 
     def run(self) -> None:

@@ -13,15 +13,22 @@ from __future__ import annotations
 
 
 class Msg:
-    """Base: keyword construction, readable repr, a dict for logs."""
+    """Base: keyword construction, readable repr, a dict for logs.
+
+    Each subclass gets a generated ``__init__(self, *, field=0.0, ...)`` (the
+    way dataclasses do it): a message is built every tick on the hot path,
+    and a generic loop over the fields costs several times more.
+    """
 
     __slots__ = ("t_us",)
 
-    def __init__(self, **fields):
-        for name in self.__slots__:
-            setattr(self, name, fields.pop(name, 0.0))
-        if fields:
-            raise TypeError(f"{type(self).__name__}: unknown fields {sorted(fields)}")
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        args = ", ".join(f"{name}=0.0" for name in cls.__slots__)
+        body = "".join(f"\n    self.{name} = {name}" for name in cls.__slots__)
+        scope = {}
+        exec(f"def __init__(self, *, {args}):{body}", scope)
+        cls.__init__ = scope["__init__"]
 
     def as_dict(self) -> dict:
         return {name: getattr(self, name) for name in self.__slots__}

@@ -24,6 +24,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+import mavhil  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402
 from sim_bridge.truth_log import TruthLog  # noqa: E402
 
@@ -50,13 +51,12 @@ class SimServer:
         self.speed = speed
         self.max_sim_s = max_sim_s
         self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=51)
-        self.parser = mavlink.MAVLink(_Sink())
-        self.parser.robust_parsing = True
+        self.parser = mavhil.StreamParser()
+        self._seq = 0
         self.truth_interval_us = 0
         self._next_truth_us = 0
         self.log = TruthLog(truth_log, sim, truth_rate_hz) if truth_log else None
         self.steps = 0
-        self.bad_frames = 0
 
     def listen(self) -> socket.socket:
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -106,7 +106,7 @@ class SimServer:
             if not data:
                 return None
             controls = None
-            for msg in self._parse(data):
+            for msg in self.parser.parse(data):
                 mid = msg.get_msgId()
                 if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
                     controls = msg.controls
@@ -115,12 +115,9 @@ class SimServer:
             if controls is not None:
                 return controls
 
-    def _parse(self, data: bytes):
-        try:
-            return self.parser.parse_buffer(data) or ()
-        except mavlink.MAVError:
-            self.bad_frames += 1
-            return ()
+    @property
+    def bad_frames(self) -> int:
+        return self.parser.bad_frames
 
     def _command(self, msg) -> None:
         """SET_MESSAGE_INTERVAL (as COMMAND_LONG 511) for the ground-truth stream."""
@@ -134,18 +131,21 @@ class SimServer:
         out = []
         gps = sim.gps_sample()
         if gps is not None:
-            out.append(mav.hil_gps_encode(
-                gps.time_usec, gps.fix_type, gps.lat, gps.lon, gps.alt, gps.eph, gps.epv,
-                gps.vel, gps.vn, gps.ve, gps.vd, gps.cog, gps.satellites_visible).pack(mav))
+            out.append(mavhil.HIL_GPS.encode(
+                self._next_seq(), 1, 51, gps.time_usec, gps.fix_type, gps.lat, gps.lon, gps.alt, gps.eph,
+                gps.epv, gps.vel, gps.vn, gps.ve, gps.vd, gps.cog, gps.satellites_visible, 0, 0))
         if self.truth_interval_us and sim.time_usec >= self._next_truth_us:
             self._next_truth_us += self.truth_interval_us
             out.append(self._truth_msg().pack(mav))
         s = sim.sensor_sample()
-        out.append(mav.hil_sensor_encode(
-            s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
-            s.xmag, s.ymag, s.zmag, s.abs_pressure, 0.0, s.pressure_alt, s.temperature,
-            s.fields_updated, 0).pack(mav))
+        out.append(mavhil.HIL_SENSOR.encode(
+            self._next_seq(), 1, 51, s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
+            s.xmag, s.ymag, s.zmag, s.abs_pressure, 0.0, s.pressure_alt, s.temperature, s.fields_updated, 0))
         return b"".join(out)
+
+    def _next_seq(self) -> int:
+        self._seq = (self._seq + 1) & 0xFF
+        return self._seq
 
     def _truth_msg(self):
         t = self.sim.truth()

@@ -94,17 +94,23 @@ def test_fl_zero_steady_state_error_despite_c_thr_mismatch_ffpid_keeps_one():
     assert np.all(errors[ffpid_accel.FFPIDAccelController] > 0.1)
 
 
-def test_thrust_vector_limits_clamp_not_wrap():
-    p = params()
+def saturate(p, acmd_down):
     fl = fl_accel.FLAccelController(p)
     fl.reset(G / p["MDL_C_THR"])
-    for _ in range(2000):          # a huge sustained demand
-        roll, pitch, u = fl.update(50.0, 50.0, -50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.004)
-    tilt = math.atan2(math.hypot(fl.x, fl.y), fl.z)
-    assert tilt == pytest.approx(math.radians(p["FL_TILT_MAX"]), abs=1e-6)
-    assert math.sqrt(fl.x ** 2 + fl.y ** 2 + fl.z ** 2) <= p["MDL_C_THR"] * p["FL_THR_MAX"] + 1e-9
-    assert u <= p["FL_THR_MAX"] and fl.x < 0 < fl.y         # forward (-X) and right (+Y)
-    assert abs(roll) <= math.radians(p["FL_TILT_MAX"]) + 1e-9
+    for _ in range(2000):          # a huge sustained demand forward and right
+        roll, pitch, u = fl.update(50.0, 50.0, acmd_down, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.004)
+    assert fl.x < 0 < fl.y and roll > 0 > pitch and fl.x == pytest.approx(-fl.y)
+    return fl, math.atan2(math.hypot(fl.x, fl.y), fl.z), math.sqrt(fl.x ** 2 + fl.y ** 2 + fl.z ** 2)
+
+
+def test_thrust_vector_limits_clamp_not_wrap():
+    p = params()
+    t_max = p["MDL_C_THR"] * p["FL_THR_MAX"]
+    fl, tilt, _ = saturate(p, 0.0)               # level flight: tilt limit, Z held
+    assert tilt == pytest.approx(math.radians(p["FL_TILT_MAX"]), abs=1e-9)
+    assert fl.z == pytest.approx(G / p["MDL_C_THR"] * p["MDL_C_THR"])
+    fl, tilt, thrust = saturate(p, -50.0)        # and climbing: |T| = T_max, margin kept
+    assert thrust == pytest.approx(t_max) and math.hypot(fl.x, fl.y) == pytest.approx(p["FL_XY_MARG"] * t_max)
 
 
 def test_reset_and_hover_trim():
@@ -114,6 +120,23 @@ def test_reset_and_hover_trim():
         ctrl.reset(G / p["MDL_C_THR"])
         roll, pitch, u = ctrl.update(0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.004)
         assert (roll, pitch) == (0.0, 0.0) and u == pytest.approx(G / p["MDL_C_THR"])
+
+
+@pytest.mark.parametrize("cls", [fl_accel.FLAccelController, ffpid_accel.FFPIDAccelController])
+def test_wind_compensation_cancels_wind_drag(cls):
+    """Eq. 5-6: (X, Y) += (C_lon w_lon, -C_lat w_lat) outside the FL integrator."""
+    p = params()
+    ctrl = cls(p)
+    ctrl.reset(G / p["MDL_C_THR"])
+    roll, pitch, _ = ctrl.update(0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.004, 3.0, -2.0)
+    x, y = p["MDL_C_LON"] * 3.0, p["MDL_C_LAT"] * 2.0
+    t = math.sqrt(x * x + y * y + G * G)
+    assert math.sin(pitch) == pytest.approx(x / t, rel=1e-3) and pitch > 0   # nose up into the wind
+    assert math.sin(roll) == pytest.approx(y / t, rel=1e-3) and roll > 0
+    assert getattr(ctrl, "x", 0.0) == pytest.approx(0.0, abs=1e-9)   # not integrated
+    off = cls(params(FL_WIND_COMP=0.0))
+    off.reset(G / p["MDL_C_THR"])
+    assert off.update(0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.004, 3.0, -2.0)[:2] == (0.0, 0.0)
 
 
 def test_throttle_and_roll_compensation():
@@ -230,9 +253,10 @@ def test_mixer_desaturation_keeps_roll_pitch():
     full_pitch = body_wrench(af.rotors, mixer.allocation(af.rotors)[1], plant)[1]
     assert w[0] / full_roll == pytest.approx(w[1] / full_pitch) and w[0] < 0.8 * full_roll
     # yaw gives way to roll
-    w = body_wrench(af.rotors, t(mix.update(0.5, 0.5, 0.0, 0.8, 0, 0, 0)), plant)
-    assert w[0] == pytest.approx(0.5 * full_roll) and 0 <= w[2]
-    assert all(mix.idle <= v <= 1.0 for v in mix.update(0.5, 0.5, 0.0, 0.8, 0, 0, 0))
+    u = mix.update(0.5, 0.4, 0.0, 0.8, 0, 0, 0)
+    w = body_wrench(af.rotors, t(u), plant)
+    assert w[0] == pytest.approx(0.4 * full_roll) and 0 < w[2]
+    assert all(mix.idle <= v <= 1.0 for v in u) and min(u) == pytest.approx(mix.idle)  # yaw used up
 
 
 @pytest.mark.parametrize("factor", [0.0, 0.3, 1.0])
@@ -241,8 +265,8 @@ def test_thrust_linearisation_is_the_inverse(factor):
     for thrust in (0.1, 0.4, 0.52, 0.9, 1.0):
         u = mix.update(thrust, 0.0, 0.0, 0.0, 0, 0, 0)
         assert [mix.thrust_curve(v) for v in u] == pytest.approx([thrust] * 4)
-    if factor == 1.0:
-        assert u[0] == pytest.approx(math.sqrt(1.0)) and mix.update(0.25, 0, 0, 0, 0, 0, 0)[0] == pytest.approx(0.5)
+    if factor == 1.0:                                   # u = sqrt(t)
+        assert mix.update(0.25, 0, 0, 0, 0, 0, 0)[0] == pytest.approx(0.5)
     assert mix.update(0.0, 0, 0, 0, 0, 0, 0) == pytest.approx([mix.idle] * 4)
 
 
@@ -256,7 +280,7 @@ def test_mixer_refuses_bad_geometry():
 # --- (4) position PD ------------------------------------------------------------------------
 
 def test_position_gains_and_closed_loop_matches_eq33():
-    p = params(POS_ACC_H_MAX=50.0, POS_ACC_V_MAX=50.0)
+    p = params(POS_ACC_H_MAX=20.0, POS_ACC_V_MAX=20.0)
     pos = position.PositionController(p)
     wn, zeta = p["POS_H_WN"], p["POS_H_ZETA"]
     assert pos.kp_h == pytest.approx(wn ** 2) and pos.kd_h == pytest.approx(2 * zeta * wn)
@@ -353,16 +377,27 @@ def test_yaw_rate_loop_margins(airframe):
     check_margins(c * axis_plant(airframe, 2))
 
 
+def position_loop(p, axis, accel_cl):
+    wn = p[f"POS_{axis}_WN"]
+    kp, kd = wn ** 2, 2 * p[f"POS_{axis}_ZETA"] * wn
+    return (kd * S + kp) / S ** 2 * accel_cl
+
+
 @pytest.mark.parametrize("airframe", ["quad_x", "x8"])
 def test_fl_and_position_loops_with_the_attitude_loop(airframe):
-    """FL horizontal loop C_PI/s around the attitude closed loop, then the
-    position loop around that: margins, and position >= 3x slower than FL."""
+    """Horizontal: FL loop C_PI/s around the attitude closed loop, the position
+    PD around that; vertical: FL around the motor lag and one sample. Margins,
+    and position >= 3x slower than FL."""
     p = params(airframe)
-    _, _, attitude_cl = attitude_loops(airframe, "R")
-    fl_loop = pid_tf(p["FL_H_KP"], p["FL_H_KI"], p["FL_H_FF"]) * attitude_cl / S
+    for axis_name in "RP":
+        attitude_cl = attitude_loops(airframe, axis_name)[2]
+        fl_loop = pid_tf(p["FL_H_KP"], p["FL_H_KI"], p["FL_H_FF"]) * attitude_cl / S
+        check_margins(fl_loop)
+        check_margins(position_loop(p, "H", ct.feedback(fl_loop, 1)))
+    motor = ct.tf(*ct.pade(DELAY_S, 2)) / (PLANTS[airframe]["tau"][1] * S + 1)
+    fl_loop = pid_tf(p["FL_V_KP"], p["FL_V_KI"], p["FL_V_FF"]) * motor / S
     check_margins(fl_loop)
-    kp, kd = p["POS_H_WN"] ** 2, 2 * p["POS_H_ZETA"] * p["POS_H_WN"]
-    check_margins((kd * S + kp) / S ** 2 * ct.feedback(fl_loop, 1))
+    check_margins(position_loop(p, "V", ct.feedback(fl_loop, 1)))
     assert p["FL_H_KP"] >= 3 * p["POS_H_WN"] and p["FL_V_KP"] >= 3 * p["POS_V_WN"]
 
 

@@ -44,9 +44,9 @@ wind velocity (lon, lat) adds (X, Y) += FL_WIND_COMP * (C_lon w_lon,
 -C_lat w_lat) outside the integrator, cancelling the C*v_wind drag part.
 
 Anti-windup: besides the forgetting factor of the PI, the thrust vector is
-clamped (never wrapped): Z to [T_min, T_max], then the horizontal part,
-direction kept, to tilt <= FL_TILT_MAX and |thrust| <= T_max (vertical
-first, like PX4's MPC).
+clamped (never wrapped): Z to [T_min, T_max sqrt(1 - FL_XY_MARG^2)], then
+the horizontal part, direction kept, to tilt <= FL_TILT_MAX and |thrust| <=
+T_max (vertical first with a horizontal margin, like PX4's MPC).
 """
 from __future__ import annotations
 
@@ -67,8 +67,10 @@ PARAMS = (
           "Max tilt of the commanded thrust vector (deg); shared by FL and FF-PID"),
     Param("FL_THR_MIN", 0.1, 0.01, 1.0,
           "Min collective throttle u_thr in flight (0..1); T_min = C_thr*FL_THR_MIN"),
-    Param("FL_THR_MAX", 0.9, 0.0, 1.0,
+    Param("FL_THR_MAX", 0.9, 0.05, 1.0,
           "Max collective throttle u_thr (0..1); T_max = C_thr*FL_THR_MAX"),
+    Param("FL_XY_MARG", 0.3, 0.0, 0.8,
+          "Fraction of T_max kept for horizontal control at full climb (like PX4 MPC_THR_XY_MARG)"),
     Param("FL_WIND_COMP", 1.0, 0.0, 1.0,
           "Gain of the wind-compensation term (Eq. 5-6), 0 = off, 1 = cancel C*v_wind"),
 )
@@ -83,17 +85,18 @@ class ThrustVectorMap:
         self.c_lon, self.c_lat, self.c_down = p["MDL_C_LON"], p["MDL_C_LAT"], p["MDL_C_DOWN"]
         tilt = math.radians(p["FL_TILT_MAX"])
         self._tan_tilt, self._sin_tilt, self._cos_tilt = math.tan(tilt), math.sin(tilt), math.cos(tilt)
-        self.thr_min, self.thr_max = p["FL_THR_MIN"], min(p["FL_THR_MAX"], 1.0)
-        if self.thr_min >= self.thr_max:
-            raise ValueError("FL_THR_MIN must be below FL_THR_MAX")
+        # no exception on an inconsistent pair set in flight: the maximum wins
+        self.thr_max = p["FL_THR_MAX"]
+        self.thr_min = min(p["FL_THR_MIN"], 0.5 * self.thr_max)
         self.t_min, self.t_max = self.c_thr * self.thr_min, self.c_thr * self.thr_max
+        self._z_max = max(self.t_max * math.sqrt(1.0 - p["FL_XY_MARG"] ** 2), self.t_min)
         self._kw_lon = p["FL_WIND_COMP"] * self.c_lon
         self._kw_lat = -p["FL_WIND_COMP"] * self.c_lat
 
     def limit(self, x: float, y: float, z: float):
-        """Clamp the thrust vector: Z to [T_min, T_max], then (X, Y) scaled to
-        tilt <= max and |thrust| <= T_max."""
-        z = clamp(z, self.t_min, self.t_max)
+        """Clamp the thrust vector: Z to [T_min, T_max sqrt(1 - FL_XY_MARG^2)],
+        then (X, Y) scaled to tilt <= max and |thrust| <= T_max."""
+        z = clamp(z, self.t_min, self._z_max)
         h_max = min(z * self._tan_tilt, math.sqrt(self.t_max * self.t_max - z * z))
         h2 = x * x + y * y
         if h2 > h_max * h_max:
@@ -127,7 +130,6 @@ class FLAccelController(ThrustVectorMap):
 
     def configure(self, p) -> None:
         super().configure(p)
-        lon, lat, down = self._pi
         for pi, axis in zip(self._pi, "HHV"):
             pi.set_gains(p[f"FL_{axis}_KP"], p[f"FL_{axis}_KI"], p[f"FL_{axis}_FF"])
 

@@ -6,7 +6,9 @@ With the acceleration loop ~ 1 the closed loop is (Eq. 33)
     CL_pos(s) = (K_D s + K_P) / (s^2 + K_D s + K_P),
 so (Eq. 34) K_P = w_n^2 and K_D = 2 zeta w_n, computed from POS_*_WN/ZETA.
 w_n is kept >= 3x below the FL acceleration bandwidth (~FL_*_KP) so the
-"acceleration loop ~ 1" assumption holds (docs/control_design.md).
+"acceleration loop ~ 1" assumption holds; what binds is the phase margin
+of the PD around the real FL loop (>= 45 deg: w_n 0.7 horizontal, 1.0
+vertical for the quad; docs/control_design.md).
 
 NaN set-point components (TrajectorySetpoint convention): a NaN position
 drops the position term -- velocity-only control on that axis with gain
@@ -24,9 +26,9 @@ from fcc.params import Param
 
 PARAMS = (
     Param("POS_H_ZETA", 0.9, 0.3, 2.0, "Horizontal position-loop damping zeta (-), Eq. 34"),
-    Param("POS_H_WN", 1.0, 0.05, 5.0, "Horizontal position-loop natural frequency w_n (rad/s), Eq. 34"),
+    Param("POS_H_WN", 0.7, 0.05, 5.0, "Horizontal position-loop natural frequency w_n (rad/s), Eq. 34"),
     Param("POS_V_ZETA", 0.9, 0.3, 2.0, "Vertical position-loop damping zeta (-), Eq. 34"),
-    Param("POS_V_WN", 1.3, 0.05, 5.0, "Vertical position-loop natural frequency w_n (rad/s), Eq. 34"),
+    Param("POS_V_WN", 1.0, 0.05, 5.0, "Vertical position-loop natural frequency w_n (rad/s), Eq. 34"),
     Param("POS_ACC_H_MAX", 4.0, 0.1, 20.0, "Max horizontal acceleration command (m/s^2)"),
     Param("POS_ACC_V_MAX", 3.0, 0.1, 20.0, "Max vertical acceleration command, up and down (m/s^2)"),
 )

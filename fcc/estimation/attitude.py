@@ -37,7 +37,10 @@ q rotating FRD body vectors into NED and R(q) its rotation matrix:
 
 Linearised, tilt obeys s^2 + Kp s + Kp Ki and heading s^2 + K_mag s + K_mag Ki
 (Ki is relative to the correction gains, as in PX4): Ki = Kp/4 is critically
-damped. (4) is integrated with one Euler step and renormalised.
+damped. (4) is integrated with one Euler step and renormalised. Until
+``converged`` the correction gains are x2 and (2) is off (fast, clean
+initial alignment, no bias wind-up); afterwards (2) runs only while the tilt
+correction angle is below 0.2 rad and the heading error below 0.3 rad.
 
 Initialisation: from the first accelerometer and magnetometer samples,
 roll = atan2(-f_y, -f_z), pitch = atan2(f_x, sqrt(f_y^2 + f_z^2)), and yaw
@@ -76,6 +79,9 @@ _N2_MAX = (1.5 * G) ** 2
 _MAG_HOLD_S = 0.2                 # a heading error is applied this long after its sample
 _CONV_TILT2 = math.sin(0.05) ** 2  # convergence thresholds
 _CONV_HEAD = 0.1
+_BIAS_TILT2 = math.sin(0.2) ** 2   # the bias integrates only below these errors
+_BIAS_HEAD = 0.3
+_BOOST = 2.0                       # correction gain factor until converged
 
 
 def _rotation(w, x, y, z):
@@ -106,9 +112,10 @@ class AttitudeEstimator:
     __slots__ = ("kp", "ki", "mag_k", "decl", "conv_t",
                  "qw", "qx", "qy", "qz", "roll", "pitch", "yaw", "p", "q", "r",
                  "bx", "by", "bz", "initialised", "converged",
-                 "_acc0", "_mag0", "_mag_err", "_mag_hold", "_conv_timer")
+                 "_kp", "_km", "_acc0", "_mag0", "_mag_err", "_mag_hold", "_conv_timer")
 
     def __init__(self, p=None):
+        self.converged = False
         self.configure(p if p is not None else {d.name: d.default for d in PARAMS})
         self.reset()
 
@@ -118,13 +125,15 @@ class AttitudeEstimator:
         self.mag_k = p["EKF_ATT_MAG_K"]
         self.decl = math.radians(p["EKF_MAG_DECL"])
         self.conv_t = p["EKF_ATT_CONV_T"]
+        self._set_converged(self.converged)
 
     def reset(self):
         self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
         self.roll = self.pitch = self.yaw = 0.0
         self.p = self.q = self.r = 0.0
         self.bx = self.by = self.bz = 0.0
-        self.initialised = self.converged = False
+        self.initialised = False
+        self._set_converged(False)
         self._acc0 = self._mag0 = None
         self._mag_err = 0.0
         self._mag_hold = 0.0
@@ -134,7 +143,8 @@ class AttitudeEstimator:
         """Start from the given Euler angles (rad); restarts the convergence timer."""
         self.qw, self.qx, self.qy, self.qz = quat_from_euler(roll, pitch, yaw)
         self.roll, self.pitch, self.yaw = roll, pitch, yaw
-        self.initialised, self.converged, self._conv_timer = True, False, 0.0
+        self.initialised, self._conv_timer = True, 0.0
+        self._set_converged(False)
 
     def _try_init(self):
         """Level from the stored accelerometer sample, heading from the magnetometer."""
@@ -186,19 +196,22 @@ class AttitudeEstimator:
             cz = k * (mx * r21 - my * r20)
         else:
             cx = cy = cz = 0.0
-        kp = self.kp
+        kp = self._kp
         ex, ey, ez = kp * cx, kp * cy, kp * cz
         if self._mag_hold > 0.0:
             self._mag_hold -= dt
-            km = -self.mag_k * self._mag_err
+            km = -self._km * self._mag_err
             ex += km * r20
             ey += km * r21
             ez += km * r22
-        kb = self.ki * dt
-        bx = self.bx - kb * ex
-        by = self.by - kb * ey
-        bz = self.bz - kb * ez
-        self.bx, self.by, self.bz = bx, by, bz
+        tilt2 = cx * cx + cy * cy + cz * cz
+        bx, by, bz = self.bx, self.by, self.bz
+        if self.converged and tilt2 < _BIAS_TILT2 and abs(self._mag_err) < _BIAS_HEAD:
+            kb = self.ki * dt
+            bx -= kb * ex
+            by -= kb * ey
+            bz -= kb * ez
+            self.bx, self.by, self.bz = bx, by, bz
         p, q, r = gx - bx, gy - by, gz - bz
         self.p, self.q, self.r = p, q, r
         h = 0.5 * dt
@@ -212,12 +225,18 @@ class AttitudeEstimator:
         self.pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
         self.yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         if not self.converged:
-            self._check_converged(cx * cx + cy * cy + cz * cz, dt)
+            self._check_converged(tilt2, dt)
+
+    def _set_converged(self, converged):
+        """Converged: nominal gains; before: gains x2 and no bias integration."""
+        boost = 1.0 if converged else _BOOST
+        self.converged, self._kp, self._km = converged, self.kp * boost, self.mag_k * boost
 
     def _check_converged(self, tilt2, dt):
         if tilt2 < _CONV_TILT2 and abs(self._mag_err) < _CONV_HEAD:
             self._conv_timer += dt
-            self.converged = self._conv_timer >= self.conv_t
+            if self._conv_timer >= self.conv_t:
+                self._set_converged(True)
         else:
             self._conv_timer = 0.0
 

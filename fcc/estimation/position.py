@@ -23,7 +23,7 @@ Estimation", 2006, Sec. 7.3):
   velocity (low weight) every n = EKF_BARO_HZ/EKF_GPS_HZ baro intervals. The
   GPS information is spread over the baro rate (variance x n) for the Riccati
   equation and its gain is applied x n when a fix arrives; against the exact
-  periodic Riccati solution this is within ~5 % for the defaults.
+  periodic Riccati solution this is within 6 % for the defaults.
 
 Innovation is measurement minus H s; s += K * innovation.
 
@@ -54,8 +54,7 @@ to the first baro sample). The horizontal frame is the GPS's own, so ref
 noise cancels; the vertical frame is the baro's, so for EKF_REF_T seconds
 ref_alt is refined as the mean of (GPS alt + z at the fix's time): the AMSL
 altitude of z = 0, which keeps local and global altitudes consistent (one
-fix alone would leave a ~0.15 m offset). Each refinement moves ref_alt by
-less than the GPS altitude noise.
+fix alone would leave a ~0.15 m offset; after 10 s it is ~0.015 m).
 """
 from __future__ import annotations
 

@@ -18,6 +18,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+import mavhil  # noqa: E402
 from fcc.topics import SensorBaro, SensorGps, SensorImu, SensorMag  # noqa: E402
 
 BASE_PORT = 4560
@@ -40,13 +41,12 @@ class SimLink:
         self.bus = bus
         self.addr = (host, BASE_PORT + instance)
         self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
-        self.parser = mavlink.MAVLink(_Sink())
-        self.parser.robust_parsing = True
+        self.parser = mavhil.StreamParser()
         self.mav_type = mav_type
         self.sock = None
         self.now_us = 0
-        self.bad_frames = 0
         self.ticks = 0
+        self._seq = 0
         self._controls = [0.0] * 16
 
     def connect(self, timeout_s: float = 30.0) -> None:
@@ -71,7 +71,7 @@ class SimLink:
         ``on_tick`` returns the motor outputs (list, 0..1) and the armed flag.
         """
         recv = self.sock.recv
-        parse = self.parser.parse_buffer
+        parse = self.parser.parse
         while not should_stop():
             try:
                 data = recv(65536)
@@ -79,12 +79,7 @@ class SimLink:
                 return
             if not data:
                 return
-            try:
-                msgs = parse(data)
-            except mavlink.MAVError:
-                self.bad_frames += 1
-                continue
-            for msg in msgs or ():
+            for msg in parse(data):
                 if self._handle(msg):
                     motors, armed = on_tick(self.now_us)
                     self._send_actuators(motors, armed)
@@ -99,9 +94,11 @@ class SimLink:
                 t_us=msg.time_usec, lat_deg=msg.lat * 1e-7, lon_deg=msg.lon * 1e-7, alt_m=msg.alt * 1e-3,
                 vn=msg.vn * 0.01, ve=msg.ve * 0.01, vd=msg.vd * 0.01, fix_type=msg.fix_type,
                 satellites=msg.satellites_visible, eph=msg.eph * 0.01, epv=msg.epv * 0.01))
-        elif msg.get_type() == "BAD_DATA":
-            self.bad_frames += 1
         return False
+
+    @property
+    def bad_frames(self) -> int:
+        return self.parser.bad_frames
 
     def _sensor(self, msg) -> bool:
         bits = msg.fields_updated
@@ -123,8 +120,9 @@ class SimLink:
         controls = self._controls
         n = len(motors)
         controls[:n] = motors
-        msg = self.mav.hil_actuator_controls_encode(self.now_us, controls, MODE_ARMED if armed else 0, FLAG_LOCKSTEP)
-        self.sock.sendall(msg.pack(self.mav))
+        self._seq = (self._seq + 1) & 0xFF
+        self.sock.sendall(mavhil.HIL_ACTUATOR_CONTROLS.encode(
+            self._seq, 1, 1, self.now_us, controls, MODE_ARMED if armed else 0, FLAG_LOCKSTEP))
 
     def close(self) -> None:
         if self.sock:

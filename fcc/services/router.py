@@ -2,9 +2,9 @@
 
 One scheduler task: drain every endpoint, hand each message to the service
 registered for its type, send the telemetry streams that are due on each
-endpoint's own clock, turn queued events into STATUSTEXT, and last hold the
-GCS-lockstep barrier when it is due (so a scripted ground station decides on
-the telemetry of this very instant). Messages addressed to another system or
+endpoint's own clock, and turn queued events into STATUSTEXT. After the
+tick the main loop holds the GCS-lockstep barrier when it is due, so a
+scripted ground station decides on the telemetry of this very instant. Messages addressed to another system or
 component are counted and dropped.
 """
 from __future__ import annotations
@@ -39,6 +39,13 @@ class Router:
                 stream.send_if_due(ep)
         for severity, text in self.bus.drain_events():
             self.broadcast_text(severity, text)
+
+    def hold_barriers(self, now_us: int) -> None:
+        """GCS lockstep: wait for sim-clock ground stations whose barrier is due.
+
+        Called by the main loop after the tick, outside the task table: the
+        wait is the outside world holding the clock (like the simulator's
+        lockstep), not work of the FCC, so it is not charged to any task."""
         for ep in self.endpoints:
             if ep.sync_due(now_us):
                 ep.sync(now_us, self.dispatch)
