@@ -11,7 +11,8 @@ HIL_GPS's worth (:meth:`Sensors.hil_gps`, when due). cfg keys (all optional)::
 
 A sensor with rate f is due at the first IMU sample in each 1/f interval
 (t = 0 included), so rates that do not divide the IMU rate keep their mean.
-Random streams are ``random.Random(f"{seed}/<sensor>")`` per sensor, so one
+Random streams are one per sensor, seeded from ``f"{seed}/<sensor>"`` (a
+:class:`NormalStream` for the fast ones, ``random.Random`` for GPS), so one
 sensor's settings never shift another's noise.
 
 Models (sigmas are before noise_scale; dt = 1/imu_rate_hz)::
@@ -38,10 +39,13 @@ the map is exactly invertible (the FCC uses the inverse)::
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import random
 from collections import deque
 from dataclasses import dataclass
+
+import numpy as np
 
 from sim_bridge.dynamics import ned_to_body
 
@@ -162,12 +166,36 @@ class _Schedule:
         return False
 
 
+class NormalStream:
+    """Seeded normal deviates, drawn from numpy in blocks.
+
+    The hot path needs ~12 deviates per IMU sample; ``random.gauss`` costs
+    ~0.35 us each, a value from a pre-drawn block ~0.05 us. Same interface
+    as ``random.Random.gauss``; the sequence depends on the seed text only.
+    """
+
+    __slots__ = ("_rng", "_block", "_i")
+    BLOCK = 4096
+
+    def __init__(self, seed_text: str):
+        digest = hashlib.sha256(seed_text.encode()).digest()
+        self._rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+        self._block, self._i = [], 0
+
+    def gauss(self, mu: float = 0.0, sigma: float = 1.0) -> float:
+        i = self._i
+        if i == len(self._block):
+            self._block, i = self._rng.standard_normal(self.BLOCK).tolist(), 0
+        self._i = i + 1
+        return mu + sigma * self._block[i]
+
+
 class _GaussMarkov:
     """First-order Gauss-Markov vector sampled every dt: x = phi x + sqrt(1 - phi^2) sigma n."""
 
     __slots__ = ("x", "phi", "kick", "rng")
 
-    def __init__(self, sigmas, tau: float, dt: float, rng: random.Random):
+    def __init__(self, sigmas, tau: float, dt: float, rng: NormalStream):
         self.phi = math.exp(-dt / tau)
         self.kick = tuple(s * math.sqrt(1.0 - self.phi * self.phi) for s in sigmas)
         self.x = [0.0] * len(sigmas)
@@ -201,7 +229,8 @@ class Sensors:
         self.home = tuple(float(h) for h in home)
         s = float(cfg["noise_scale"]) if cfg["noise"] else 0.0
         self.noisy = s > 0.0
-        rng = {name: random.Random(f"{seed}/{name}") for name in ("imu", "mag", "baro", "gps")}
+        rng = {name: NormalStream(f"{seed}/{name}") for name in ("imu", "mag", "baro")}
+        rng["gps"] = random.Random(f"{seed}/gps")     # also draws uniforms (satellite count)
         self._rng = rng
         dt = 1.0 / imu_rate_hz
         self._acc_sigma = s * ACC_NOISE_DENSITY / math.sqrt(dt)

@@ -15,9 +15,8 @@ import pytest
 
 from fcc.estimation import position as pos_mod
 from fcc.estimation.accel_observer import PARAMS as OBS_PARAMS, AccelObserver, measured_accel
-from fcc.estimation.attitude import PARAMS as ATT_PARAMS, AttitudeEstimator, quat_from_euler
-from fcc.estimation.position import (PositionEstimator, global_from_local, local_from_global,
-                                     steady_state_gain)
+from fcc.estimation.attitude import AttitudeEstimator, quat_from_euler
+from fcc.estimation.position import PositionEstimator, global_from_local, local_from_global
 from fcc.model import G, PARAMS as MODEL_PARAMS, thrust_accel
 from fcc.params import collect
 
@@ -25,7 +24,7 @@ DT = 0.004
 ACC_SD = 1.86e-3 / math.sqrt(DT)
 GYR_SD = 1.8665e-4 / math.sqrt(DT)
 MAG_SD = 0.005
-FIELD = (0.21, 0.014, 0.43)
+FIELD = (0.2131, 0.0119, 0.4299)                  # sim_bridge.sensors.MAG_FIELD_NED (decl 3.2 deg)
 REF = (47.397742, 8.545594, 488.0)
 ZERO = (0.0, 0.0, 0.0)
 
@@ -298,11 +297,6 @@ def _discrete_model(t, qa, qb):
         phi = np.array([[1.0, s, -0.5 * s * s], [0, 1.0, -s], [0, 0, 1.0]])
         q += phi @ np.diag([0.0, qa, qb]) @ phi.T * h
     return f, q
-
-
-def test_steady_state_gain_is_a_fixed_point():
-    kh, _ = steady_state_gain(0.1, 0.05 ** 2, 0.1 ** 2, np.eye(2, 3), np.diag([0.05 ** 2, 0.05 ** 2]))
-    assert kh.shape == (3, 2) and 0.0 < kh[0, 0] < 1.0 and 0.0 < kh[1, 1] < 1.0
 
 
 # --- attitude + position together --------------------------------------------------

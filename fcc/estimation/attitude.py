@@ -65,9 +65,10 @@ PARAMS = (
           "Ki = Kp/4 is critically damped."),
     Param("EKF_ATT_MAG_K", 0.5, 0.0, 20.0,
           "Heading correction gain (rad/s per rad of heading error), magnetometer."),
-    Param("EKF_MAG_DECL", 3.81, -180.0, 180.0,
+    Param("EKF_MAG_DECL", 3.2, -180.0, 180.0,
           "Magnetic declination (deg, east positive): heading is estimated relative to true "
-          "north. Default atan2(0.014, 0.21) from the simulator's field (0.21, 0.014, 0.43) G NED."),
+          "north. Default: the simulator's field at home, (0.2131, 0.0119, 0.4299) G NED "
+          "(WMM, Zurich): atan2(0.0119, 0.2131) = 3.2 deg."),
     Param("EKF_ATT_CONV_T", 1.0, 0.0, 60.0,
           "Time (s) the corrections must stay small (tilt < 0.05 rad, heading < 0.1 rad) "
           "before the attitude counts as converged."),
