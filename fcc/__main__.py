@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--gcs-sync-hz", type=float, default=0.0,
                     help="hold GCS lockstep with a scripted ground station on the API port at this sim rate")
     ap.add_argument("--report", default=None, help="write scheduler/link statistics as JSON here on exit")
+    ap.add_argument("--log", default=None, help="write the flight log (topics, .npz) here on exit")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a parameter for this run (not stored)")
     return ap
@@ -61,7 +62,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        fcc.shutdown(args.report)
+        fcc.shutdown(args.report, args.log)
     return 0
 
 

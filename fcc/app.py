@@ -12,7 +12,7 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import commander, guidance, land_detector, model, navigator  # noqa: E402
+from fcc import commander, guidance, land_detector, logger, model, navigator  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
 from fcc.control import cascade  # noqa: E402
@@ -30,7 +30,7 @@ from fcc.topics import Bus  # noqa: E402
 LOOP_HZ = 250.0
 
 PARAM_GROUPS = (model.PARAMS, commander.PARAMS, land_detector.PARAMS, navigator.PARAMS,
-                guidance.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+                guidance.PARAMS, logger.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
 
 
 class FlightControlComputer:
@@ -57,8 +57,9 @@ class FlightControlComputer:
         self.accel = cascade.AccelModule(bus, p)
         self.attitude = cascade.AttitudeModule(bus, p)
         self.mixer = cascade.MixerModule(bus, p, self.airframe.rotors)
+        self.logger = logger.TopicLogger(bus)
         self.modules = (self.estimator, self.commander, self.navigator, self.position,
-                        self.accel, self.attitude, self.mixer)
+                        self.accel, self.attitude, self.mixer, self.logger)
 
     def _build_gcs(self, instance: int, gcs_sync_hz: float) -> None:
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -72,6 +73,7 @@ class FlightControlComputer:
 
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority)."""
+        log_hz = self.params["LOG_RATE_HZ"]
         return [
             Task("estimator", self.estimator.update, 250, 100, 0),
             Task("commander", self.commander.update, 50, 50, 10),
@@ -81,6 +83,7 @@ class FlightControlComputer:
             Task("attitude", self.attitude.update, 250, 40, 50),
             Task("mixer", self.mixer.update, 250, 40, 60),
             Task("gcs", self.router.update, 50, 400, 90),
+            *([Task("logger", self.logger.update, log_hz, 60, 95)] if log_hz > 0 else []),
         ]
 
     def _reconfigure(self, params, name) -> None:
@@ -108,10 +111,12 @@ class FlightControlComputer:
             "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.router.endpoints},
         }
 
-    def shutdown(self, report_path: str | None = None) -> None:
+    def shutdown(self, report_path: str | None = None, log_path: str | None = None) -> None:
         self.link.close()
         for ep in self.router.endpoints:
             ep.close()
+        if log_path:
+            self.logger.write(log_path)
         if report_path:
             tmp = report_path + ".tmp"
             with open(tmp, "w") as f:

@@ -24,13 +24,17 @@ Models (sigmas are before noise_scale; dt = 1/imu_rate_hz)::
     mag  = R(q)^T B_ned + n,                 n ~ N(0, 0.005^2) gauss
     baro:  h = h_true + d + n, n ~ N(0, 0.10^2) m, d Gauss-Markov (0.05 m, 300 s);
            abs_pressure = ISA p(h), pressure_alt = h, temperature = ISA T(h_true)
-    GPS:   pos = truth(t - delay) + e + n, e Gauss-Markov started at 0 (0.10 m horizontal,
-           0.15 m vertical, tau 300 s), n white (0.05 m horizontal, 0.15 m vertical);
+    GPS:   pos = truth(t - delay) + e + n, e Gauss-Markov started at 0 (gps_wander_m
+           horizontal = 0.10 m, 1.5x that vertical, tau gps_wander_tau_s = 1800 s),
+           n white (0.05 m horizontal, 0.15 m vertical);
            vel = truth(t - delay) + N(0, 0.05^2) m/s
 
 The slow GPS error e starts at zero (a receiver's error relative to the fix
-the FCC takes as home) and wanders with std 0.1 m * sqrt(1 - exp(-2 t/300 s)):
-0.045 m after 30 s, so a hover over 30 s sees a few cm of drift.
+the FCC takes as home) and wanders with std 0.1 m * sqrt(1 - exp(-2 t/tau)).
+The default is RTK-grade, a choice: seed 004's centimetre-level pick and
+place implies an RTK receiver, and a hover test 30 s after arming then sees
+~0.02 m of drift (tau 1800 s). A plain GNSS receiver wanders metres: set
+gps_wander_m ~1.5 and gps_wander_tau_s ~300 to fly with one.
 
 Position <-> lat/lon: spherical earth, R = 6378137 m, linearised at home so
 the map is exactly invertible (the FCC uses the inverse)::
@@ -67,8 +71,7 @@ MAG_NOISE = 0.005                # gauss, chosen (Gazebo mag plugin: 0.0004 G/sq
 BARO_ALT_NOISE = 0.10            # m, chosen (>= 0.1 m, a typical MS5611 at 50 Hz)
 BARO_DRIFT, BARO_DRIFT_TAU = 0.05, 300.0     # m, s, chosen
 GPS_H_NOISE, GPS_V_NOISE = 0.05, 0.15        # m white, chosen (RTK-like, for cm-level tests)
-GPS_H_WANDER, GPS_V_WANDER = 0.10, 0.15      # m Gauss-Markov, chosen
-GPS_WANDER_TAU = 300.0                       # s, chosen
+GPS_V_WANDER_RATIO = 1.5                     # vertical / horizontal wander, chosen
 GPS_VEL_NOISE = 0.05                         # m/s, chosen
 GPS_FIX_3D = 3
 COG_MIN_SPEED = 0.2              # m/s: below it the course over ground is reported unknown (65535)
@@ -78,7 +81,8 @@ FLAGS_MAG = 0x1C0
 FLAGS_BARO = 0x200 | 0x800 | 0x1000   # abs_pressure | pressure_alt | temperature (never diff 0x400)
 
 _CFG_DEFAULTS = {"noise": True, "noise_scale": 1.0, "gps_rate_hz": 10.0, "gps_delay_s": 0.1,
-                 "mag_rate_hz": 100.0, "baro_rate_hz": 50.0}
+                 "mag_rate_hz": 100.0, "baro_rate_hz": 50.0,
+                 "gps_wander_m": 0.10, "gps_wander_tau_s": 1800.0}   # RTK-grade slow error, chosen
 
 
 @dataclass(slots=True)
@@ -213,11 +217,11 @@ def _cfg(cfg: dict | None) -> dict:
     unknown = set(cfg) - set(_CFG_DEFAULTS)
     if unknown:
         raise ValueError(f"sensors: unknown keys {sorted(unknown)} (known: {sorted(_CFG_DEFAULTS)})")
-    for key in ("gps_rate_hz", "mag_rate_hz", "baro_rate_hz"):
+    for key in ("gps_rate_hz", "mag_rate_hz", "baro_rate_hz", "gps_wander_tau_s"):
         if not float(cfg[key]) > 0:
             raise ValueError(f"sensors: {key} must be > 0, got {cfg[key]!r}")
-    if float(cfg["noise_scale"]) < 0 or float(cfg["gps_delay_s"]) < 0:
-        raise ValueError("sensors: noise_scale and gps_delay_s must be >= 0")
+    if min(float(cfg["noise_scale"]), float(cfg["gps_delay_s"]), float(cfg["gps_wander_m"])) < 0:
+        raise ValueError("sensors: noise_scale, gps_delay_s and gps_wander_m must be >= 0")
     return cfg
 
 
@@ -248,15 +252,16 @@ class Sensors:
         self._baro_drift = _GaussMarkov([s * BARO_DRIFT], BARO_DRIFT_TAU, 1.0 / float(cfg["baro_rate_hz"]),
                                         rng["baro"])
         gps_dt = 1.0 / float(cfg["gps_rate_hz"])
-        self._gps_wander = _GaussMarkov([s * GPS_H_WANDER, s * GPS_H_WANDER, s * GPS_V_WANDER],
-                                        GPS_WANDER_TAU, gps_dt, rng["gps"])
+        wander = float(cfg["gps_wander_m"])
+        self._gps_wander = _GaussMarkov([s * wander, s * wander, s * wander * GPS_V_WANDER_RATIO],
+                                        float(cfg["gps_wander_tau_s"]), gps_dt, rng["gps"])
         self._gps_noise = (s * GPS_H_NOISE, s * GPS_H_NOISE, s * GPS_V_NOISE)
         self._gps_vel_sigma = s * GPS_VEL_NOISE
         self._gps_delay_us = round(float(cfg["gps_delay_s"]) * 1e6)
         self._history: deque = deque()
         # eph/epv: 1-sigma per-axis position accuracy in cm (PX4 reads them as m * 100), >= 1
-        self.eph = max(1, round(100 * s * math.hypot(GPS_H_NOISE, GPS_H_WANDER)))
-        self.epv = max(1, round(100 * s * math.hypot(GPS_V_NOISE, GPS_V_WANDER)))
+        self.eph = max(1, round(100 * s * math.hypot(GPS_H_NOISE, wander)))
+        self.epv = max(1, round(100 * s * math.hypot(GPS_V_NOISE, wander * GPS_V_WANDER_RATIO)))
         self._satellites = 11 if self.noisy else 12
         self.mag_field_ned = MAG_FIELD_NED
         self._mag = (0.0, 0.0, 0.0)

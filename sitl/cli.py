@@ -37,6 +37,8 @@ def _common(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--no-noise", action="store_true", help="ideal sensors")
     ap.add_argument("--run-dir", default=None, help="folder for logs (default runs/<command>-<instance>)")
     ap.add_argument("--no-pin", action="store_true", help="don't pin sim and fcc to one CPU core")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="FCC parameter override for this run, e.g. ACC_CTRL=1 (repeatable)")
 
 
 def _config(args, command: str) -> SitlConfig:
@@ -47,6 +49,7 @@ def _config(args, command: str) -> SitlConfig:
         env["turbulence"] = {"w20": args.turbulence}
     return SitlConfig(vehicle=args.vehicle, instance=args.instance, seed=args.seed, env=env,
                       sensors={"noise": not args.no_noise}, pin=not args.no_pin,
+                      fcc_args=[a for p in args.param for a in ("--param", p)],
                       run_dir=args.run_dir or f"runs/{command}-{args.instance}")
 
 

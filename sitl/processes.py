@@ -47,6 +47,7 @@ class SitlProcesses:
         os.makedirs(cfg.run_dir, exist_ok=True)
         self.truth_path = os.path.join(cfg.run_dir, "truth.npz")
         self.fcc_report = os.path.join(cfg.run_dir, "fcc_report.json")
+        self.fcc_log = os.path.join(cfg.run_dir, "fcc_log.npz")
         self.sim = None
         self.fcc = None
         self._logs = []
@@ -59,7 +60,7 @@ class SitlProcesses:
                    "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
                    "--truth-log", self.truth_path]
         fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
-                   "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report,
+                   "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report, "--log", self.fcc_log,
                    *cfg.fcc_args]
         if cfg.gcs_on_sim_clock:
             fcc_cmd += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]
