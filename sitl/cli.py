@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 
 from sim_bridge.__main__ import parse_speed
@@ -72,7 +73,18 @@ def cmd_run(args) -> int:
     cfg = _config(args, "run")
     cfg.speed = args.speed
     procs = SitlProcesses(cfg)
-    procs.start()
+    try:
+        procs.start()
+        _announce(args, cfg)
+        procs.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        procs.stop()
+    return 0
+
+
+def _announce(args, cfg) -> None:
     i = args.instance
     speed = "max" if args.speed <= 0 else f"{args.speed:g}x"
     print(f"SITL up: {args.vehicle}, lockstep at {speed} real time, logs in {cfg.run_dir}\n"
@@ -80,11 +92,6 @@ def cmd_run(args) -> int:
           f"  API clients (MAVSDK udpin://0.0.0.0:{14540 + i}): FCC sends to udp:127.0.0.1:{14540 + i}\n"
           f"  simulator: tcp:127.0.0.1:{4560 + i}\n"
           f"Ctrl-C to stop.", flush=True)
-    try:
-        procs.wait()
-    except KeyboardInterrupt:
-        procs.stop()
-    return 0
 
 
 def cmd_fly(args) -> int:
@@ -94,7 +101,12 @@ def cmd_fly(args) -> int:
     return 0 if summary.get("ok") else 1
 
 
+def _terminate(signum, frame):
+    raise SystemExit(128 + signum)
+
+
 def main(argv=None) -> int:
+    signal.signal(signal.SIGTERM, _terminate)
     args = build_parser().parse_args(argv)
     return {"run": cmd_run, "fly": cmd_fly}[args.command](args)
 

@@ -9,6 +9,7 @@ keeps the other core.
 """
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import signal
@@ -16,6 +17,8 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+
+PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -32,6 +35,14 @@ class SitlConfig:
     pin: bool = True
     profile: bool = False      # run both under cProfile, .prof files in run_dir
     fcc_args: list = field(default_factory=list)
+
+
+def _die_with_parent() -> None:
+    """Linux: the child gets SIGTERM when the launcher dies, however it dies."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
 
 
 def _pin_cpu() -> int | None:
@@ -77,7 +88,10 @@ class SitlProcesses:
     def _spawn(self, cmd, log_name: str, cpu) -> subprocess.Popen:
         log = open(os.path.join(self.cfg.run_dir, log_name), "w")
         self._logs.append(log)
-        preexec = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
+        def preexec():
+            _die_with_parent()
+            if cpu is not None:
+                os.sched_setaffinity(0, {cpu})
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=preexec, env=env)
 
