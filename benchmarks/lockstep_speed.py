@@ -8,7 +8,10 @@ prints the real-time factor of the hover alone and of the whole flight.
     python benchmarks/lockstep_speed.py [--no-pin] [--vehicle x8] [--profile]
 
 ``--profile`` runs both processes under cProfile (slower) and prints where
-their time goes.
+their time goes; ``--breakdown`` runs simulator and FCC in one process
+without sockets, flying the same hover, and prints the microseconds per
+tick of each stage (the rest of a lockstep tick is the two socket
+hand-overs).
 """
 from __future__ import annotations
 
@@ -23,6 +26,54 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from sitl.flight import HoverPlan, run_flight  # noqa: E402
 from sitl.processes import SitlConfig  # noqa: E402
 
+PERIOD_US = 4000
+
+
+class _Capture:
+    def sendall(self, data):
+        self.data = data
+
+
+def breakdown(vehicle: str, sim_s: float = 40.0) -> None:
+    """Per-stage cost of one tick, in-process, during take-off and hover."""
+    from time import perf_counter as pc
+
+    from fcc.app import FlightControlComputer
+    from sim_bridge.server import SimServer
+    from sim_bridge.simulation import Simulation
+    sim = Simulation(vehicle)
+    server = SimServer(sim)
+    fcc = FlightControlComputer(vehicle, instance=19, state_dir=tempfile.mkdtemp())
+    fcc.link.sock = _Capture()
+    cost = dict.fromkeys(("sim decode", "fcc decode", "fcc tasks", "fcc encode", "sim step+sensors+encode"), 0.0)
+    data, n = server._outgoing(), int(sim_s * 1e6 / PERIOD_US)
+    for k in range(n):
+        if k == 500:
+            fcc.commander.arm(force=True)
+            fcc.commander.takeoff(10.0)
+        t0 = pc()
+        msgs = fcc.link.parser.parse(data)
+        t1 = pc()
+        for m in msgs:
+            if fcc.link._handle(m):
+                motors, armed = fcc._tick(fcc.link.now_us)
+                t2 = pc()
+                fcc.link._send_actuators(motors, armed)
+        t3 = pc()
+        controls = server.parser.parse(fcc.link.sock.data)[0].controls
+        t4 = pc()
+        sim.step(controls)
+        data = server._outgoing()
+        t5 = pc()
+        for key, dt in zip(cost, (t4 - t3, t1 - t0, t2 - t1, t3 - t2, t5 - t4)):
+            cost[key] += dt
+    total = sum(cost.values())
+    print(f"\nin-process breakdown, {vehicle}, {n} ticks (take-off + hover), us per tick:")
+    for key, value in cost.items():
+        print(f"  {key:<26}{value / n * 1e6:7.1f}")
+    print(f"  {'total compute':<26}{total / n * 1e6:7.1f}  (= {PERIOD_US / (total / n * 1e6):.1f}x real time before IPC)")
+    print(fcc.scheduler.table())
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -31,7 +82,11 @@ def main() -> int:
     ap.add_argument("--no-pin", action="store_true")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--instance", type=int, default=7)
+    ap.add_argument("--breakdown", action="store_true")
     args = ap.parse_args()
+    if args.breakdown:
+        breakdown(args.vehicle)
+        return 0
     run_dir = tempfile.mkdtemp(prefix="lockstep-bench-")
     cfg = SitlConfig(vehicle=args.vehicle, instance=args.instance, pin=not args.no_pin, run_dir=run_dir,
                      profile=args.profile)
