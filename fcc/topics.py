@@ -126,6 +126,26 @@ class VehicleStatus(Msg):
                  "home_x", "home_y", "home_z", "home_yaw", "home_valid", "takeoff_alt")
 
 
+class Mission(Msg):
+    """The stored mission (mission_type 0): ``items`` is a tuple of
+    fcc.mission.items.MissionItem, seq 0 first; ``version`` changes whenever
+    a new mission is accepted or the mission is cleared."""
+    __slots__ = ("t_us", "items", "version")
+
+
+class MissionSetCurrent(Msg):
+    """Request to make item ``seq`` current (MISSION_SET_CURRENT /
+    DO_SET_MISSION_CURRENT); ``serial`` increases with each request."""
+    __slots__ = ("t_us", "seq", "serial")
+
+
+class MissionStatus(Msg):
+    """Navigator's mission progress: current item, the last item reached
+    (-1 none) and a counter that increases on every reach, and whether the
+    mission has finished."""
+    __slots__ = ("t_us", "current", "reached", "reached_count", "count", "finished", "version")
+
+
 class Bus:
     """Latest-value store keyed by message class, plus an event queue.
 

@@ -21,6 +21,7 @@ class Router:
         self.compid = compid
         self.handlers = {}
         self.streams = []
+        self.tickers = []
         self.unhandled = 0
 
     def register(self, msg_type: str, handler) -> None:
@@ -30,10 +31,17 @@ class Router:
     def add_streams(self, streams) -> None:
         self.streams.extend(streams)
 
+    def add_ticker(self, fn) -> None:
+        """``fn(now_us)`` once per GCS task run: protocol timers (which read
+        the endpoint's own clock, ``ep.now_us()``), deferred sends."""
+        self.tickers.append(fn)
+
     def update(self, now_us: int) -> None:
         for ep in self.endpoints:
             for msg in ep.poll():
                 self.dispatch(msg, ep)
+        for tick in self.tickers:
+            tick(now_us)
         for ep in self.endpoints:
             for stream in self.streams:
                 stream.send_if_due(ep)

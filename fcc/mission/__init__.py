@@ -1,0 +1,1 @@
+"""Missions: items and their validation, on-disk store, and the MAVLink mission protocol."""
