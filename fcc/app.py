@@ -69,7 +69,10 @@ class FlightControlComputer:
             endpoints[1].sync_period_us = int(1e6 / gcs_sync_hz)
         self.router = Router(endpoints, self.bus)
         self.router.add_streams(Telemetry(self.bus, self.airframe.mav_type, clock).streams())
-        CommandService(self.commander).register(self.router)
+        self.commands = CommandService(self.commander)
+        self.commands.register(self.router)
+        # -- services: parameters --
+        # -- services: mission --
 
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority)."""

@@ -31,6 +31,10 @@ class CommandService:
             mavlink.MAV_CMD_DO_SET_MODE: self._set_mode,
         }
 
+    def add(self, command: int, fn) -> None:
+        """Another service handles ``command``: ``fn(msg) -> (accepted, reason)``."""
+        self.table[command] = fn
+
     def register(self, router) -> None:
         router.register("COMMAND_LONG", self.handle)
         router.register("COMMAND_INT", self.handle)
