@@ -12,41 +12,71 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import commander, guidance, land_detector, logger, model, navigator  # noqa: E402
+from fcc import commander, guidance, land_detector, logger, model  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
 from fcc.control import cascade  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
-from fcc.navigator import Navigator  # noqa: E402
+from fcc.navigation import navigator  # noqa: E402
+from fcc.navigation.navigator import Navigator  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
 from fcc.scheduler import Scheduler, Task  # noqa: E402
+from fcc.services import offboard  # noqa: E402
 from fcc.services.commands import CommandService  # noqa: E402
+from fcc.services.intervals import IntervalService  # noqa: E402
+from fcc.services.link import LinkService  # noqa: E402
+from fcc.services.offboard import OffboardService  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.services.telemetry import Telemetry  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
 
 LOOP_HZ = 250.0
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
 PARAM_GROUPS = (model.PARAMS, commander.PARAMS, land_detector.PARAMS, navigator.PARAMS,
-                guidance.PARAMS, logger.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+                guidance.PARAMS, logger.PARAMS, offboard.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
 
 
 class FlightControlComputer:
     def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
                  gcs_sync_hz: float = 0.0, overrides: dict | None = None):
         self.airframe = load_airframe(airframe)
+        self.state_dir = state_dir
+        self.overrides = dict(overrides or {})
+        self.link = SimLink(None, instance, mav_type=self.airframe.mav_type)
+        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.endpoints = default_endpoints(instance, mav, self.clock, gcs_on_sim_clock=gcs_sync_hz > 0)
+        if gcs_sync_hz > 0:
+            self.endpoints[1].sync_period_us = int(1e6 / gcs_sync_hz)
+        self._reboot_pending = False
+        self._boot()
+
+    def clock(self) -> int:
+        """The FCC clock: the simulator's time (lockstep)."""
+        return self.link.now_us
+
+    def _boot(self) -> None:
+        """Everything a reboot rebuilds: parameters (re-read from disk), bus,
+        modules, services, scheduler. The links -- the simulator socket and
+        the ground-station sockets -- stay, as a board's radios would."""
         self.params = ParamStore(collect(PARAM_GROUPS), self.airframe.params,
-                                 path=os.path.join(state_dir, "params.json"))
-        for name, value in (overrides or {}).items():
+                                 path=os.path.join(self.state_dir, "params.json"))
+        for name, value in self.overrides.items():
             self.params.set(name, value, persist=False)
         self.bus = Bus()
-        self.link = SimLink(self.bus, instance, mav_type=self.airframe.mav_type)
+        self.link.bus = self.bus
         self._build_modules()
-        self._build_gcs(instance, gcs_sync_hz)
+        self._build_gcs()
         self.scheduler = Scheduler(self._task_table(), LOOP_HZ)
         self.params.on_change(self._reconfigure)
+
+    def request_reboot(self) -> None:
+        """PREFLIGHT_REBOOT_SHUTDOWN: reboot after this tick (its ACK goes out first)."""
+        self._reboot_pending = True
 
     def _build_modules(self) -> None:
         p, bus = self.params, self.bus
@@ -61,17 +91,22 @@ class FlightControlComputer:
         self.modules = (self.estimator, self.commander, self.navigator, self.position,
                         self.accel, self.attitude, self.mixer, self.logger)
 
-    def _build_gcs(self, instance: int, gcs_sync_hz: float) -> None:
-        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        clock = lambda: self.link.now_us  # noqa: E731 -- the FCC clock is the simulator's time
-        endpoints = default_endpoints(instance, mav, clock, gcs_on_sim_clock=gcs_sync_hz > 0)
-        if gcs_sync_hz > 0:
-            endpoints[1].sync_period_us = int(1e6 / gcs_sync_hz)
-        self.router = Router(endpoints, self.bus)
-        self.router.add_streams(Telemetry(self.bus, self.airframe.mav_type, clock).streams())
-        self.commands = CommandService(self.commander)
+    def _build_gcs(self) -> None:
+        self.router = Router(self.endpoints, self.bus)
+        self.telemetry = Telemetry(self.bus, self.airframe.mav_type, self.clock, load=lambda: self.scheduler.load,
+                                   comm_errors=self.comm_errors)
+        streams = self.telemetry.streams()
+        self.router.add_streams(streams)
+        self.commands = CommandService(self.commander, self.bus, reboot=self.request_reboot)
         self.commands.register(self.router)
-        # -- services: parameters --
+        self.offboard = OffboardService(self.bus, self.params)
+        self.offboard.register(self.router)
+        version = lambda: self.telemetry.autopilot_version(self.capabilities())  # noqa: E731
+        IntervalService(streams, {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: version}).register(self.commands)
+        LinkService(self.clock).register(self.router)
+        from fcc.services.params import ParamService  # noqa: E402 -- wiring kept to this block
+        self.param_service = ParamService(self.params, self.router)
+        self.param_service.register()
         # -- services: mission --
 
     def _task_table(self) -> list[Task]:
@@ -93,10 +128,25 @@ class FlightControlComputer:
         for module in self.modules:
             module.configure(params)
 
+    def capabilities(self) -> int:
+        """AUTOPILOT_VERSION capabilities: what MAVSDK and QGC check before use."""
+        bits = CAPABILITIES
+        for service in ("param_service",):
+            bits |= getattr(getattr(self, service, None), "CAPABILITY_BITS", 0)
+        return bits
+
+    def comm_errors(self) -> int:
+        """Malformed frames on every link (SYS_STATUS.errors_comm)."""
+        return self.link.bad_frames + sum(ep.stats.bad_frames for ep in self.endpoints)
+
     def _tick(self, now_us: int):
         self.scheduler.tick(now_us)
         self.router.hold_barriers(now_us)
-        return self.mixer.outputs, self.commander.armed
+        outputs, armed = self.mixer.outputs, self.commander.armed
+        if self._reboot_pending:
+            self._reboot_pending = False
+            self._boot()
+        return outputs, armed
 
     def run(self) -> None:
         """Connect to the simulator and fly until it goes away."""
@@ -111,12 +161,12 @@ class FlightControlComputer:
             "load": self.scheduler.load,
             "long_loops": self.scheduler.long_loops,
             "hil_bad_frames": self.link.bad_frames,
-            "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.router.endpoints},
+            "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.endpoints},
         }
 
     def shutdown(self, report_path: str | None = None, log_path: str | None = None) -> None:
         self.link.close()
-        for ep in self.router.endpoints:
+        for ep in self.endpoints:
             ep.close()
         if log_path:
             self.logger.write(log_path)

@@ -5,8 +5,11 @@ decides, checks, and publishes :class:`VehicleStatus`. It never computes
 setpoints: the navigator turns the mode into targets.
 
 Pre-arm checks: 3-D GPS fix, attitude estimate converged, position estimate
-valid. Home is the estimated position at arming (ArduPilot and PX4 do the
-same). After a landing is detected in LAND the vehicle disarms itself.
+valid. Home is first set when the position estimate becomes valid (so a
+ground station sees HOME_POSITION before arming, as MAVSDK's health check
+wants) and again at arming, unless a ground station set it (DO_SET_HOME).
+After touching down in a landing (LAND, RTL, or a mission's land item) the
+vehicle disarms itself.
 """
 from __future__ import annotations
 
@@ -15,10 +18,11 @@ import math
 from fcc import modes
 from fcc.land_detector import LandDetector
 from fcc.params import Param
-from fcc.topics import (AttitudeSetpoint, NavTarget, SensorGps, VehicleAttitude,
+from fcc.topics import (AttitudeSetpoint, Mission, NavRequest, NavTarget, OffboardSetpoint, SensorGps, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
+AVAILABLE = (modes.LOITER, modes.LAND, modes.TAKEOFF, modes.RTL, modes.MISSION, modes.OFFBOARD)
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
 
 PARAMS = (
@@ -35,8 +39,10 @@ class Commander:
         self.armed = False
         self.mode = modes.LOITER
         self.home = None
+        self.home_from_gcs = False
         self.takeoff_alt = params["COM_TKO_ALT"]
         self._landed_since = None
+        self._request_serial = 0
 
     def configure(self, p) -> None:
         self.land_detector.configure(p)
@@ -64,9 +70,8 @@ class Commander:
         if failure:
             self.bus.emit(SEV_CRITICAL, f"Arming denied: {failure}")
             return False, failure
-        pos = self.bus.get(VehicleLocalPosition)
-        att = self.bus.get(VehicleAttitude)
-        self.home = (pos.x, pos.y, pos.z, att.yaw) if pos and att else (0.0, 0.0, 0.0, 0.0)
+        if not self.home_from_gcs:
+            self._home_here()
         self.armed = True
         self.land_detector.reset()
         self.mode = modes.LOITER
@@ -100,14 +105,72 @@ class Commander:
 
     def set_mode(self, main: int, sub: int):
         wanted = (main, sub)
-        if wanted not in (modes.LOITER, modes.LAND, modes.TAKEOFF):
+        if wanted not in AVAILABLE:
             return False, f"mode {modes.name(main, sub)} not available"
         if wanted == modes.TAKEOFF:
             return self.takeoff()
-        if wanted == modes.LAND:
-            return self.land()
+        if wanted in (modes.LAND, modes.RTL) and not self.armed:
+            return False, "not armed"
+        if wanted == modes.MISSION and not self._have_mission():
+            return False, "no mission uploaded"
+        if wanted == modes.OFFBOARD and not self._offboard_alive():
+            return False, "no offboard setpoints"
         self._set_mode(wanted)
         return True, ""
+
+    def _offboard_alive(self) -> bool:
+        sp = self.bus.get(OffboardSetpoint)
+        return sp is not None and sp.valid
+
+    def start_mission(self):
+        if not self._have_mission():
+            return False, "no mission uploaded"
+        self._set_mode(modes.MISSION)
+        return True, ""
+
+    def _have_mission(self) -> bool:
+        mission = self.bus.get(Mission)
+        return mission is not None and len(mission.items) > 0
+
+    def reposition(self, x: float, y: float, z: float, yaw: float, speed: float):
+        """Go to a point and hold there (MAV_CMD_DO_REPOSITION: PX4 switches to hold)."""
+        if not self.armed or self.land_detector.landed:
+            return False, "not flying"
+        self._set_mode(modes.LOITER)
+        self._request("reposition", x=x, y=y, z=z, yaw=yaw, speed=speed)
+        return True, ""
+
+    def change_speed(self, speed: float):
+        if not (speed <= 0 or 0.1 <= speed <= 30.0):
+            return False, f"speed {speed:g} m/s outside 0.1..30"
+        self._request("speed", speed=speed)
+        return True, ""
+
+    def set_home(self, x: float | None = None, y: float | None = None, z: float | None = None):
+        """DO_SET_HOME: here (no arguments) or the given local point."""
+        if x is None:
+            if not self._home_here():
+                return False, "no position estimate"
+        else:
+            yaw = self.home[3] if self.home else 0.0
+            self.home = (x, y, z, yaw)
+        self.home_from_gcs = True
+        self.bus.emit(SEV_INFO, "Home set")
+        return True, ""
+
+    def _home_here(self) -> bool:
+        pos = self.bus.get(VehicleLocalPosition)
+        att = self.bus.get(VehicleAttitude)
+        if pos is None or att is None or not (pos.xy_valid and pos.z_valid):
+            return False
+        self.home = (pos.x, pos.y, pos.z, att.yaw)
+        return True
+
+    def _request(self, kind: str, **fields) -> None:
+        self._request_serial += 1
+        values = dict(x=math.nan, y=math.nan, z=math.nan, yaw=math.nan, speed=0.0)
+        values.update(fields)
+        self.bus.publish(NavRequest(kind=kind, serial=self._request_serial, **values))
 
     def _set_mode(self, mode) -> None:
         if mode != self.mode:
@@ -122,16 +185,21 @@ class Commander:
         thrust = sp.thrust if sp else 0.0
         vz = pos.vz if pos else 0.0
         landed = self.land_detector.update(now_us, self.armed, thrust, vz)
+        if self.home is None:
+            self._home_here()
         if self.armed:
             self._auto_transitions(now_us, landed)
         self.bus.publish(self._status(now_us, landed))
 
     def _auto_transitions(self, now_us: int, landed: bool) -> None:
         target = self.bus.get(NavTarget)
+        if self.mode == modes.OFFBOARD and not self._offboard_alive():
+            self.bus.emit(SEV_WARNING, "Offboard lost: holding position")
+            self._set_mode(modes.LOITER)
         if self.mode == modes.TAKEOFF and target is not None and target.reached:
             self.bus.emit(SEV_INFO, "Takeoff complete")
             self._set_mode(modes.LOITER)
-        if landed and self.mode == modes.LAND:
+        if landed and target is not None and target.landing:
             if self._landed_since is None:
                 self._landed_since = now_us
                 self.bus.emit(SEV_INFO, "Landing detected")
@@ -146,7 +214,8 @@ class Commander:
             return ON_GROUND
         if self.mode == modes.TAKEOFF:
             return TAKEOFF
-        if self.mode == modes.LAND:
+        target = self.bus.get(NavTarget)
+        if self.mode == modes.LAND or (target is not None and target.landing):
             return LANDING
         return IN_AIR
 
@@ -156,4 +225,4 @@ class Commander:
             t_us=now_us, armed=self.armed, main_mode=self.mode[0], sub_mode=self.mode[1],
             landed_state=self._landed_state(landed), ground_contact=self.land_detector.ground_contact,
             home_x=hx, home_y=hy, home_z=hz, home_yaw=hyaw, home_valid=self.home is not None,
-            takeoff_alt=self.takeoff_alt)
+            takeoff_alt=self.takeoff_alt, prearm_ok=self.armed or self.prearm_failure() is None)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import tempfile
 from dataclasses import dataclass
 from typing import Iterable, Mapping
@@ -60,13 +61,17 @@ class ParamStore(Mapping[str, float]):
     Reads are plain dict lookups (cheap enough for configure-time use; hot
     paths copy the values they need into attributes in ``configure``).
     ``path`` is the per-instance file the values persist to (atomically:
-    temp file + rename, so a kill never leaves half a file).
+    temp file + rename, so a kill never leaves half a file). Only values a
+    ground station stored (``set(..., persist=True)``) and those loaded from
+    the file are written back: airframe defaults and per-run overrides stay
+    out of it, so a later airframe change is not masked by a stale copy.
     """
 
     def __init__(self, table: Mapping[str, Param], overrides: Mapping[str, float] | None = None,
                  path: str | None = None):
         self.table = dict(sorted(table.items()))
         self._values = {name: p.default for name, p in self.table.items()}
+        self._stored: dict[str, float] = {}
         self.path = path
         self._listeners = []
         for name, value in (overrides or {}).items():
@@ -97,29 +102,68 @@ class ParamStore(Mapping[str, float]):
         self._listeners.append(callback)
 
     def set(self, name: str, value: float, persist: bool = True) -> float:
-        """Validate and store a value; raise KeyError/ValueError when refused."""
+        """Validate, apply and (with ``persist``) store a value.
+
+        Raises KeyError/ValueError when refused -- also when a listener
+        (a module's ``configure``) rejects the value, which is then rolled
+        back so the modules keep a consistent configuration. Raises OSError
+        when the value is applied but could not be written to disk."""
         value = self._definition(name).check(value)
+        old = self._values[name]
         self._values[name] = value
+        try:
+            self._notify(name)
+        except (ValueError, ArithmeticError) as exc:
+            self._values[name] = old
+            self._notify(name)
+            raise ValueError(f"{name}={value:g} rejected: {exc}") from exc
         if persist and self.path:
+            self._stored[name] = value
             self.save()
+        return value
+
+    def _notify(self, name: str) -> None:
         for callback in self._listeners:
             callback(self, name)
-        return value
 
     def save(self) -> None:
         folder = os.path.dirname(os.path.abspath(self.path))
         os.makedirs(folder, exist_ok=True)
-        changed = {n: v for n, v in self._values.items() if v != self.table[n].default}
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".params-", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump(changed, f, indent=1, sort_keys=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.path)
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump(self._stored, f, indent=1, sort_keys=True)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except BaseException:
+            os.unlink(tmp)  # e.g. disk full: no stray temp files next to the real one
+            raise
 
     def _load(self, path: str) -> None:
-        with open(path) as f:
-            stored = json.load(f)
+        """Apply the stored values; a damaged file or entry never stops the FCC.
+
+        The file is written by the FCC, but it may be truncated by a full
+        disk, edited by hand, or left by a build with other parameters or
+        bounds: each bad entry is skipped (that parameter keeps its default)
+        with a warning on stderr, which lands in the run's fcc.log."""
+        try:
+            with open(path) as f:
+                stored = json.load(f)
+        except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON or UTF-8
+            _warn(f"{path}: unreadable ({exc}); every parameter keeps its default")
+            return
+        if not isinstance(stored, dict):
+            _warn(f"{path}: expected a JSON object of NAME: value, got {type(stored).__name__}; ignored")
+            return
         for name, value in stored.items():
-            if name in self.table:
-                self._values[name] = self.table[name].check(value)
+            try:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ValueError(f"{value!r} is not a number")
+                self._values[name] = self._stored[name] = self._definition(name).check(value)
+            except (KeyError, ValueError, OverflowError) as exc:
+                _warn(f"{path}: entry {name!r} skipped: {exc.args[0]}")
+
+
+def _warn(text: str) -> None:
+    print(f"fcc: warning: {text}", file=sys.stderr, flush=True)

@@ -82,8 +82,11 @@ class AccelEstimate(Msg):
 class NavTarget(Msg):
     """What the navigator asks guidance for, local NED: a position to reach
     (NaN component = fly that axis by velocity ``vx``/``vy``/``vz`` instead),
-    a heading, and the speeds to approach it with."""
-    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "yaw", "speed_h", "speed_up", "speed_down", "reached")
+    a heading, and the speeds to approach it with. ``takeoff``: climbing
+    away from the ground (the loops go live while still landed);
+    ``landing``: descending to touch down (landed then means disarm)."""
+    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "yaw", "speed_h", "speed_up", "speed_down", "reached",
+                 "takeoff", "landing")
 
 
 class TrajectorySetpoint(Msg):
@@ -123,7 +126,22 @@ class VehicleStatus(Msg):
     """Commander state: armed flag, PX4 main/sub mode, landed state
     (MAV_LANDED_STATE), and the controller selected for acceleration."""
     __slots__ = ("t_us", "armed", "main_mode", "sub_mode", "landed_state", "ground_contact",
-                 "home_x", "home_y", "home_z", "home_yaw", "home_valid", "takeoff_alt")
+                 "home_x", "home_y", "home_z", "home_yaw", "home_valid", "takeoff_alt", "prearm_ok")
+
+
+class NavRequest(Msg):
+    """A ground-station request for the navigator, from the command service:
+    ``kind`` 'reposition' (x, y, z local NED, NaN = keep; yaw NaN = keep),
+    'speed' (speed m/s, <= 0 = default). ``serial`` increases per request."""
+    __slots__ = ("t_us", "kind", "x", "y", "z", "yaw", "speed", "serial")
+
+
+class OffboardSetpoint(Msg):
+    """A companion computer's setpoint (SET_POSITION_TARGET_LOCAL_NED),
+    local NED; NaN = not commanded. Acceleration goes straight to the FL
+    controller, as the seed's vision computer does. ``valid`` is False once
+    the stream has timed out (in the sender's clock)."""
+    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate", "valid")
 
 
 class Mission(Msg):

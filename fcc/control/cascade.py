@@ -33,7 +33,8 @@ from fcc.guidance import Reference
 from fcc.model import G, ned_to_lld
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
-                        NavTarget, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+                        NavTarget, OffboardSetpoint, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition,
+                        VehicleStatus)
 
 PARAMS = (
     Param("ACC_CTRL", 0, 0, 1, "Acceleration controller: 0 = feedback linearisation, 1 = FF-PID (sec. 4.1)",
@@ -43,11 +44,11 @@ PARAMS = (
 PARAM_GROUPS = (PARAMS, attitude.PARAMS, ffpid_accel.PARAMS, fl_accel.PARAMS, mixer.PARAMS, position.PARAMS)
 
 
-def _flying(status) -> bool:
+def _flying(status, target) -> bool:
     """Armed and either airborne or taking off: the loops are live."""
     if status is None or not status.armed:
         return False
-    return status.landed_state != ON_GROUND or (status.main_mode, status.sub_mode) == modes.TAKEOFF
+    return status.landed_state != ON_GROUND or (target is not None and target.takeoff)
 
 
 def _dt(module, now_us: int, default: float) -> float:
@@ -64,6 +65,7 @@ class PositionModule:
         self.pd = PositionController(p)
         self._last_us = None
         self._live = False
+        self.hold_yaw = math.nan
 
     def configure(self, p) -> None:
         self.ref.configure(p)
@@ -74,21 +76,55 @@ class PositionModule:
         target = self.bus.get(NavTarget)
         pos = self.bus.get(VehicleLocalPosition)
         att = self.bus.get(VehicleAttitude)
+        status = self.bus.get(VehicleStatus)
         if target is None or pos is None or att is None:
             return
-        live = _flying(self.bus.get(VehicleStatus))
+        live = _flying(status, target)
         if not live or not self._live:
             self.ref.reset(pos.x, pos.y, pos.z)
         self._live = live
+        offboard = self.bus.get(OffboardSetpoint)
+        if live and (status.main_mode, status.sub_mode) == modes.OFFBOARD and offboard is not None:
+            self._offboard(now_us, offboard, pos, att)
+            return
         ref = self.ref
         ref.update(target, pos, dt)
         an, ae, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, ref.x, ref.y, ref.z,
                                     ref.vx, ref.vy, ref.vz, ref.ax, ref.ay, ref.az)
-        lon, lat = ned_to_lld(an, ae, att.yaw)
+        self.hold_yaw = target.yaw
         self.bus.publish(TrajectorySetpoint(t_us=now_us, x=ref.x, y=ref.y, z=ref.z, vx=ref.vx, vy=ref.vy,
                                             vz=ref.vz, ax=ref.ax, ay=ref.ay, az=ref.az, yaw=target.yaw,
                                             yaw_rate=0.0))
-        self.bus.publish(AccelSetpoint(t_us=now_us, lon=lon, lat=lat, down=ad, yaw=target.yaw, yaw_rate=0.0))
+        self._publish_accel(now_us, an, ae, ad, att.yaw, target.yaw, 0.0)
+
+    def _offboard(self, now_us, sp, pos, att) -> None:
+        """Offboard: the PD on whatever position/velocity is commanded; an axis
+        commanded by acceleration only takes it as A_cmd directly, and a pure
+        acceleration setpoint skips the position loop's limits too (the FL
+        controller's tilt and thrust limits still apply)."""
+        accel, pure = [], True
+        for p_sp, v_sp, a_sp, p, v, kp, kd in (
+                (sp.x, sp.vx, sp.ax, pos.x, pos.vx, self.pd.kp_h, self.pd.kd_h),
+                (sp.y, sp.vy, sp.ay, pos.y, pos.vy, self.pd.kp_h, self.pd.kd_h),
+                (sp.z, sp.vz, sp.az, pos.z, pos.vz, self.pd.kp_v, self.pd.kd_v)):
+            a_ff = 0.0 if math.isnan(a_sp) else a_sp
+            if math.isnan(p_sp) and math.isnan(v_sp):
+                accel.append(a_ff)
+                continue
+            pure = False
+            a = kd * ((0.0 if math.isnan(v_sp) else v_sp) - v) + a_ff
+            accel.append(a if math.isnan(p_sp) else a + kp * (p_sp - p))
+        an, ae, ad = accel if pure else self.pd.limit(*accel)
+        if not math.isnan(sp.yaw):
+            self.hold_yaw = sp.yaw
+        yaw, rate = (math.nan, sp.yaw_rate) if not math.isnan(sp.yaw_rate) else (self.hold_yaw, 0.0)
+        if not math.isnan(sp.yaw_rate):
+            self.hold_yaw = att.yaw
+        self._publish_accel(now_us, an, ae, ad, att.yaw, yaw, rate)
+
+    def _publish_accel(self, now_us, an, ae, ad, yaw_now, yaw_sp, yaw_rate) -> None:
+        lon, lat = ned_to_lld(an, ae, yaw_now)
+        self.bus.publish(AccelSetpoint(t_us=now_us, lon=lon, lat=lat, down=ad, yaw=yaw_sp, yaw_rate=yaw_rate))
 
 
 class AccelModule:
@@ -114,7 +150,7 @@ class AccelModule:
         sp = self.bus.get(AccelSetpoint)
         est = self.bus.get(AccelEstimate)
         att = self.bus.get(VehicleAttitude)
-        live = _flying(status) and sp is not None and est is not None
+        live = _flying(status, self.bus.get(NavTarget)) and sp is not None and est is not None
         if not live:
             self._live = False
             self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=0.0, pitch=0.0, yaw=math.nan, yaw_rate=0.0,

@@ -61,6 +61,10 @@ class PositionController:
         ax = _axis(self.kp_h, self.kd_h, x, vx, x_sp, vx_sp) + ax_ff
         ay = _axis(self.kp_h, self.kd_h, y, vy, y_sp, vy_sp) + ay_ff
         az = _axis(self.kp_v, self.kd_v, z, vz, z_sp, vz_sp) + az_ff
+        return self.limit(ax, ay, az)
+
+    def limit(self, ax: float, ay: float, az: float):
+        """Acceleration limits; the horizontal limit keeps the direction."""
         h = math.hypot(ax, ay)
         if h > self.acc_h_max:
             k = self.acc_h_max / h

@@ -12,8 +12,11 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from fcc import modes  # noqa: E402
 from fcc.commander import SEV_WARNING  # noqa: E402
+from fcc.estimation.position import local_from_global  # noqa: E402
 from fcc.services.telemetry import statustext  # noqa: E402
+from fcc.topics import VehicleLocalPosition, VehicleStatus  # noqa: E402
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -22,17 +25,27 @@ FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces it (PX4/ArduPi
 
 
 class CommandService:
-    def __init__(self, commander):
+    def __init__(self, commander, bus, reboot=None):
         self.commander = commander
+        self.bus = bus
+        self.reboot = reboot
         self.table = {
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             mavlink.MAV_CMD_NAV_TAKEOFF: self._takeoff,
-            mavlink.MAV_CMD_NAV_LAND: lambda c: commander.land(),
+            mavlink.MAV_CMD_NAV_LAND: lambda c, ep: commander.land(),
+            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda c, ep: commander.set_mode(*modes.RTL),
             mavlink.MAV_CMD_DO_SET_MODE: self._set_mode,
+            mavlink.MAV_CMD_MISSION_START: lambda c, ep: commander.start_mission(),
+            mavlink.MAV_CMD_DO_REPOSITION: self._reposition,
+            mavlink.MAV_CMD_DO_CHANGE_SPEED: lambda c, ep: commander.change_speed(c.param2),
+            mavlink.MAV_CMD_DO_SET_HOME: self._set_home,
+            mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
         }
 
     def add(self, command: int, fn) -> None:
-        """Another service handles ``command``: ``fn(msg) -> (accepted, reason)``."""
+        """Another service handles ``command``: ``fn(msg, ep) -> (accepted, reason)``;
+        ``accepted`` may also be a MAV_RESULT (int) for answers other than
+        ACCEPTED/DENIED."""
         self.table[command] = fn
 
     def register(self, router) -> None:
@@ -44,14 +57,14 @@ class CommandService:
         if fn is None:
             result, reason = UNSUPPORTED, ""
         else:
-            ok, reason = fn(msg)
-            result = ACCEPTED if ok else DENIED
+            ok, reason = fn(msg, ep)
+            result = ok if type(ok) is int else (ACCEPTED if ok else DENIED)
         ep.send(mavlink.MAVLink_command_ack_message(
             msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-        if result == DENIED and reason:
+        if result != ACCEPTED and reason:
             ep.send(statustext(SEV_WARNING, f"Command {msg.command} denied: {reason}"))
 
-    def _arm_disarm(self, c):
+    def _arm_disarm(self, c, ep):
         force = int(c.param2) == FORCE_MAGIC
         if c.param1 == 1:
             return self.commander.arm(force)
@@ -59,11 +72,64 @@ class CommandService:
             return self.commander.disarm(force)
         return False, f"param1 must be 0 or 1, got {c.param1:g}"
 
-    def _takeoff(self, c):
+    def _takeoff(self, c, ep):
         alt = c.z if msg_is_int(c) else c.param7
         return self.commander.takeoff(None if math.isnan(alt) or alt <= 0 else alt)
 
-    def _set_mode(self, c):
+    def _global_to_local(self, c):
+        """(x, y, z) local NED of a command's position: COMMAND_INT x/y degE7
+        in its frame, COMMAND_LONG param5/6 degrees and param7 AMSL. NaN
+        lat/lon (or 0 in COMMAND_INT) = keep; NaN altitude = keep."""
+        pos = self.bus.get(VehicleLocalPosition)
+        if pos is None or pos.ref_lat is None:
+            return None
+        if msg_is_int(c):
+            lat, lon, alt = (c.x * 1e-7, c.y * 1e-7, c.z) if (c.x or c.y) else (math.nan, math.nan, c.z)
+            relative = c.frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+        else:
+            lat, lon, alt, relative = c.param5, c.param6, c.param7, False
+        st = self.bus.get(VehicleStatus)
+        if math.isnan(alt):
+            z = math.nan
+        elif relative:
+            z = (st.home_z if st and st.home_valid else 0.0) - alt
+        else:
+            z = pos.ref_alt - alt
+        if math.isnan(lat) or math.isnan(lon):
+            return math.nan, math.nan, z
+        x, y, _ = local_from_global(lat, lon, pos.ref_alt, pos.ref_lat, pos.ref_lon, pos.ref_alt)
+        return x, y, z
+
+    def _reposition(self, c, ep):
+        where = self._global_to_local(c)
+        if where is None:
+            return False, "no position estimate"
+        x, y, z = where
+        pos = self.bus.get(VehicleLocalPosition)
+        if math.isnan(x):
+            x, y = pos.x, pos.y
+        yaw = math.radians(c.param4) if not math.isnan(c.param4) else math.nan
+        return self.commander.reposition(x, y, z, yaw, c.param1)
+
+    def _set_home(self, c, ep):
+        if int(c.param1) == 1:
+            return self.commander.set_home()
+        where = self._global_to_local(c)
+        if where is None or any(math.isnan(v) for v in where):
+            return False, "home needs latitude, longitude and altitude"
+        return self.commander.set_home(*where)
+
+    def _reboot(self, c, ep):
+        if int(c.param1) != 1:
+            return UNSUPPORTED, "only 'reboot autopilot' (param1 = 1) is supported"
+        if self.commander.armed:
+            return False, "refusing to reboot while armed"
+        if self.reboot is None:
+            return UNSUPPORTED, ""
+        self.reboot()
+        return True, ""
+
+    def _set_mode(self, c, ep):
         if not int(c.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return False, "only custom modes (PX4 main/sub) are supported"
         return self.commander.set_mode(int(c.param2), int(c.param3))

@@ -3,6 +3,7 @@
 A stream's rate is in the clock of the endpoint it goes to (DESIGN.md,
 'Time'): a real ground station gets 1 Hz heartbeats in its own seconds at
 any speed-up; a scripted one on the sim clock gets them per sim second.
+Rates are per endpoint, as MAVLink's SET_MESSAGE_INTERVAL is per link.
 Units convert to MAVLink's (degE7, mm, cdeg, cm/s) only here.
 """
 from __future__ import annotations
@@ -15,11 +16,28 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc import modes  # noqa: E402
 from fcc.estimation.position import global_from_local  # noqa: E402
-from fcc.topics import VehicleAttitude, VehicleLocalPosition, VehicleStatus  # noqa: E402
+from fcc.topics import (ActuatorControls, SensorBaro, SensorGps, SensorImu, SensorMag,  # noqa: E402
+                        VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 BASE_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 BASE_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+UINT16_MAX = 65535
+FLIGHT_SW_VERSION = 0x00010000     # 0.1.0, MAVLink's major.minor.patch.type byte layout
+UID = 0x5053594E                   # 'PSYN': fixed, so a client's per-vehicle caches stay valid
+SENSOR_TIMEOUT_US = 500_000
+
+S = mavlink  # MAV_SYS_STATUS_SENSOR bits
+SENSORS = {  # bit -> topic whose freshness is its health
+    S.MAV_SYS_STATUS_SENSOR_3D_GYRO: SensorImu, S.MAV_SYS_STATUS_SENSOR_3D_ACCEL: SensorImu,
+    S.MAV_SYS_STATUS_SENSOR_3D_MAG: SensorMag, S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: SensorBaro,
+    S.MAV_SYS_STATUS_SENSOR_GPS: SensorGps,
+}
+CONTROL_BITS = (S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                | S.MAV_SYS_STATUS_SENSOR_YAW_POSITION | S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+                | S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                | S.MAV_SYS_STATUS_AHRS)
+PREARM = S.MAV_SYS_STATUS_PREARM_CHECK
 
 
 def statustext(severity: int, text: str):
@@ -29,40 +47,66 @@ def statustext(severity: int, text: str):
 class Stream:
     """One periodic message; ``build()`` returns it, or None when it has nothing to say."""
 
-    def __init__(self, name: str, rate_hz: float, build):
-        self.name = name
-        self.period_us = int(1e6 / rate_hz) if rate_hz > 0 else 0
+    def __init__(self, msg_id: int, rate_hz: float, build):
+        self.msg_id = msg_id
+        self.default_us = int(1e6 / rate_hz) if rate_hz > 0 else 0
         self.build = build
+        self._period = {}
         self._next = {}
 
+    def interval_us(self, ep) -> int:
+        return self._period.get(ep, self.default_us)
+
+    def set_interval(self, ep, interval_us: int) -> None:
+        """SET_MESSAGE_INTERVAL semantics: 0 = default rate, -1 = off."""
+        self._period[ep] = self.default_us if interval_us == 0 else max(0, interval_us)
+        self._next[ep] = ep.now_us()
+
     def send_if_due(self, ep) -> None:
-        if not self.period_us:
+        period = self.interval_us(ep)
+        if period <= 0:
             return
         now = ep.now_us()
         due = self._next.get(ep, 0)
         if now < due:
             return
-        self._next[ep] = due + self.period_us if now - due < self.period_us else now + self.period_us
+        self._next[ep] = due + period if now - due < period else now + period
         msg = self.build()
         if msg is not None:
             ep.send(msg)
 
 
 class Telemetry:
-    """Builders for the standard streams, reading the latest topics."""
+    """Builders for the standard streams, reading the latest topics.
 
-    def __init__(self, bus, mav_type: int, boot_clock):
+    ``load`` and ``comm_errors`` are callables the app provides (scheduler
+    load 0..1, count of malformed frames and drops on all links).
+    """
+
+    def __init__(self, bus, mav_type: int, boot_clock, load=lambda: 0.0, comm_errors=lambda: 0):
         self.bus = bus
         self.mav_type = mav_type
-        self.boot_ms = lambda: boot_clock() // 1000
+        self.clock = boot_clock
+        self.load = load
+        self.comm_errors = comm_errors
+
+    def boot_ms(self) -> int:
+        return self.clock() // 1000
 
     def streams(self) -> list[Stream]:
+        m = mavlink
         return [
-            Stream("HEARTBEAT", 1.0, self.heartbeat),
-            Stream("ATTITUDE", 10.0, self.attitude),
-            Stream("LOCAL_POSITION_NED", 10.0, self.local_position),
-            Stream("GLOBAL_POSITION_INT", 5.0, self.global_position),
-            Stream("EXTENDED_SYS_STATE", 2.0, self.extended_sys_state),
+            Stream(m.MAVLINK_MSG_ID_HEARTBEAT, 1.0, self.heartbeat),
+            Stream(m.MAVLINK_MSG_ID_SYS_STATUS, 1.0, self.sys_status),
+            Stream(m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1.0, self.extended_sys_state),
+            Stream(m.MAVLINK_MSG_ID_ATTITUDE, 10.0, self.attitude),
+            Stream(m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 10.0, self.attitude_quaternion),
+            Stream(m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 10.0, self.local_position),
+            Stream(m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0, self.global_position),
+            Stream(m.MAVLINK_MSG_ID_GPS_RAW_INT, 2.0, self.gps_raw),
+            Stream(m.MAVLINK_MSG_ID_VFR_HUD, 4.0, self.vfr_hud),
+            Stream(m.MAVLINK_MSG_ID_HOME_POSITION, 0.5, self.home_position),
+            Stream(m.MAVLINK_MSG_ID_BATTERY_STATUS, 0.5, self.battery_status),
         ]
 
     def heartbeat(self):
@@ -73,11 +117,50 @@ class Telemetry:
             self.mav_type, mavlink.MAV_AUTOPILOT_GENERIC, BASE_CUSTOM | (BASE_ARMED if armed else 0),
             custom, MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY, 3)
 
+    def _sensor_health(self) -> tuple[int, int]:
+        now = self.clock()
+        present = healthy = 0
+        for bit, topic in SENSORS.items():
+            msg = self.bus.get(topic)
+            present |= bit
+            if msg is not None and now - msg.t_us < SENSOR_TIMEOUT_US:
+                healthy |= bit
+        gps = self.bus.get(SensorGps)
+        if gps is None or gps.fix_type < 3:
+            healthy &= ~S.MAV_SYS_STATUS_SENSOR_GPS
+        return present, healthy
+
+    def sys_status(self):
+        present, healthy = self._sensor_health()
+        att = self.bus.get(VehicleAttitude)
+        st = self.bus.get(VehicleStatus)
+        present |= CONTROL_BITS | PREARM
+        enabled = present
+        healthy |= CONTROL_BITS if att is not None and att.converged else 0
+        if st is not None and st.prearm_ok:
+            healthy |= PREARM
+        errors = min(self.comm_errors(), UINT16_MAX)
+        return mavlink.MAVLink_sys_status_message(
+            present, enabled, healthy, min(1000, int(self.load() * 1000)), UINT16_MAX, -1, -1,
+            0, errors, 0, 0, 0, 0)
+
+    def extended_sys_state(self):
+        st = self.bus.get(VehicleStatus)
+        landed = st.landed_state if st else 0
+        return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+
     def attitude(self):
         a = self.bus.get(VehicleAttitude)
         if a is None:
             return None
         return mavlink.MAVLink_attitude_message(self.boot_ms(), a.roll, a.pitch, a.yaw, a.p, a.q, a.r)
+
+    def attitude_quaternion(self):
+        a = self.bus.get(VehicleAttitude)
+        if a is None:
+            return None
+        return mavlink.MAVLink_attitude_quaternion_message(self.boot_ms(), a.qw, a.qx, a.qy, a.qz, a.p, a.q, a.r,
+                                                           [0.0, 0.0, 0.0, 0.0])
 
     def local_position(self):
         p = self.bus.get(VehicleLocalPosition)
@@ -85,21 +168,76 @@ class Telemetry:
             return None
         return mavlink.MAVLink_local_position_ned_message(self.boot_ms(), p.x, p.y, p.z, p.vx, p.vy, p.vz)
 
-    def global_position(self):
+    def _global(self, x, y, z):
         p = self.bus.get(VehicleLocalPosition)
-        a = self.bus.get(VehicleAttitude)
-        st = self.bus.get(VehicleStatus)
-        if p is None or a is None or not p.xy_valid:
+        return global_from_local(x, y, z, p.ref_lat, p.ref_lon, p.ref_alt)
+
+    def _position(self):
+        """(local position, status) when a global position exists, else None."""
+        p = self.bus.get(VehicleLocalPosition)
+        if p is None or not p.xy_valid or p.ref_lat is None:
             return None
-        lat, lon, alt = global_from_local(p.x, p.y, p.z, p.ref_lat, p.ref_lon, p.ref_alt)
+        return p, self.bus.get(VehicleStatus)
+
+    def global_position(self):
+        have = self._position()
+        a = self.bus.get(VehicleAttitude)
+        if have is None or a is None:
+            return None
+        p, st = have
+        lat, lon, alt = self._global(p.x, p.y, p.z)
         home_z = st.home_z if st and st.home_valid else 0.0
-        hdg = int(round(math.degrees(a.yaw) % 360.0 * 100)) % 36000
         return mavlink.MAVLink_global_position_int_message(
             self.boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
             int(round((home_z - p.z) * 1000)), int(round(p.vx * 100)), int(round(p.vy * 100)),
-            int(round(p.vz * 100)), hdg)
+            int(round(p.vz * 100)), _cdeg(a.yaw))
 
-    def extended_sys_state(self):
-        st = self.bus.get(VehicleStatus)
-        landed = st.landed_state if st else 0
-        return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+    def gps_raw(self):
+        g = self.bus.get(SensorGps)
+        if g is None:
+            return None
+        speed = math.hypot(g.vn, g.ve)
+        cog = _cdeg(math.atan2(g.ve, g.vn)) if speed > 0.2 else UINT16_MAX
+        return mavlink.MAVLink_gps_raw_int_message(
+            g.t_us, int(g.fix_type), int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+            int(round(g.alt_m * 1000)), min(UINT16_MAX, int(g.eph * 100)), min(UINT16_MAX, int(g.epv * 100)),
+            int(round(speed * 100)), cog, int(g.satellites))
+
+    def vfr_hud(self):
+        have = self._position()
+        a = self.bus.get(VehicleAttitude)
+        if have is None or a is None:
+            return None
+        p, _ = have
+        ctl = self.bus.get(ActuatorControls)
+        _, _, alt = self._global(p.x, p.y, p.z)
+        speed = math.hypot(p.vx, p.vy)
+        throttle = int(round(100 * (ctl.thrust if ctl else 0.0)))
+        return mavlink.MAVLink_vfr_hud_message(speed, speed, int(round(math.degrees(a.yaw))) % 360, throttle,
+                                               alt, -p.vz)
+
+    def home_position(self):
+        have = self._position()
+        if have is None or have[1] is None or not have[1].home_valid:
+            return None
+        _, st = have
+        lat, lon, alt = self._global(st.home_x, st.home_y, st.home_z)
+        yaw = st.home_yaw
+        q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        return mavlink.MAVLink_home_position_message(
+            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+            st.home_x, st.home_y, st.home_z, q, 0.0, 0.0, 0.0, self.clock())
+
+    def battery_status(self):
+        """No battery model yet: every field says 'unknown' (MAVLink's values for that)."""
+        return mavlink.MAVLink_battery_status_message(
+            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, [UINT16_MAX] * 10,
+            -1, -1, -1, -1)
+
+    def autopilot_version(self, capabilities: int):
+        return mavlink.MAVLink_autopilot_version_message(
+            capabilities, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, UID, [0] * 18)
+
+
+def _cdeg(angle_rad: float) -> int:
+    return int(round(math.degrees(angle_rad) % 360.0 * 100)) % 36000

@@ -1,0 +1,172 @@
+"""Mission runner: executes the stored mission item by item.
+
+NAV items become behaviours (fcc.navigation.behaviours); DO_ and
+CONDITION_ items act at once (or wait, for CONDITION_DELAY) and the runner
+moves on. Each item reached is reported (MissionStatus.reached and
+reached_count), the ground station sees MISSION_CURRENT and
+MISSION_ITEM_REACHED from that. DO_JUMP jumps ``param2`` times (-1 =
+forever) to item ``param1``. At the end the runner holds, lands or returns
+(MIS_END_ACTION 0/1/2).
+
+Frames (MISSION_ITEM_INT): global ones use degE7 and the estimator's
+reference point; GLOBAL_RELATIVE_ALT altitudes are above home, GLOBAL ones
+AMSL; LOCAL_NED x/y are metres x 1e4. lat = lon = 0 on TAKEOFF/LAND means
+'where the vehicle is' (PX4's convention).
+"""
+from __future__ import annotations
+
+import math
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from fcc.estimation.position import local_from_global  # noqa: E402
+from fcc.mission.items import FRAME_LOCAL_NED, GLOBAL_FRAMES, RELATIVE_FRAMES  # noqa: E402
+from fcc.navigation.behaviours import Goto, Land, Rtl, Takeoff  # noqa: E402
+
+C = mavlink
+END_HOLD, END_LAND, END_RTL = 0, 1, 2
+
+
+def local_point(item, pos, status):
+    """(x, y, z) local NED of a NAV item; NaN x/y for 'here' (lat = lon = 0)."""
+    if item.frame == FRAME_LOCAL_NED:
+        return item.x * 1e-4, item.y * 1e-4, item.z
+    if item.frame in RELATIVE_FRAMES:
+        z = status.home_z - item.z
+    elif item.frame in GLOBAL_FRAMES:
+        z = -(item.z - pos.ref_alt)
+    else:
+        z = pos.z
+    if item.x == 0 and item.y == 0:
+        return math.nan, math.nan, z
+    x, y, _ = local_from_global(item.lat_deg, item.lon_deg, pos.ref_alt, pos.ref_lat, pos.ref_lon, pos.ref_alt)
+    return x, y, z
+
+
+def _or(value, fallback):
+    return fallback if math.isnan(value) else value
+
+
+class MissionRunner:
+    def __init__(self, items, start: int, lim, end_action: int):
+        self.items = items
+        self.current = min(max(start, 0), len(items))
+        self.lim = lim
+        self.end_action = end_action
+        self.behaviour = None
+        self.jumps = {}
+        self.reached = -1
+        self.reached_count = 0
+        self.finished = False
+        self.speed = None
+        self.yaw = None
+        self._delay_until = None
+
+    def set_current(self, seq: int) -> None:
+        self.current = min(max(seq, 0), len(self.items))
+        self.behaviour = None
+        self.finished = False
+
+    def step(self, now_us, pos, status, yaw):
+        """The behaviour to fly this step (None: hold where you are)."""
+        if self.yaw is None:
+            self.yaw = yaw
+        for _ in range(len(self.items) + 1):      # DO_ items chain within one step
+            if self.behaviour is not None:
+                if self.behaviour.step(now_us, pos, status) and not self.finished:
+                    self._item_done()
+                    continue
+                return self.behaviour
+            if self.current >= len(self.items):
+                return self._end(pos, status)
+            if not self._start_item(now_us, self.items[self.current], pos, status):
+                return self.behaviour
+        return self.behaviour
+
+    def _item_done(self) -> None:
+        self.reached = self.current
+        self.reached_count += 1
+        self.behaviour = None
+        self.current += 1
+
+    def _end(self, pos, status):
+        if not self.finished:
+            self.finished = True
+            if self.end_action == END_LAND:
+                self.behaviour = Land(pos.x, pos.y, self.yaw, self.lim)
+            elif self.end_action == END_RTL:
+                self.behaviour = Rtl(pos, status, self.yaw, self.lim)
+        return self.behaviour
+
+    def _start_item(self, now_us, item, pos, status) -> bool:
+        """Begin an item; True when it completed at once (DO_/CONDITION_)."""
+        cmd = item.command
+        if cmd in NAV_BUILDERS:
+            self.behaviour = NAV_BUILDERS[cmd](self, item, pos, status)
+            return False
+        if cmd == C.MAV_CMD_CONDITION_DELAY:
+            if self._delay_until is None:
+                self._delay_until = now_us + int(item.param1 * 1e6)
+            if now_us < self._delay_until:
+                return False
+            self._delay_until = None
+        elif cmd == C.MAV_CMD_DO_JUMP:
+            return self._jump(item)
+        elif cmd == C.MAV_CMD_DO_CHANGE_SPEED:
+            self.speed = item.param2 if item.param2 > 0 else None
+        elif cmd == C.MAV_CMD_CONDITION_YAW:
+            turn = math.radians(item.param1) * (-1.0 if item.param3 < 0 else 1.0)
+            self.yaw = self.yaw + turn if item.param4 else math.radians(item.param1)
+        self._item_done()
+        return True
+
+    def _jump(self, item) -> bool:
+        done = self.jumps.get(item.seq, 0)
+        if item.param2 >= 0 and done >= item.param2:
+            self._item_done()
+            return True
+        self.jumps[item.seq] = done + 1
+        self.reached, self.reached_count = item.seq, self.reached_count + 1
+        self.current = int(item.param1)
+        return True
+
+    # -- NAV items --
+
+    def _waypoint(self, item, pos, status):
+        x, y, z = local_point(item, pos, status)
+        yaw = self.yaw if math.isnan(item.param4) else math.radians(item.param4)
+        self.yaw = yaw
+        return Goto(_or(x, pos.x), _or(y, pos.y), z, yaw, self.lim, speed=self.speed,
+                    hold_s=item.param1 if item.command == C.MAV_CMD_NAV_WAYPOINT else 0.0,
+                    radius=item.param2 if item.command == C.MAV_CMD_NAV_WAYPOINT else None)
+
+    def _loiter_time(self, item, pos, status):
+        x, y, z = local_point(item, pos, status)
+        return Goto(_or(x, pos.x), _or(y, pos.y), z, self.yaw, self.lim, speed=self.speed, hold_s=item.param1)
+
+    def _loiter_unlim(self, item, pos, status):
+        x, y, z = local_point(item, pos, status)
+        return Goto(_or(x, pos.x), _or(y, pos.y), z, self.yaw, self.lim, speed=self.speed, forever=True)
+
+    def _takeoff(self, item, pos, status):
+        x, y, z = local_point(item, pos, status)
+        return Takeoff(pos, z, self.yaw, self.lim, x=None if math.isnan(x) else x, y=None if math.isnan(y) else y)
+
+    def _land(self, item, pos, status):
+        x, y, _ = local_point(item, pos, status)
+        return Land(_or(x, pos.x), _or(y, pos.y), self.yaw, self.lim)
+
+    def _rtl(self, item, pos, status):
+        return Rtl(pos, status, self.yaw, self.lim)
+
+
+NAV_BUILDERS = {
+    C.MAV_CMD_NAV_WAYPOINT: MissionRunner._waypoint,
+    C.MAV_CMD_NAV_LOITER_TIME: MissionRunner._loiter_time,
+    C.MAV_CMD_NAV_LOITER_UNLIM: MissionRunner._loiter_unlim,
+    C.MAV_CMD_NAV_TAKEOFF: MissionRunner._takeoff,
+    C.MAV_CMD_NAV_LAND: MissionRunner._land,
+    C.MAV_CMD_NAV_RETURN_TO_LAUNCH: MissionRunner._rtl,
+}
