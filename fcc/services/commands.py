@@ -57,15 +57,18 @@ class CommandService:
         if fn is None:
             result, reason = UNSUPPORTED, ""
         else:
-            ok, reason = fn(msg, ep)
-            result = ok if type(ok) is int else (ACCEPTED if ok else DENIED)
+            try:
+                ok, reason = fn(msg, ep)
+                result = ok if type(ok) is int else (ACCEPTED if ok else DENIED)
+            except (ValueError, TypeError, OverflowError) as exc:   # NaN/inf where a number was needed
+                result, reason = mavlink.MAV_RESULT_FAILED, f"bad parameters ({exc})"
         ep.send(mavlink.MAVLink_command_ack_message(
             msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
         if result != ACCEPTED and reason:
             ep.send(statustext(SEV_WARNING, f"Command {msg.command} denied: {reason}"))
 
     def _arm_disarm(self, c, ep):
-        force = int(c.param2) == FORCE_MAGIC
+        force = c.param2 == FORCE_MAGIC
         if c.param1 == 1:
             return self.commander.arm(force)
         if c.param1 == 0:
@@ -112,7 +115,7 @@ class CommandService:
         return self.commander.reposition(x, y, z, yaw, c.param1)
 
     def _set_home(self, c, ep):
-        if int(c.param1) == 1:
+        if c.param1 == 1:
             return self.commander.set_home()
         where = self._global_to_local(c)
         if where is None or any(math.isnan(v) for v in where):
@@ -120,7 +123,7 @@ class CommandService:
         return self.commander.set_home(*where)
 
     def _reboot(self, c, ep):
-        if int(c.param1) != 1:
+        if c.param1 != 1:
             return UNSUPPORTED, "only 'reboot autopilot' (param1 = 1) is supported"
         if self.commander.armed:
             return False, "refusing to reboot while armed"

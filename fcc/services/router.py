@@ -9,6 +9,9 @@ component are counted and dropped.
 """
 from __future__ import annotations
 
+import sys
+import traceback
+
 from fcc.links.gcs import GcsEndpoint
 from fcc.services.telemetry import statustext
 
@@ -23,6 +26,7 @@ class Router:
         self.streams = []
         self.tickers = []
         self.unhandled = 0
+        self.handler_errors = 0
 
     def register(self, msg_type: str, handler) -> None:
         """``handler(msg, endpoint)`` for every message of ``msg_type``."""
@@ -66,7 +70,13 @@ class Router:
         if handler is None:
             self.unhandled += 1
             return
-        handler(msg, ep)
+        try:
+            handler(msg, ep)
+        except Exception:  # noqa: BLE001 -- a bad message must never take the FCC down
+            self.handler_errors += 1
+            if self.handler_errors <= 5:
+                print(f"fcc: error handling {msg.get_type()} (counted, ignored):\n{traceback.format_exc()}",
+                      file=sys.stderr, flush=True)
 
     def _addressed_to_us(self, msg) -> bool:
         system = getattr(msg, "target_system", 0)
