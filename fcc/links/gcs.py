@@ -39,6 +39,12 @@ class _Sink:
         pass
 
 
+def _fresh_parser() -> mavlink.MAVLink:
+    parser = mavlink.MAVLink(_Sink())
+    parser.robust_parsing = True
+    return parser
+
+
 class LinkStats:
     """Counters of what arrived on an endpoint, for telemetry."""
 
@@ -60,8 +66,7 @@ class GcsEndpoint:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, local_port))
         self.sock.setblocking(False)
-        self.parser = mavlink.MAVLink(_Sink())
-        self.parser.robust_parsing = True
+        self.parser = _fresh_parser()
         self.stats = LinkStats()
         self.heard = False
         self.sync_period_us = 0
@@ -92,8 +97,9 @@ class GcsEndpoint:
     def _decode(self, data: bytes, addr) -> list:
         try:
             msgs = self.parser.parse_buffer(data) or []
-        except mavlink.MAVError:
+        except Exception:  # noqa: BLE001 -- MAVError, or struct/index errors on mangled payloads
             self.stats.bad_frames += 1
+            self.parser = _fresh_parser()
             return []
         good = []
         for msg in msgs:
