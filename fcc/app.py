@@ -107,7 +107,11 @@ class FlightControlComputer:
         from fcc.services.params import ParamService  # noqa: E402 -- wiring kept to this block
         self.param_service = ParamService(self.params, self.router)
         self.param_service.register()
-        # -- services: mission --
+        from fcc.mission.protocol import MissionService  # noqa: E402 -- wiring kept to this block
+        from fcc.mission.store import MissionStore  # noqa: E402
+        self.mission = MissionService(self.bus, self.router, self.commands,
+                                      MissionStore(os.path.join(self.state_dir, "mission.json")), self.params,
+                                      self.clock)
 
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority)."""

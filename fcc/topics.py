@@ -84,15 +84,19 @@ class NavTarget(Msg):
     (NaN component = fly that axis by velocity ``vx``/``vy``/``vz`` instead),
     a heading, and the speeds to approach it with. ``takeoff``: climbing
     away from the ground (the loops go live while still landed);
-    ``landing``: descending to touch down (landed then means disarm)."""
+    ``landing``: descending to touch down (landed then means disarm).
+    ``from_x``/``from_y``: start of the leg being flown (NaN: fly straight to
+    the target from wherever the reference is); ``speed_end``: the speed the
+    path may still have on arrival (a corner taken without stopping)."""
     __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "yaw", "speed_h", "speed_up", "speed_down", "reached",
-                 "takeoff", "landing")
+                 "takeoff", "landing", "from_x", "from_y", "speed_end")
 
 
 class TrajectorySetpoint(Msg):
     """Guidance reference, local NED. NaN position/velocity components mean
-    'not controlled'; acceleration is feed-forward (0 when unused)."""
-    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate")
+    'not controlled'; acceleration is feed-forward (0 when unused).
+    ``xtrack``: the vehicle's (estimated) distance from the leg line, m."""
+    __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate", "xtrack")
 
 
 class AccelSetpoint(Msg):

@@ -29,7 +29,7 @@ from fcc.control.ffpid_accel import FFPIDAccelController
 from fcc.control.fl_accel import FLAccelController
 from fcc.control.mixer import Mixer
 from fcc.control.position import PositionController
-from fcc.guidance import Reference
+from fcc.guidance import Reference, cross_track
 from fcc.model import G, ned_to_lld
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
@@ -92,9 +92,11 @@ class PositionModule:
         an, ae, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, ref.x, ref.y, ref.z,
                                     ref.vx, ref.vy, ref.vz, ref.ax, ref.ay, ref.az)
         self.hold_yaw = target.yaw
+        xtrack = 0.0 if math.isnan(target.from_x) else cross_track(
+            pos.x, pos.y, target.from_x, target.from_y, target.x, target.y)[0]
         self.bus.publish(TrajectorySetpoint(t_us=now_us, x=ref.x, y=ref.y, z=ref.z, vx=ref.vx, vy=ref.vy,
                                             vz=ref.vz, ax=ref.ax, ay=ref.ay, az=ref.az, yaw=target.yaw,
-                                            yaw_rate=0.0))
+                                            yaw_rate=0.0, xtrack=xtrack))
         self._publish_accel(now_us, an, ae, ad, att.yaw, target.yaw, 0.0)
 
     def _offboard(self, now_us, sp, pos, att) -> None:

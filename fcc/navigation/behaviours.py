@@ -37,22 +37,58 @@ class Limits:
         self.acc_rad_h = p["NAV_ACC_RAD"]
         self.acc_rad_v = p["NAV_ACC_RAD_V"]
         self.rtl_alt = p["NAV_RTL_ALT"]
+        self.corner_dev = p["NAV_CORNER_DEV"]
+        self.acc_h = p["GDN_ACC_H"]
 
 
 def target(x, y, z, yaw, speed_h, lim: Limits, up=None, takeoff=False, landing=False) -> NavTarget:
     return NavTarget(x=x, y=y, z=z, vx=0.0, vy=0.0, vz=0.0, yaw=yaw, speed_h=speed_h,
                      speed_up=lim.v_up if up is None else up, speed_down=lim.v_down, reached=False,
-                     takeoff=takeoff, landing=landing)
+                     takeoff=takeoff, landing=landing, from_x=NAN, from_y=NAN, speed_end=0.0)
+
+
+def corner(prev, here, nxt, speed: float, lim: Limits) -> tuple[float, float]:
+    """Speed at which to take the corner ``here`` (between legs prev->here and
+    here->next) and how far before it to start turning.
+
+    The turn is an arc of radius R = v^2/a_max tangent to both legs (a_max =
+    GDN_ACC_H, the reference's own limit); it passes the corner at
+    R (1/cos(t/2) - 1) for a direction change t. Keeping that within
+    NAV_CORNER_DEV gives v; the arc starts R tan(t/2) before the corner.
+    A straight continuation keeps full speed; a reversal stops."""
+    ax, ay = here[0] - prev[0], here[1] - prev[1]
+    bx, by = nxt[0] - here[0], nxt[1] - here[1]
+    la, lb = math.hypot(ax, ay), math.hypot(bx, by)
+    if la < 1e-3 or lb < 1e-3:
+        return 0.0, 0.0
+    cos_t = max(-1.0, min(1.0, (ax * bx + ay * by) / (la * lb)))
+    half = math.acos(cos_t) / 2.0
+    if half < 1e-3:
+        return speed, 0.0
+    if half > math.radians(80):
+        return 0.0, 0.0
+    radius = lim.corner_dev / (1.0 / math.cos(half) - 1.0)
+    v = min(speed, math.sqrt(lim.acc_h * radius))
+    r = v * v / lim.acc_h
+    return v, min(r * math.tan(half), 0.5 * la, 0.5 * lb)
 
 
 class Goto:
-    """Fly to (x, y, z); done after ``hold_s`` inside the acceptance radius."""
+    """Fly to (x, y, z); done after ``hold_s`` inside the acceptance radius.
 
-    def __init__(self, x, y, z, yaw, lim: Limits, speed=None, hold_s=0.0, radius=None, forever=False):
+    With ``leg_from`` the path is the straight leg from that point; with
+    ``corner`` = (speed, distance) the leg ends in a turn taken at that speed,
+    started that far before the waypoint (see :func:`corner`)."""
+
+    def __init__(self, x, y, z, yaw, lim: Limits, speed=None, hold_s=0.0, radius=None, forever=False,
+                 leg_from=None, corner=(0.0, 0.0)):
         self.t = target(x, y, z, yaw, speed or lim.cruise, lim)
+        if leg_from is not None:
+            self.t.from_x, self.t.from_y = leg_from
+        self.t.speed_end = corner[0]
         self.lim = lim
         self.hold_us = int(hold_s * 1e6)
-        self.radius = radius if radius and radius > 0 else lim.acc_rad_h
+        self.radius = max(radius if radius and radius > 0 else lim.acc_rad_h, corner[1])
         self.forever = forever
         self.reached = False
         self._since = None

@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc.estimation.position import local_from_global  # noqa: E402
 from fcc.mission.items import FRAME_LOCAL_NED, GLOBAL_FRAMES, RELATIVE_FRAMES  # noqa: E402
-from fcc.navigation.behaviours import Goto, Land, Rtl, Takeoff  # noqa: E402
+from fcc.navigation.behaviours import Goto, Land, Rtl, Takeoff, corner  # noqa: E402
 
 C = mavlink
 END_HOLD, END_LAND, END_RTL = 0, 1, 2
@@ -63,11 +63,13 @@ class MissionRunner:
         self.speed = None
         self.yaw = None
         self._delay_until = None
+        self._last_point = None      # where the previous NAV item left the vehicle (leg start)
 
     def set_current(self, seq: int) -> None:
         self.current = min(max(seq, 0), len(self.items))
         self.behaviour = None
         self.finished = False
+        self._last_point = None
 
     def step(self, now_us, pos, status, yaw):
         """The behaviour to fly this step (None: hold where you are)."""
@@ -136,36 +138,55 @@ class MissionRunner:
 
     def _waypoint(self, item, pos, status):
         x, y, z = local_point(item, pos, status)
+        x, y = _or(x, pos.x), _or(y, pos.y)
         yaw = self.yaw if math.isnan(item.param4) else math.radians(item.param4)
         self.yaw = yaw
-        return Goto(_or(x, pos.x), _or(y, pos.y), z, yaw, self.lim, speed=self.speed,
-                    hold_s=item.param1 if item.command == C.MAV_CMD_NAV_WAYPOINT else 0.0,
-                    radius=item.param2 if item.command == C.MAV_CMD_NAV_WAYPOINT else None)
+        start = self._last_point or (pos.x, pos.y)
+        turn = (0.0, 0.0)
+        nxt = self._next_waypoint(pos, status)
+        if nxt is not None and item.param1 <= 0:
+            turn = corner(start, (x, y), nxt, self.speed or self.lim.cruise, self.lim)
+        self._last_point = (x, y)
+        return Goto(x, y, z, yaw, self.lim, speed=self.speed, hold_s=item.param1, radius=item.param2,
+                    leg_from=start, corner=turn)
 
-    def _loiter_time(self, item, pos, status):
-        x, y, z = local_point(item, pos, status)
-        return Goto(_or(x, pos.x), _or(y, pos.y), z, self.yaw, self.lim, speed=self.speed, hold_s=item.param1)
+    def _next_waypoint(self, pos, status):
+        """The point of the next item if it is a plain waypoint (a corner to turn at)."""
+        seq = self.current + 1
+        if seq >= len(self.items) or self.items[seq].command != C.MAV_CMD_NAV_WAYPOINT:
+            return None
+        x, y, _ = local_point(self.items[seq], pos, status)
+        return None if math.isnan(x) else (x, y)
 
-    def _loiter_unlim(self, item, pos, status):
+    def _loiter(self, item, pos, status):
         x, y, z = local_point(item, pos, status)
-        return Goto(_or(x, pos.x), _or(y, pos.y), z, self.yaw, self.lim, speed=self.speed, forever=True)
+        x, y = _or(x, pos.x), _or(y, pos.y)
+        start, self._last_point = self._last_point or (pos.x, pos.y), (x, y)
+        forever = item.command == C.MAV_CMD_NAV_LOITER_UNLIM
+        return Goto(x, y, z, self.yaw, self.lim, speed=self.speed, hold_s=0.0 if forever else item.param1,
+                    forever=forever, leg_from=start)
 
     def _takeoff(self, item, pos, status):
         x, y, z = local_point(item, pos, status)
-        return Takeoff(pos, z, self.yaw, self.lim, x=None if math.isnan(x) else x, y=None if math.isnan(y) else y)
+        behaviour = Takeoff(pos, z, self.yaw, self.lim, x=None if math.isnan(x) else x,
+                            y=None if math.isnan(y) else y)
+        self._last_point = (behaviour.t.x, behaviour.t.y)
+        return behaviour
 
     def _land(self, item, pos, status):
         x, y, _ = local_point(item, pos, status)
+        self._last_point = None
         return Land(_or(x, pos.x), _or(y, pos.y), self.yaw, self.lim)
 
     def _rtl(self, item, pos, status):
+        self._last_point = None
         return Rtl(pos, status, self.yaw, self.lim)
 
 
 NAV_BUILDERS = {
     C.MAV_CMD_NAV_WAYPOINT: MissionRunner._waypoint,
-    C.MAV_CMD_NAV_LOITER_TIME: MissionRunner._loiter_time,
-    C.MAV_CMD_NAV_LOITER_UNLIM: MissionRunner._loiter_unlim,
+    C.MAV_CMD_NAV_LOITER_TIME: MissionRunner._loiter,
+    C.MAV_CMD_NAV_LOITER_UNLIM: MissionRunner._loiter,
     C.MAV_CMD_NAV_TAKEOFF: MissionRunner._takeoff,
     C.MAV_CMD_NAV_LAND: MissionRunner._land,
     C.MAV_CMD_NAV_RETURN_TO_LAUNCH: MissionRunner._rtl,

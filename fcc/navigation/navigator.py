@@ -31,6 +31,8 @@ PARAMS = (
     Param("NAV_ACC_RAD", 0.5, 0.05, 20.0, "Default horizontal acceptance radius of a waypoint (m)"),
     Param("NAV_ACC_RAD_V", 0.3, 0.05, 5.0, "Vertical acceptance radius (m)"),
     Param("NAV_RTL_ALT", 15.0, 1.0, 500.0, "RTL climbs to this height above home if lower (m)"),
+    Param("NAV_CORNER_DEV", 0.3, 0.0, 20.0,
+          "How far the path may pass from a waypoint it turns at without stopping (m); 0 = stop at each"),
     Param("MIS_END_ACTION", 0, 0, 2, "After the last mission item: 0 hold, 1 land, 2 return to launch",
           integer=True),
 )

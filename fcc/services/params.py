@@ -27,7 +27,9 @@ decode for a MAV_AUTOPILOT_GENERIC vehicle: QGroundControl reads the value
 through ``mavlink_param_union_t``, MAVSDK casts only for ArduPilot and
 reinterprets bytes for every other autopilot. MAVProxy decodes byte-wise only
 for MAV_AUTOPILOT_PX4, so it shows an integer parameter's raw float (ACC_CTRL
-= 1 as 1.4e-45; 0 is 0.0 either way); float parameters are unaffected.
+= 1 as 1.4e-45; 0 is 0.0 either way), and its ``param set ACC_CTRL 1`` is
+applied but reported "Failed" (the echo does not compare equal); float
+parameters are unaffected.
 An incoming PARAM_SET is decoded by the type it declares: REAL32 as a plain
 float (what MAVProxy and pymavlink send for any parameter), the integer types
 byte-wise; the value is then checked against the parameter's own type and

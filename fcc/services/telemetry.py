@@ -16,8 +16,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc import modes  # noqa: E402
 from fcc.estimation.position import global_from_local  # noqa: E402
-from fcc.topics import (ActuatorControls, SensorBaro, SensorGps, SensorImu, SensorMag,  # noqa: E402
-                        VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from fcc.topics import (ActuatorControls, AttitudeSetpoint, NavTarget, SensorBaro, SensorGps,  # noqa: E402
+                        SensorImu, SensorMag, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition,
+                        VehicleStatus)
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 BASE_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -107,6 +108,7 @@ class Telemetry:
             Stream(m.MAVLINK_MSG_ID_VFR_HUD, 4.0, self.vfr_hud),
             Stream(m.MAVLINK_MSG_ID_HOME_POSITION, 0.5, self.home_position),
             Stream(m.MAVLINK_MSG_ID_BATTERY_STATUS, 0.5, self.battery_status),
+            Stream(m.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, 2.0, self.nav_controller_output),
         ]
 
     def heartbeat(self):
@@ -227,6 +229,22 @@ class Telemetry:
         return mavlink.MAVLink_home_position_message(
             int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
             st.home_x, st.home_y, st.home_z, q, 0.0, 0.0, 0.0, self.clock())
+
+    def nav_controller_output(self):
+        """Guidance state: bearing and distance to the target, cross-track error."""
+        sp = self.bus.get(TrajectorySetpoint)
+        target = self.bus.get(NavTarget)
+        p = self.bus.get(VehicleLocalPosition)
+        att = self.bus.get(AttitudeSetpoint)
+        if sp is None or target is None or p is None or att is None:
+            return None
+        dx, dy = target.x - p.x, target.y - p.y
+        dist = 0.0 if math.isnan(dx) else math.hypot(dx, dy)
+        bearing = 0 if math.isnan(dx) else int(round(math.degrees(math.atan2(dy, dx)))) % 360
+        alt_err = 0.0 if math.isnan(sp.z) else p.z - sp.z
+        return mavlink.MAVLink_nav_controller_output_message(
+            math.degrees(att.roll), math.degrees(att.pitch), _cdeg(target.yaw) // 100 if not math.isnan(target.yaw)
+            else 0, bearing, min(65535, int(dist)), alt_err, 0.0, sp.xtrack)
 
     def battery_status(self):
         """No battery model yet: every field says 'unknown' (MAVLink's values for that)."""
