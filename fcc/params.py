@@ -146,15 +146,16 @@ class ParamStore(Mapping[str, float]):
         The file is written by the FCC, but it may be truncated by a full
         disk, edited by hand, or left by a build with other parameters or
         bounds: each bad entry is skipped (that parameter keeps its default)
-        with a warning on stderr, which lands in the run's fcc.log."""
+        with a warning on stderr, which lands in the run's fcc.log. A file
+        that cannot be read at all is renamed to ``.bad`` so that the next
+        save does not destroy what it held."""
         try:
             with open(path) as f:
                 stored = json.load(f)
+            if not isinstance(stored, dict):
+                raise ValueError(f"a JSON {type(stored).__name__}, not an object of NAME: value")
         except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON or UTF-8
-            _warn(f"{path}: unreadable ({exc}); every parameter keeps its default")
-            return
-        if not isinstance(stored, dict):
-            _warn(f"{path}: expected a JSON object of NAME: value, got {type(stored).__name__}; ignored")
+            _warn(f"{path}: unreadable ({exc}); every parameter keeps its default{_set_aside(path)}")
             return
         for name, value in stored.items():
             try:
@@ -163,6 +164,15 @@ class ParamStore(Mapping[str, float]):
                 self._values[name] = self._stored[name] = self._definition(name).check(value)
             except (KeyError, ValueError, OverflowError) as exc:
                 _warn(f"{path}: entry {name!r} skipped: {exc.args[0]}")
+
+
+def _set_aside(path: str) -> str:
+    """Keep a damaged file for inspection (the next save would overwrite it)."""
+    try:
+        os.replace(path, path + ".bad")
+    except OSError:
+        return ""
+    return f"; kept as {path}.bad"
 
 
 def _warn(text: str) -> None:
