@@ -28,6 +28,8 @@ from fcc.services.commands import CommandService  # noqa: E402
 from fcc.services.intervals import IntervalService  # noqa: E402
 from fcc.services.link import LinkService  # noqa: E402
 from fcc.services.offboard import OffboardService  # noqa: E402
+from fcc.services.params import CAPABILITY_BITS as PARAM_CAPABILITIES  # noqa: E402
+from fcc.services.params import ParamService  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.services.telemetry import Telemetry  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
@@ -104,7 +106,6 @@ class FlightControlComputer:
         version = lambda: self.telemetry.autopilot_version(self.capabilities())  # noqa: E731
         IntervalService(streams, {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: version}).register(self.commands)
         LinkService(self.clock).register(self.router)
-        from fcc.services.params import ParamService  # noqa: E402 -- wiring kept to this block
         self.param_service = ParamService(self.params, self.router)
         self.param_service.register()
         from fcc.mission.protocol import MissionService  # noqa: E402 -- wiring kept to this block
@@ -134,10 +135,7 @@ class FlightControlComputer:
 
     def capabilities(self) -> int:
         """AUTOPILOT_VERSION capabilities: what MAVSDK and QGC check before use."""
-        bits = CAPABILITIES
-        for service in ("param_service",):
-            bits |= getattr(getattr(self, service, None), "CAPABILITY_BITS", 0)
-        return bits
+        return CAPABILITIES | PARAM_CAPABILITIES
 
     def comm_errors(self) -> int:
         """Malformed frames on every link (SYS_STATUS.errors_comm)."""

@@ -382,7 +382,6 @@ def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
     mp = MavProxy(39, tmp_path)
     try:
         mp.expect(r"online system 1", timeout_s=20)
-        mp.send("set param_ftp 0")   # no MAVLink FTP here: MAVProxy would wait ~11 s before falling back
         mp.send("param fetch")
         mp.expect(rf"Received {len(NAMES)} parameters")
         mp.send("param set FL_H_KP 2.5")
