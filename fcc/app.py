@@ -19,6 +19,9 @@ from fcc.control import cascade  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
+from fcc.mission import protocol as mission_protocol  # noqa: E402
+from fcc.mission.protocol import MissionService  # noqa: E402
+from fcc.mission.store import MissionStore  # noqa: E402
 from fcc.navigation import navigator  # noqa: E402
 from fcc.navigation.navigator import Navigator  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
@@ -40,7 +43,7 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
 PARAM_GROUPS = (model.PARAMS, commander.PARAMS, land_detector.PARAMS, navigator.PARAMS,
-                guidance.PARAMS, logger.PARAMS, offboard.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+                guidance.PARAMS, logger.PARAMS, offboard.PARAMS, mission_protocol.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
 
 
 class FlightControlComputer:
@@ -108,8 +111,6 @@ class FlightControlComputer:
         LinkService(self.clock).register(self.router)
         self.param_service = ParamService(self.params, self.router)
         self.param_service.register()
-        from fcc.mission.protocol import MissionService  # noqa: E402 -- wiring kept to this block
-        from fcc.mission.store import MissionStore  # noqa: E402
         self.mission = MissionService(self.bus, self.router, self.commands,
                                       MissionStore(os.path.join(self.state_dir, "mission.json")), self.params,
                                       self.clock)

@@ -116,7 +116,7 @@ class MissionRunner:
             self._delay_until = None
         elif cmd == C.MAV_CMD_DO_JUMP:
             return self._jump(item)
-        elif cmd == C.MAV_CMD_DO_CHANGE_SPEED:
+        elif cmd == C.MAV_CMD_DO_CHANGE_SPEED and item.param2 != -1:      # -1: no change, -2: default
             self.speed = item.param2 if item.param2 > 0 else None
         elif cmd == C.MAV_CMD_CONDITION_YAW:
             turn = math.radians(item.param1) * (-1.0 if item.param3 < 0 else 1.0)
