@@ -112,6 +112,8 @@ class Navigator:
     def _hold(self, pos, att) -> Goto:
         """Hold at the last target (a mission waiting on a delay, or at its end)."""
         b = self.behaviour
+        if b is not None and b.t.landing:
+            return b                  # touched down: stay a landing until the commander disarms
         if b is None or math.isnan(b.t.z):
             return self._hold_here(pos, att)
         if isinstance(b, Goto) and b.forever:
