@@ -2,11 +2,15 @@
 
 The navigator gives a target; jumping the position setpoint there would ask
 the PD loop (Eq. 33-34) for huge accelerations. Instead a reference point
-moves towards it with a trapezoidal speed profile: desired speed
-``min(v_max, sqrt(v_end^2 + 2 a_max d))`` (distance ``d`` still to go,
-``v_end`` the speed allowed on arrival, 0 unless a corner is taken without
-stopping), reached under the acceleration limit ``a_max``; the reference's
-velocity and acceleration are fed forward to the PD loop. Horizontal motion
+moves towards it. Horizontally: a desired speed ``min(v_max, sqrt(v_end^2 +
+2 a_b d), v_end + k_lin d)`` (distance ``d`` still to go, ``v_end`` the speed
+allowed on arrival, 0 unless a corner is taken without stopping; braking
+a_b = 0.6 a_max and k_lin = GDN_VEL_K/4 leave room for what follows), which
+the reference velocity follows with gain GDN_VEL_K under the acceleration
+limit a_max and the jerk limit GDN_JERK_H -- a jerk-limited profile, so the
+FL loop (bandwidth ~3 rad/s) can keep up; the reference's velocity and
+acceleration are fed forward to the PD loop. Vertically the profile is
+trapezoidal. Horizontal motion
 is limited as a vector. When the target names the start of its leg, the
 desired velocity runs along the leg with a cross-track correction
 (GDN_XT_GAIN), so the reference stays on the leg line -- and a corner
@@ -23,6 +27,8 @@ PARAMS = (
     Param("GDN_ACC_H", 2.0, 0.2, 10.0, "Horizontal acceleration limit of the reference (m/s^2)"),
     Param("GDN_ACC_V", 1.5, 0.2, 10.0, "Vertical acceleration limit of the reference (m/s^2)"),
     Param("GDN_XT_GAIN", 1.0, 0.0, 10.0, "Cross-track correction of the reference towards the leg line (1/s)"),
+    Param("GDN_JERK_H", 5.0, 0.5, 50.0, "Horizontal jerk limit of the reference (m/s^3)"),
+    Param("GDN_VEL_K", 2.5, 0.5, 20.0, "Gain of the reference velocity towards the profile speed (1/s)"),
 )
 
 
@@ -54,11 +60,18 @@ class Reference:
         self.acc_h = p["GDN_ACC_H"]
         self.acc_v = p["GDN_ACC_V"]
         self.xt_gain = p["GDN_XT_GAIN"]
+        self.jerk_h = p["GDN_JERK_H"]
+        self.vel_k = p["GDN_VEL_K"]
+        # braking leaves room for the jerk ramp and the velocity follower's lag;
+        # the linear zone (gain vel_k/4) makes the final approach overdamped
+        self.brake_h = 0.6 * self.acc_h
+        self.lin_k = 0.25 * self.vel_k
 
     def reset(self, x: float, y: float, z: float, vx: float = 0.0, vy: float = 0.0, vz: float = 0.0) -> None:
         self.x, self.y, self.z = x, y, z
         self.vx, self.vy, self.vz = vx, vy, vz
         self.ax = self.ay = self.az = 0.0
+        self.jx = self.jy = 0.0
 
     def update(self, target, pos, dt: float) -> None:
         """Advance the reference one step towards ``target`` (a NavTarget)."""
@@ -73,24 +86,51 @@ class Reference:
             if math.isnan(self.x):
                 self.x, self.y = pos.x, pos.y
             wx, wy = self._desired_velocity(t)
-        ex, ey = wx - self.vx, wy - self.vy
-        e = math.hypot(ex, ey)
-        step = self.acc_h * dt
-        if e > step:
-            ex, ey = ex * step / e, ey * step / e
-        self.ax, self.ay = ex / dt, ey / dt
-        self.vx += ex
-        self.vy += ey
+        k = self.vel_k
+        ax, ay = self._limited_change(k * (wx - self.vx), k * (wy - self.vy), t, self.acc_h)
+        jx, jy = ax - self.ax, ay - self.ay
+        j, j_max = math.hypot(jx, jy), self.jerk_h * dt
+        if j > j_max:
+            jx, jy = jx * j_max / j, jy * j_max / j
+        self.ax += jx
+        self.ay += jy
+        self.jx, self.jy = jx / dt, jy / dt
+        self.vx += self.ax * dt
+        self.vy += self.ay * dt
         if not math.isnan(self.x):
             self.x += self.vx * dt
             self.y += self.vy * dt
+
+    def _limited_change(self, ex: float, ey: float, t, step: float):
+        """An acceleration within the limit ``step``. On a leg, the part
+        across the leg (turning onto it, holding the line) gets the
+        acceleration first and speeding up along it what is left -- as a
+        pilot banks before opening the throttle -- so a corner is flown at
+        the corner speed instead of being widened by the next leg's
+        acceleration."""
+        e = math.hypot(ex, ey)
+        if e <= step:
+            return ex, ey
+        if math.isnan(t.x) or math.isnan(t.from_x):
+            return ex * step / e, ey * step / e
+        ux, uy = t.x - t.from_x, t.y - t.from_y
+        length = math.hypot(ux, uy)
+        if length < 1e-3:
+            return ex * step / e, ey * step / e
+        ux, uy = ux / length, uy / length
+        along = ex * ux + ey * uy
+        across = -ex * uy + ey * ux
+        across = max(-step, min(step, across))
+        room = math.sqrt(max(step * step - across * across, 0.0))
+        along = max(-room, min(room, along))
+        return along * ux - across * uy, along * uy + across * ux
 
     def _desired_velocity(self, t):
         """Along the leg (with cross-track correction) or straight at the target."""
         if math.isnan(t.from_x):
             dx, dy = t.x - self.x, t.y - self.y
             d = math.hypot(dx, dy)
-            speed = _profile_speed(d, t.speed_h, self.acc_h, t.speed_end) if d > 1e-4 else 0.0
+            speed = self._speed(d, t.speed_h, t.speed_end) if d > 1e-4 else 0.0
             return (speed * dx / d, speed * dy / d) if speed else (0.0, 0.0)
         ux, uy = t.x - t.from_x, t.y - t.from_y
         length = math.hypot(ux, uy)
@@ -100,11 +140,15 @@ class Reference:
         ux, uy = ux / length, uy / length
         xt, to_go = cross_track(self.x, self.y, t.from_x, t.from_y, t.x, t.y)
         if to_go >= 0.0:
-            speed = _profile_speed(to_go, t.speed_h, self.acc_h, t.speed_end)
+            speed = self._speed(to_go, t.speed_h, t.speed_end)
         else:                                   # overshot: come back and stop on the target
-            speed = -_profile_speed(-to_go, t.speed_h, self.acc_h)
+            speed = -self._speed(-to_go, t.speed_h, 0.0)
         k = self.xt_gain
         return speed * ux - k * xt * uy, speed * uy + k * xt * ux
+
+    def _speed(self, to_go: float, v_max: float, v_end: float) -> float:
+        """Profile speed with ``to_go`` left: braking curve, then a linear zone."""
+        return min(_profile_speed(to_go, v_max, self.brake_h, v_end), v_end + self.lin_k * to_go)
 
     def _vertical(self, t, pos, dt: float) -> None:
         if math.isnan(t.z):

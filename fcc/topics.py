@@ -163,9 +163,10 @@ class MissionSetCurrent(Msg):
 
 class MissionStatus(Msg):
     """Navigator's mission progress: current item, the last item reached
-    (-1 none) and a counter that increases on every reach, and whether the
-    mission has finished."""
-    __slots__ = ("t_us", "current", "reached", "reached_count", "count", "finished", "version")
+    (-1 none), a counter that increases on every reach with the most recent
+    reached items (``reached_log``, oldest first, at most 64), and whether
+    the mission has finished."""
+    __slots__ = ("t_us", "current", "reached", "reached_count", "reached_log", "count", "finished", "version")
 
 
 class Bus:

@@ -43,6 +43,8 @@ class SimClockGcs:
         self.statustexts = []
         self.acks = []
         self.reached = []
+        self.mission_requests = []
+        self.mission_acks = []
         self._pending_sync = None
         self._next_heartbeat_ns = 0
 
@@ -104,6 +106,34 @@ class SimClockGcs:
     def wait_heartbeat(self, timeout_s: float = 30.0) -> None:
         self.wait(lambda: "HEARTBEAT" in self.latest, timeout_s, "vehicle heartbeat")
 
+    def parked(self, condition, what: str, wall_timeout_s: float = 10.0) -> None:
+        """Exchange messages while the FCC is parked at a barrier (sim time
+        stands still, so this is instant and deterministic) until
+        ``condition()`` holds -- for request/response protocols."""
+        if self._pending_sync is None:
+            self.wait(lambda: True, 5.0, what)
+        deadline = time.monotonic() + wall_timeout_s
+        while not condition():
+            msg = self.conn.recv_match(blocking=True, timeout=0.5)
+            if msg is not None:
+                self._absorb(msg)
+            elif time.monotonic() > deadline:
+                raise GcsTimeout(f"{what}: no answer from the parked FCC in {wall_timeout_s:g} s")
+
+    def upload_mission(self, items) -> int:
+        """Mission upload (devguide protocol) with the FCC parked: returns the
+        MAV_MISSION_RESULT of the final MISSION_ACK."""
+        self.mission_acks.clear()
+        self.parked(lambda: True, "mission upload")
+        self.mav.mission_count_send(1, 1, len(items), 0)
+        while True:
+            self.parked(lambda: self.mission_requests or self.mission_acks, "mission request")
+            if self.mission_acks:
+                return self.mission_acks[-1].type
+            seq = self.mission_requests.pop(0)
+            if 0 <= seq < len(items):
+                self.send(items[seq].to_msg(1, 1))
+
     def hold(self, seconds: float) -> None:
         """Let ``seconds`` of sim time pass."""
         end = self.sim_ns + int(seconds * 1e9)
@@ -133,6 +163,8 @@ class SimClockGcs:
                 self.sim_ns = max(self.sim_ns, msg.ts1)
                 self._pending_sync = msg.ts1
             return
+        if kind == "BAD_DATA":
+            return
         self.latest[kind] = msg
         if kind == "STATUSTEXT":
             self.statustexts.append((self.sim_s, msg.severity, msg.text))
@@ -140,6 +172,10 @@ class SimClockGcs:
             self.acks.append(msg)
         elif kind == "MISSION_ITEM_REACHED":
             self.reached.append((self.sim_s, msg.seq))
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            self.mission_requests.append(msg.seq)
+        elif kind == "MISSION_ACK":
+            self.mission_acks.append(msg)
 
     def close(self) -> None:
         """Release a pending barrier and stop listening."""

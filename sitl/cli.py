@@ -2,9 +2,10 @@
 
     sitl run  [--speed 1|N|max] [--vehicle quad_x|x8] [--instance N]
         start sim_bridge + fcc in lockstep and leave them up for ground stations
-    sitl fly  [--takeoff-alt 10] [--hover 20] [--json]
-        start both free-running, fly a scripted take-off/hover/land on the sim
-        clock, stop both, print a summary (non-zero exit when the flight failed)
+    sitl fly  [MISSION_FILE] [--takeoff-alt 10] [--hover 20] [--json]
+        start both free-running, fly the mission (upload, arm, start, follow to
+        the end) or a take-off/hover/land, scripted on the sim clock; stop both,
+        print a summary (non-zero exit when the flight failed)
 """
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ import signal
 import sys
 
 from sim_bridge.__main__ import parse_speed
-from sitl.flight import HoverPlan, run_flight
+from gcs_tools import missionfile
+from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig, SitlProcesses
 from sitl.summary import format_summary
 
@@ -61,8 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="start SITL for ground stations")
     _common(run)
     run.add_argument("--speed", type=parse_speed, default=1.0, help="real-time factor, or 'max'")
-    fly = sub.add_parser("fly", help="fly a scripted take-off, hover and landing")
+    fly = sub.add_parser("fly", help="fly a mission file, or a scripted take-off, hover and landing")
     _common(fly)
+    fly.add_argument("mission", nargs="?", help="mission file (.waypoints or .plan); omit to hover")
     fly.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off altitude above home (m)")
     fly.add_argument("--hover", type=float, default=20.0, help="hover time (s, sim)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -95,8 +98,15 @@ def _announce(args, cfg) -> None:
 
 
 def cmd_fly(args) -> int:
-    plan = HoverPlan(takeoff_alt=args.takeoff_alt, hover_s=args.hover)
-    summary = run_flight(_config(args, "fly"), plan)
+    if args.mission:
+        try:
+            mission = missionfile.read(args.mission)
+        except (OSError, ValueError) as exc:
+            print(f"sitl fly: {exc}", file=sys.stderr)
+            return 2
+        summary = run_flight(_config(args, "fly"), MissionPlan(args.mission, mission.items), script=fly_mission)
+    else:
+        summary = run_flight(_config(args, "fly"), HoverPlan(takeoff_alt=args.takeoff_alt, hover_s=args.hover))
     print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
     return 0 if summary.get("ok") else 1
 

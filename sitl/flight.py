@@ -32,6 +32,7 @@ class FlightRecord:
     phases: dict = field(default_factory=dict)       # phase -> sim time (s)
     phase_wall: dict = field(default_factory=dict)   # phase -> wall time since start (s)
     events: list = field(default_factory=list)
+    reached: list = field(default_factory=list)       # (sim time, seq) of MISSION_ITEM_REACHED
     error: str | None = None
     wall_s: float = 0.0
     wall0: float = field(default_factory=time.monotonic)
@@ -46,6 +47,7 @@ def arm_when_ready(gcs: SimClockGcs, timeout_s: float) -> None:
     deadline = gcs.sim_s + timeout_s
     while True:
         if gcs.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED:
+            gcs.wait(lambda: gcs.armed, 5.0, "armed in the heartbeat")
             return
         if gcs.sim_s > deadline:
             raise GcsTimeout(f"could not arm within {timeout_s:g} s sim time")
@@ -69,7 +71,39 @@ def fly_hover(gcs: SimClockGcs, plan: HoverPlan, rec: FlightRecord) -> None:
     rec.mark("disarmed", gcs)
 
 
-def run_flight(cfg: SitlConfig, plan: HoverPlan, script=fly_hover) -> dict:
+@dataclass
+class MissionPlan:
+    """Fly a mission file: upload, arm, start, follow to the end."""
+    path: str
+    items: list
+    arm_timeout_s: float = 60.0
+    mission_timeout_s: float = 1800.0
+    land_timeout_s: float = 120.0
+
+
+def fly_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
+    gcs.wait_heartbeat()
+    result = gcs.upload_mission(plan.items)
+    if result != mavlink.MAV_MISSION_ACCEPTED:
+        raise RuntimeError(f"mission refused: {mavlink.enums['MAV_MISSION_RESULT'][result].name}")
+    arm_when_ready(gcs, plan.arm_timeout_s)
+    rec.mark("armed", gcs)
+    result = gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+    if result != mavlink.MAV_RESULT_ACCEPTED:
+        raise RuntimeError(f"mission start refused (MAV_RESULT {result})")
+    rec.mark("mission_start", gcs)
+    last = len(plan.items) - 1
+    gcs.wait(lambda: any(seq == last for _, seq in gcs.reached) or not gcs.armed, plan.mission_timeout_s,
+             "mission complete")
+    rec.mark("mission_end", gcs)
+    if gcs.armed and gcs.landed_state != 1:
+        gcs.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, float("nan"))
+    gcs.wait(lambda: not gcs.armed, plan.land_timeout_s, "landed and disarmed")
+    rec.mark("disarmed", gcs)
+    rec.reached = list(gcs.reached)
+
+
+def run_flight(cfg: SitlConfig, plan, script=fly_hover) -> dict:
     """Start SITL, fly ``script``, stop everything, return the summary dict."""
     cfg.gcs_on_sim_clock = True
     cfg.speed = 0.0

@@ -13,6 +13,8 @@ import os
 
 import numpy as np
 
+from sitl.mission_eval import evaluate
+
 
 def _window(t, t0, t1):
     return (t >= t0) & (t <= t1)
@@ -68,6 +70,9 @@ def summarise(procs, plan, rec) -> dict:
     if "hover_end" in rec.phases:
         out.update(hover_errors(truth, rec.phases["hover_start"], rec.phases["hover_end"],
                                 origin, plan.takeoff_alt))
+    if hasattr(plan, "items"):
+        out["mission"] = plan.path
+        out.update(evaluate(truth, plan.items, rec, origin))
     if "disarmed" in rec.phases:
         end = truth["pos"][np.searchsorted(t, rec.phases["disarmed"]).clip(0, len(t) - 1)]
         out["touchdown_distance_m"] = float(math.hypot(end[0] - origin[0], end[1] - origin[1]))
@@ -86,6 +91,14 @@ def format_summary(s: dict) -> str:
         lines.append(f"  hover error  horizontal RMS {s['hover_rms_horizontal_m']:.3f} m "
                      f"(max {s['hover_max_horizontal_m']:.3f}), altitude RMS {s['hover_rms_altitude_m']:.3f} m "
                      f"(max {s['hover_max_altitude_m']:.3f})")
+    if "reached" in s:
+        order = "in order" if s["reached_in_order"] else f"OUT OF ORDER (expected {s['expected_reached']})"
+        lines.append(f"  mission {s['mission']}: {len(s['reached'])} items reached {order}"
+                     + (f", DO_JUMP repeats {s['jumps']}" if s["jumps"] else ""))
+    if "max_cross_track_m" in s:
+        lines.append(f"  cross-track error max {s['max_cross_track_m']:.3f} m, RMS {s['rms_cross_track_m']:.3f} m")
+    if "land_error_m" in s:
+        lines.append(f"  landed {s['land_error_m']:.3f} m from the mission's land point")
     if "touchdown_distance_m" in s:
         lines.append(f"  touchdown {s['touchdown_distance_m']:.3f} m from the take-off point"
                      + (f" at {s['touchdown_speed_mps']:.2f} m/s" if "touchdown_speed_mps" in s else ""))

@@ -66,10 +66,12 @@ class PositionModule:
         self._last_us = None
         self._live = False
         self.hold_yaw = math.nan
+        self.configure(p)
 
     def configure(self, p) -> None:
         self.ref.configure(p)
         self.pd.configure(p)
+        self.lead_h = 1.0 / p["FL_H_KP"] if p["FL_H_KP"] > 0 else 0.0
 
     def update(self, now_us: int) -> None:
         dt = _dt(self, now_us, 0.02)
@@ -89,8 +91,12 @@ class PositionModule:
             return
         ref = self.ref
         ref.update(target, pos, dt)
+        # feed-forward through the acceleration loop's inverse: it responds as
+        # K_P/(s + K_P) (Eq. 22), so a + j/K_P arrives as a on time
+        lead = self.lead_h
         an, ae, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, ref.x, ref.y, ref.z,
-                                    ref.vx, ref.vy, ref.vz, ref.ax, ref.ay, ref.az)
+                                    ref.vx, ref.vy, ref.vz, ref.ax + lead * ref.jx, ref.ay + lead * ref.jy,
+                                    ref.az)
         self.hold_yaw = target.yaw
         xtrack = 0.0 if math.isnan(target.from_x) else cross_track(
             pos.x, pos.y, target.from_x, target.from_y, target.x, target.y)[0]

@@ -340,8 +340,10 @@ class MissionService:
         st = self.bus.get(MissionStatus)
         if st is None:
             return
-        if st.reached_count > self._seen_reached:
-            self.router.broadcast(C.MAVLink_mission_item_reached_message(int(st.reached)))
+        new = st.reached_count - self._seen_reached
+        if new > 0:      # several items can complete in one navigator step (DO_ items)
+            for seq in st.reached_log[-min(new, len(st.reached_log)):]:
+                self.router.broadcast(C.MAVLink_mission_item_reached_message(int(seq)))
         self._seen_reached = st.reached_count
         if st.version == self.version and st.current != self._seen_current:
             self._seen_current = st.current

@@ -27,6 +27,7 @@ from fcc.navigation.behaviours import Goto, Land, Rtl, Takeoff, corner  # noqa: 
 
 C = mavlink
 END_HOLD, END_LAND, END_RTL = 0, 1, 2
+REACHED_LOG = 64
 
 
 def local_point(item, pos, status):
@@ -59,6 +60,7 @@ class MissionRunner:
         self.jumps = {}
         self.reached = -1
         self.reached_count = 0
+        self.reached_log = []
         self.finished = False
         self.speed = None
         self.yaw = None
@@ -88,10 +90,15 @@ class MissionRunner:
         return self.behaviour
 
     def _item_done(self) -> None:
-        self.reached = self.current
-        self.reached_count += 1
+        self._report(self.current)
         self.behaviour = None
         self.current += 1
+
+    def _report(self, seq: int) -> None:
+        self.reached = seq
+        self.reached_count += 1
+        self.reached_log.append(seq)
+        del self.reached_log[:-REACHED_LOG]
 
     def _end(self, pos, status):
         if not self.finished:
@@ -130,7 +137,7 @@ class MissionRunner:
             self._item_done()
             return True
         self.jumps[item.seq] = done + 1
-        self.reached, self.reached_count = item.seq, self.reached_count + 1
+        self._report(item.seq)
         self.current = int(item.param1)
         return True
 

@@ -31,8 +31,9 @@ PARAMS = (
     Param("NAV_ACC_RAD", 0.5, 0.05, 20.0, "Default horizontal acceptance radius of a waypoint (m)"),
     Param("NAV_ACC_RAD_V", 0.3, 0.05, 5.0, "Vertical acceptance radius (m)"),
     Param("NAV_RTL_ALT", 15.0, 1.0, 500.0, "RTL climbs to this height above home if lower (m)"),
-    Param("NAV_CORNER_DEV", 0.3, 0.0, 20.0,
-          "How far the path may pass from a waypoint it turns at without stopping (m); 0 = stop at each"),
+    Param("NAV_CORNER_DEV", 0.0, 0.0, 20.0,
+          "How far the path may pass from a waypoint it turns at without stopping (m); 0 = stop at each. "
+          "Default 0: measured at 5 m/s, 0.1/0.3 m gave 0.8/1.0 m cross-track (tracking-loop overshoot)"),
     Param("MIS_END_ACTION", 0, 0, 2, "After the last mission item: 0 hold, 1 land, 2 return to launch",
           integer=True),
 )
@@ -159,7 +160,8 @@ class Navigator:
         runner = self.runner
         if runner is not None:
             self.bus.publish(MissionStatus(t_us=now_us, current=runner.current, reached=runner.reached,
-                                           reached_count=runner.reached_count, count=len(runner.items),
+                                           reached_count=runner.reached_count,
+                                           reached_log=tuple(runner.reached_log), count=len(runner.items),
                                            finished=runner.finished, version=self._mission_version))
         if t is not None:
             t.t_us = now_us

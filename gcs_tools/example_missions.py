@@ -1,0 +1,150 @@
+"""The bundled example missions (``missions/*.waypoints`` and ``*.plan``), built from their geometry.
+
+The files are committed data; this module is their source, so the shapes
+stay readable and a test checks the files are up to date. Regenerate with
+``python -m gcs_tools.example_missions``.
+
+All fly near the simulator's default home (PX4's, Zurich: 47.397742 N,
+8.545594 E, 488 m AMSL), positions as north/east offsets from it on the
+simulator's spherical earth, NAV items in GLOBAL_RELATIVE_ALT (frame 3,
+metres above home), DO_/CONDITION_ items and RTL in frame MISSION (2, as
+QGC writes them), yaw NaN (keep the heading), cruise 5 m/s set by
+DO_CHANGE_SPEED after takeoff. Takeoff and land items carry their
+position, as QGC writes them (lat = lon = 0 would mean 'where the vehicle
+is', PX4's convention, but QGC would draw it in the Gulf of Guinea).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import replace
+
+from fcc.mission.items import FRAME_GLOBAL_REL, FRAME_MISSION, MissionItem, mavlink as C
+from gcs_tools import missionfile
+from sim_bridge.sensors import DEFAULT_HOME, ned_to_geodetic
+
+HOME = missionfile.Home(round(DEFAULT_HOME[0] * 1e7), round(DEFAULT_HOME[1] * 1e7), DEFAULT_HOME[2])
+CRUISE_M_S = 5.0
+SPEED_TYPE_GROUND = 1.0
+GRIPPER_ID = 1.0              # MAV_CMD_DO_GRIPPER param1: the autopilot's first gripper
+FOLDER = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "missions")
+EXTENSIONS = (".waypoints", ".plan")
+
+
+# -- items --
+
+def takeoff(alt: float) -> MissionItem:
+    """Straight up from home (QGC puts the launch point on a takeoff item)."""
+    x, y = _position(0.0, 0.0)
+    return MissionItem(0, FRAME_GLOBAL_REL, C.MAV_CMD_NAV_TAKEOFF, param4=math.nan, x=x, y=y, z=alt)
+
+
+def waypoint(north: float, east: float, alt: float) -> MissionItem:
+    x, y = _position(north, east)
+    return MissionItem(0, FRAME_GLOBAL_REL, C.MAV_CMD_NAV_WAYPOINT, param4=math.nan, x=x, y=y, z=alt)
+
+
+def loiter(north: float, east: float, alt: float, seconds: float) -> MissionItem:
+    x, y = _position(north, east)
+    return MissionItem(0, FRAME_GLOBAL_REL, C.MAV_CMD_NAV_LOITER_TIME, param1=seconds, param4=math.nan,
+                       x=x, y=y, z=alt)
+
+
+def land(north: float, east: float) -> MissionItem:
+    x, y = _position(north, east)
+    return MissionItem(0, FRAME_GLOBAL_REL, C.MAV_CMD_NAV_LAND, param4=math.nan, x=x, y=y)
+
+
+def rtl() -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+
+
+def change_speed(speed: float = CRUISE_M_S) -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_DO_CHANGE_SPEED, param1=SPEED_TYPE_GROUND, param2=speed,
+                       param3=-1.0)
+
+
+def jump(target: int, repeat: int) -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_DO_JUMP, param1=float(target), param2=float(repeat))
+
+
+def gripper(action: int) -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_DO_GRIPPER, param1=GRIPPER_ID, param2=float(action))
+
+
+def delay(seconds: float) -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_CONDITION_DELAY, param1=seconds)
+
+
+def _position(north: float, east: float) -> tuple[int, int]:
+    lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, north, east, 0.0)
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def _numbered(items) -> list:
+    return [replace(item, seq=seq) for seq, item in enumerate(items)]
+
+
+# -- missions --
+
+def square(side: float = 30.0, alt: float = 10.0, offset: float = 10.0) -> list:
+    """Take off, fly the four corners of a square (its first corner ``offset``
+    m north and east of home), back to the first corner, land there."""
+    corners = [(0, 0), (side, 0), (side, side), (0, side)]
+    legs = [waypoint(offset + n, offset + e, alt) for n, e in corners + corners[:1]]
+    return _numbered([takeoff(alt), change_speed(), *legs, land(offset, offset)])
+
+
+def survey(passes: int = 5, length: float = 40.0, spacing: float = 8.0, alt: float = 15.0,
+           start_north: float = 10.0) -> list:
+    """A lawnmower: ``passes`` north-south passes ``spacing`` m apart, then RTL."""
+    legs = []
+    for i in range(passes):
+        ends = (start_north, start_north + length)
+        for north in (ends if i % 2 == 0 else ends[::-1]):
+            legs.append(waypoint(north, i * spacing, alt))
+    return _numbered([takeoff(alt), change_speed(), *legs, rtl()])
+
+
+def jump_mission(alt: float = 10.0, repeat: int = 2) -> list:
+    """A triangle flown 1 + ``repeat`` times: DO_JUMP back to its first waypoint, then land."""
+    first = 2                                   # index of the first waypoint below
+    corners = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0)]
+    triangle = [waypoint(n, e, alt) for n, e in corners]
+    return _numbered([takeoff(alt), change_speed(), *triangle, jump(first, repeat), land(*corners[-1])])
+
+
+def pick_and_place(alt: float = 10.0, low: float = 1.0, pick=(15.0, 0.0), distance: float = 20.0,
+                   settle_s: float = 2.0, grip_s: float = 1.0) -> list:
+    """Fly to the pick point, descend to ``low``, settle, grab, climb, fly
+    ``distance`` m east, descend, settle, release, climb, RTL."""
+    place = (pick[0], pick[1] + distance)
+
+    def visit(point, action):
+        return [waypoint(*point, alt), loiter(*point, low, settle_s), gripper(action), delay(grip_s),
+                waypoint(*point, alt)]
+
+    return _numbered([takeoff(alt), change_speed(), *visit(pick, C.GRIPPER_ACTION_GRAB),
+                      *visit(place, C.GRIPPER_ACTION_RELEASE), rtl()])
+
+
+MISSIONS = {"square": square, "survey": survey, "jump": jump_mission, "pick_and_place": pick_and_place}
+
+
+def paths(name: str, folder: str = FOLDER) -> list:
+    return [os.path.join(folder, name + ext) for ext in EXTENSIONS]
+
+
+def write_all(folder: str = FOLDER) -> list:
+    """Write every example in both formats; the paths written."""
+    written = []
+    for name, build in MISSIONS.items():
+        for path in paths(name, folder):
+            missionfile.write(path, build(), HOME)
+            written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    for written_path in write_all():
+        print(written_path)

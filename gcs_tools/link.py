@@ -1,0 +1,147 @@
+"""A pymavlink connection shared by the gcs_tools protocol clients.
+
+pymavlink's ``recv_match(type=...)`` throws away every message that does
+not match, so a mission upload on a connection would eat the telemetry
+another part of a script is waiting for. :class:`Link` reads everything
+itself and keeps what the current wait did not ask for in a bounded
+backlog (``BACKLOG`` messages, oldest dropped first) that later waits, and
+other users through :meth:`Link.take`, read first. pymavlink's own
+``conn.messages`` (the latest message of each type) stays up to date as well.
+
+Timeouts are wall-clock seconds: these clients are ground stations, and a
+ground station's timers run on its own clock (DESIGN.md, 'Time').
+
+The link never sends HEARTBEATs: a vehicle starts its GCS-loss timer on the
+first GCS heartbeat (DESIGN.md), and a short-lived command-line tool would
+trip it when it exits.
+"""
+from __future__ import annotations
+
+import os
+import time
+from collections import deque
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from gcs_tools.errors import GcsError  # noqa: E402
+
+GCS_PORT = 14550                 # where PX4-style autopilots send ground-station traffic
+BACKLOG = 1000
+PROBE_S = 1.0
+SOURCE_SYSTEM, SOURCE_COMPONENT = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
+
+
+def default_url(instance: int = 0) -> str:
+    """Listen where instance ``instance`` of the SITL sends (14550 + instance)."""
+    return f"udpin:127.0.0.1:{GCS_PORT + instance}"
+
+
+def _names(types) -> set:
+    """Message type names from one name or several."""
+    return {types} if isinstance(types, str) else set(types)
+
+
+def enum_name(enum: str, value: int) -> str:
+    """A MAVLink enum value's name ('MAV_MISSION_DENIED'), or the number if unknown."""
+    entry = mavlink.enums.get(enum, {}).get(value)
+    return entry.name if entry is not None and not entry.name.endswith("_ENUM_END") else f"{enum} {value}"
+
+
+class Link:
+    def __init__(self, conn):
+        self.conn = conn
+        self.mav = conn.mav
+        self.backlog = deque(maxlen=BACKLOG)
+        self.heartbeat = None        # the vehicle's first HEARTBEAT (autopilot type, target)
+        self.target_system = self.target_component = 1
+
+    @classmethod
+    def connect(cls, url: str, timeout_s: float) -> "Link":
+        """Open ``url`` (pymavlink form) and wait for a vehicle on it."""
+        try:
+            conn = mavutil.mavlink_connection(url, source_system=SOURCE_SYSTEM, source_component=SOURCE_COMPONENT)
+        except Exception as exc:  # noqa: BLE001 -- pymavlink raises OSError, ValueError or its own
+            raise GcsError(f"cannot open {url}: {exc}") from None
+        link = cls(conn)
+        try:
+            link.wait_vehicle(url, timeout_s)
+        except GcsError:
+            conn.close()
+            raise
+        return link
+
+    def wait_vehicle(self, url: str, timeout_s: float) -> None:
+        """Take the first vehicle (a HEARTBEAT that is not a ground station's)
+        as the target. Each silent second we PING all systems: on a link we
+        open towards the vehicle (udpout) it only learns where we are when we
+        speak (a udpin link with no peer yet sends nothing)."""
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            hb = self.recv("HEARTBEAT", min(left, PROBE_S), lambda m: m.type != mavlink.MAV_TYPE_GCS, any_source=True)
+            if hb is not None:
+                break
+            self.send(mavlink.MAVLink_ping_message(int(time.time() * 1e6), 0, 0, 0))
+        else:
+            raise GcsError(f"no vehicle heartbeat on {url} within {timeout_s:g} s")
+        self.heartbeat = hb
+        self.target_system, self.target_component = hb.get_srcSystem(), hb.get_srcComponent()
+
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+
+    def recv(self, types, timeout_s: float, cond=None, any_source: bool = False):
+        """The first message of ``types`` (a name or a list) from the vehicle for
+        which ``cond(msg)`` holds, backlog first, within ``timeout_s``; else None."""
+        wanted = _names(types)
+
+        def match(m):
+            return (m.get_type() in wanted and (any_source or self._from_vehicle(m))
+                    and (cond is None or cond(m)))
+
+        for m in self.backlog:
+            if match(m):
+                self.backlog.remove(m)
+                return m
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            m = self.conn.recv_match(blocking=True, timeout=left)
+            if m is None or m.get_type() == "BAD_DATA":
+                continue
+            if match(m):
+                return m
+            self.backlog.append(m)
+        return None
+
+    def take(self, types) -> list:
+        """Remove and return the backlog's messages of ``types``, oldest first."""
+        wanted = _names(types)
+        taken = [m for m in self.backlog if m.get_type() in wanted]
+        kept = [m for m in self.backlog if m.get_type() not in wanted]
+        self.backlog.clear()
+        self.backlog.extend(kept)
+        return taken
+
+    def flush(self, types) -> None:
+        """Drop answers of ``types`` left over from earlier exchanges (also those
+        still in the socket), so an operation only sees replies to itself."""
+        while (m := self.conn.recv_match(blocking=False)) is not None:
+            if m.get_type() != "BAD_DATA":
+                self.backlog.append(m)
+        self.take(types)
+
+    def command_msg(self, command: int, *params: float):
+        """A COMMAND_LONG to the vehicle."""
+        p = list(params) + [0.0] * (7 - len(params))
+        return mavlink.MAVLink_command_long_message(self.target_system, self.target_component, command, 0, *p)
+
+    def _from_vehicle(self, m) -> bool:
+        return m.get_srcSystem() == self.target_system and m.get_srcComponent() == self.target_component
+
+    def addressed_to_us(self, m) -> bool:
+        """A targeted message meant for us (or broadcast), not for another ground station."""
+        return m.target_system in (0, self.mav.srcSystem) and m.target_component in (0, self.mav.srcComponent)
+
+    def close(self) -> None:
+        self.conn.close()

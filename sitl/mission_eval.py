@@ -1,0 +1,134 @@
+"""How well a mission was flown, from ground truth.
+
+The planned path is the mission's NAV items placed in the simulator's NED
+frame (its home and spherical model). For every truth sample between the
+mission start and its end, the horizontal cross-track error is the distance
+to the path near the vehicle: the leg being flown (from the last item
+reached to the next) or the leg just finished, so the inside of a corner
+counts against the arc, not against the line it is leaving. The expected
+order of MISSION_ITEM_REACHED follows the items, DO_JUMP repeats included.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from fcc.mission.items import FRAME_LOCAL_NED  # noqa: E402
+from sim_bridge.sensors import DEFAULT_HOME, geodetic_to_ned  # noqa: E402
+
+C = mavlink
+NAV_WITH_POSITION = (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME, C.MAV_CMD_NAV_LOITER_UNLIM,
+                     C.MAV_CMD_NAV_LAND, C.MAV_CMD_NAV_TAKEOFF)
+
+
+def expected_reached(items) -> list[int]:
+    """Item sequence numbers in the order the navigator reports them reached."""
+    out, jumps, seq = [], {}, 0
+    while seq < len(items) and len(out) < 10_000:
+        item = items[seq]
+        out.append(seq)
+        if item.command == C.MAV_CMD_DO_JUMP:
+            done = jumps.get(seq, 0)
+            if item.param2 < 0 or done < item.param2:
+                jumps[seq] = done + 1
+                seq = int(item.param1)
+                continue
+        if item.command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH or item.command == C.MAV_CMD_NAV_LAND:
+            return out
+        seq += 1
+    return out
+
+
+def planned_points(items, start_ne, home=DEFAULT_HOME) -> dict[int, tuple[float, float]]:
+    """Horizontal NED point (truth frame) of each NAV item; items at 'here'
+    (lat = lon = 0) take the previous point; RTL goes to the start."""
+    points, last = {}, tuple(start_ne)
+    for item in items:
+        if item.command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            last = tuple(start_ne)
+        elif item.command in NAV_WITH_POSITION:
+            if item.frame == FRAME_LOCAL_NED:
+                last = (item.x * 1e-4, item.y * 1e-4)
+            elif item.x or item.y:
+                n, e, _ = geodetic_to_ned(home, item.x * 1e-7, item.y * 1e-7, home[2])
+                last = (n, e)
+        else:
+            continue
+        points[item.seq] = last
+    return points
+
+
+def _segment_distance(p, a, b) -> float:
+    ax, ay = b[0] - a[0], b[1] - a[1]
+    length2 = ax * ax + ay * ay
+    k = 0.0 if length2 < 1e-9 else max(0.0, min(1.0, ((p[0] - a[0]) * ax + (p[1] - a[1]) * ay) / length2))
+    return math.hypot(p[0] - a[0] - k * ax, p[1] - a[1] - k * ay)
+
+
+def _legs_in_time(reached, points, start_ne):
+    """(t_from, leg, previous leg) for each stretch between the NAV items
+    actually reached, in the order they were (DO_JUMP loops included)."""
+    stretches, prev_point, prev_leg, t_from = [], tuple(start_ne), None, -math.inf
+    nav = [(t, seq) for t, seq in reached if seq in points]
+    for t, seq in nav:
+        leg = (prev_point, points[seq])
+        stretches.append((t_from, leg, prev_leg))
+        prev_point, prev_leg, t_from = points[seq], leg, t
+    stretches.append((t_from, (prev_point, prev_point), prev_leg))
+    return stretches
+
+
+def cross_track(truth, t0: float, t1: float, items, reached, start_ne) -> dict:
+    points = planned_points(items, start_ne)
+    stretches = _legs_in_time(reached, points, start_ne)
+    t, pos = truth["t"], truth["pos"]
+    sel = np.flatnonzero((t >= t0) & (t <= t1))
+    errors = []
+    k = 0
+    for i in sel:
+        while k + 1 < len(stretches) and t[i] >= stretches[k + 1][0]:
+            k += 1
+        _, leg, prev = stretches[k]
+        p = (pos[i, 0], pos[i, 1])
+        d = _segment_distance(p, *leg)
+        if prev is not None:
+            d = min(d, _segment_distance(p, *prev))
+        errors.append(d)
+    e = np.array(errors) if errors else np.zeros(1)
+    worst = int(np.argmax(e))
+    return {"max_cross_track_m": float(e.max()), "rms_cross_track_m": float(np.sqrt(np.mean(e ** 2))),
+            "max_cross_track_at_s": float(t[sel[worst]]) if errors else 0.0}
+
+
+def land_point(items, start_ne):
+    """Where the mission means to touch down: its LAND item, or home for RTL."""
+    points = planned_points(items, start_ne)
+    for seq in reversed(expected_reached(items)):
+        if items[seq].command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return tuple(start_ne)
+        if items[seq].command == C.MAV_CMD_NAV_LAND:
+            return points[seq]
+    return None
+
+
+def evaluate(truth, items, rec, origin) -> dict:
+    start = (float(origin[0]), float(origin[1]))
+    reached = [seq for _, seq in rec.reached]
+    out = {"reached": reached, "expected_reached": expected_reached(items)}
+    out["reached_in_order"] = reached == out["expected_reached"]
+    out["jumps"] = {str(i.seq): reached.count(i.seq) - 1 for i in items if i.command == C.MAV_CMD_DO_JUMP}
+    if "mission_start" in rec.phases and "mission_end" in rec.phases:
+        out.update(cross_track(truth, rec.phases["mission_start"], rec.phases["mission_end"], items,
+                               rec.reached, start))
+    target = land_point(items, start)
+    if target is not None and "disarmed" in rec.phases:
+        t = truth["t"]
+        end = truth["pos"][np.searchsorted(t, rec.phases["disarmed"]).clip(0, len(t) - 1)]
+        out["land_error_m"] = float(math.hypot(end[0] - target[0], end[1] - target[1]))
+    return out
+
