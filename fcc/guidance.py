@@ -9,7 +9,10 @@ a_b = 0.6 a_max and k_lin = GDN_VEL_K/4 leave room for what follows), which
 the reference velocity follows with gain GDN_VEL_K under the acceleration
 limit a_max and the jerk limit GDN_JERK_H -- a jerk-limited profile, so the
 FL loop (bandwidth ~3 rad/s) can keep up; the reference's velocity and
-acceleration are fed forward to the PD loop. Vertically the profile is
+acceleration are fed forward to the PD loop. GDN_VEL_K = 1/s and the
+feed-forward lead (POS_FF_LEAD) were chosen from SITL flights of the bundled
+missions at 5 m/s: max cross-track 0.7 m with VEL_K 2.5 and no extra lead,
+0.33 m with these. Vertically the profile is
 trapezoidal. Horizontal motion
 is limited as a vector. When the target names the start of its leg, the
 desired velocity runs along the leg with a cross-track correction
@@ -28,7 +31,7 @@ PARAMS = (
     Param("GDN_ACC_V", 1.5, 0.2, 10.0, "Vertical acceleration limit of the reference (m/s^2)"),
     Param("GDN_XT_GAIN", 1.0, 0.0, 10.0, "Cross-track correction of the reference towards the leg line (1/s)"),
     Param("GDN_JERK_H", 5.0, 0.5, 50.0, "Horizontal jerk limit of the reference (m/s^3)"),
-    Param("GDN_VEL_K", 2.5, 0.5, 20.0, "Gain of the reference velocity towards the profile speed (1/s)"),
+    Param("GDN_VEL_K", 1.0, 0.5, 20.0, "Gain of the reference velocity towards the profile speed (1/s)"),
 )
 
 

@@ -40,6 +40,8 @@ PARAMS = (
     Param("ACC_CTRL", 0, 0, 1, "Acceleration controller: 0 = feedback linearisation, 1 = FF-PID (sec. 4.1)",
           integer=True),
     Param("ACC_TKO_FRAC", 0.8, 0.0, 1.0, "Throttle at take-off start, fraction of hover throttle"),
+    Param("POS_FF_LEAD", 0.3, 0.0, 1.0,
+          "Extra lead of the acceleration feed-forward for the attitude loop's lag (s), added to 1/FL_H_KP"),
 )
 PARAM_GROUPS = (PARAMS, attitude.PARAMS, ffpid_accel.PARAMS, fl_accel.PARAMS, mixer.PARAMS, position.PARAMS)
 
@@ -71,7 +73,7 @@ class PositionModule:
     def configure(self, p) -> None:
         self.ref.configure(p)
         self.pd.configure(p)
-        self.lead_h = 1.0 / p["FL_H_KP"] if p["FL_H_KP"] > 0 else 0.0
+        self.lead_h = (1.0 / p["FL_H_KP"] if p["FL_H_KP"] > 0 else 0.0) + p["POS_FF_LEAD"]
 
     def update(self, now_us: int) -> None:
         dt = _dt(self, now_us, 0.02)

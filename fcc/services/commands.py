@@ -51,6 +51,19 @@ class CommandService:
     def register(self, router) -> None:
         router.register("COMMAND_LONG", self.handle)
         router.register("COMMAND_INT", self.handle)
+        router.register("SET_MODE", self._set_mode_message)
+
+    def _set_mode_message(self, msg, ep) -> None:
+        """Legacy SET_MODE (MAVProxy's ``mode N``): custom_mode in the PX4
+        encoding. No COMMAND_ACK exists for it; the HEARTBEAT shows the
+        result, a refusal is explained in a STATUSTEXT."""
+        if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            reason = "only custom modes (PX4 main/sub) are supported"
+        else:
+            ok, reason = self.commander.set_mode(*modes.decode(msg.custom_mode))
+            if ok:
+                return
+        ep.send(statustext(SEV_WARNING, f"SET_MODE refused: {reason}"))
 
     def handle(self, msg, ep) -> None:
         fn = self.table.get(msg.command)
