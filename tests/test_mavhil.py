@@ -5,7 +5,7 @@ import random
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from mavhil import HIL_ACTUATOR_CONTROLS, HIL_GPS, HIL_SENSOR, StreamParser  # noqa: E402
+from mavhil import HIL_ACTUATOR_CONTROLS, HIL_SENSOR, StreamParser  # noqa: E402
 
 
 class _Sink:
@@ -46,7 +46,6 @@ def test_decode_matches_pymavlink_fields_and_falls_back_for_other_types():
 
 
 def test_split_frames_corrupt_crc_and_garbage_are_handled():
-    mav = _mav()
     good = [HIL_SENSOR.encode(i, 1, 51, i, *([0.5] * 13), 0x3f, 0) for i in range(50)]
     stream = bytearray()
     rng = random.Random(1)

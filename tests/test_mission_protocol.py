@@ -15,17 +15,15 @@ import random
 import re
 import select
 import socket
-import subprocess
-import sys
 import threading
 import time
-from pathlib import Path
 from types import SimpleNamespace
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from conftest import mavlink_client  # noqa: E402
+from mavproxy_driver import MavProxy  # noqa: E402
 from fcc.links.gcs import API_PORT, GCS_PORT, LOCAL_API_PORT, LinkStats  # noqa: E402
 from fcc.mission.items import MissionItem  # noqa: E402
 from fcc.mission.protocol import ITEM_TIMEOUT_US, MAX_RETRIES, MissionService  # noqa: E402
@@ -40,7 +38,6 @@ REL, GLOBAL, MISSION_FRAME, LOCAL = (C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, C.MAV_
                                      C.MAV_FRAME_MISSION, C.MAV_FRAME_LOCAL_NED)
 LAT0, LON0 = 473977420, 85455940   # degE7, the simulator's home
 NAN = math.nan
-MAVPROXY = str(Path(sys.executable).with_name("mavproxy.py"))
 
 
 # -- building items (target 1/1; the FCC is system 1, component 1) --
@@ -424,49 +421,6 @@ WPL_ROWS = [  # index current frame command p1 p2 p3 p4 lat lon alt autocontinue
 ]
 LISTED = re.compile(r"(\d+) (\d+) (-?[\d.]+) (-?[\d.]+) (-?[\d.]+) p1=(-?[\d.]+) p2=(-?[\d.]+) "
                     r"p3=(-?[\d.]+) p4=(-?[\d.]+) cur=\d+ auto=(\d+)")
-
-
-class MavProxy:
-    """MAVProxy with its stdin a pipe. ``--non-interactive`` is not used:
-    MAVProxy 1.8 then never reads stdin (its main thread only sleeps), so
-    commands written there are silently ignored."""
-
-    def __init__(self, port: int, cwd):
-        self.proc = subprocess.Popen(
-            [sys.executable, MAVPROXY, f"--master=udpin:127.0.0.1:{port}", "--no-state"], cwd=cwd,
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
-        self.lines = []
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.append(line)
-
-    def send(self, command: str) -> int:
-        """Write a command line; returns the output position to wait from."""
-        mark = len(self.lines)
-        self.proc.stdin.write(command + "\n")
-        self.proc.stdin.flush()
-        return mark
-
-    def wait_for(self, pattern: str, since: int = 0, timeout_s: float = 20.0, count: int = 1) -> list:
-        """The output lines from ``since`` on once ``count`` of them match ``pattern``."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            lines = self.lines[since:]
-            if sum(bool(re.search(pattern, line)) for line in lines) >= count:
-                return lines
-            assert self.proc.poll() is None, "".join(self.lines)
-            time.sleep(0.02)
-        raise AssertionError(f"MAVProxy: no {pattern!r} within {timeout_s} s:\n" + "".join(self.lines))
-
-    def close(self) -> None:
-        self.proc.stdin.close()          # EOF on stdin ends MAVProxy's input loop
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
 
 
 def _wpl_file(path) -> None:

@@ -12,11 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import queue
-import re
 import struct
-import subprocess
-import threading
 import time
 
 import pytest
@@ -25,6 +21,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from conftest import mavlink_client  # noqa: E402
+from mavproxy_driver import MAVPROXY, MavProxy  # noqa: E402
 from fcc.app import PARAM_GROUPS, FlightControlComputer  # noqa: E402
 from fcc.links.gcs import LinkStats  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
@@ -35,7 +32,6 @@ from fcc.topics import Bus  # noqa: E402
 TABLE = collect(PARAM_GROUPS)
 NAMES = sorted(TABLE)
 REAL32, INT32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
-MAVPROXY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".venv", "bin", "mavproxy.py")
 
 _gcs = mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
 _parser = mavlink.MAVLink(None)
@@ -330,64 +326,18 @@ def test_value_survives_an_fcc_restart(sitl_factory, tmp_path):
     assert read(conn, "FL_H_KP").param_value == 2.5
 
 
-class MavProxy:
-    """MAVProxy driven through its stdin, its stdout read by a thread so that
-    waits poll for the expected text with a deadline."""
-
-    def __init__(self, instance: int, cwd):
-        # interactive mode: with --non-interactive MAVProxy never reads stdin
-        self.proc = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{14550 + instance}"], cwd=cwd,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-        self.lines, self.transcript = queue.Queue(), []
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.put(line.rstrip())
-
-    def send(self, command: str) -> None:
-        self.transcript.append(f">>> {command}")
-        self.proc.stdin.write(command + "\n")
-        self.proc.stdin.flush()
-
-    def expect(self, pattern: str, timeout_s: float = 10.0, repeat: str | None = None) -> str:
-        """The first output line matching ``pattern``; ``repeat`` is re-sent every 0.5 s meanwhile."""
-        deadline, next_send = time.monotonic() + timeout_s, 0.0
-        while time.monotonic() < deadline:
-            if repeat and time.monotonic() >= next_send:
-                self.send(repeat)
-                next_send = time.monotonic() + 0.5
-            try:
-                line = self.lines.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self.transcript.append(line)
-            if re.search(pattern, line):
-                return line
-        raise AssertionError(f"MAVProxy: no {pattern!r} within {timeout_s} s:\n" + "\n".join(self.transcript))
-
-    def close(self) -> None:
-        self.proc.stdin.close()   # EOF on stdin ends MAVProxy
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-
-
 @pytest.mark.skipif(not os.path.exists(MAVPROXY), reason="MAVProxy not installed in .venv")
 def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
     procs = sitl_factory(39)
-    mp = MavProxy(39, tmp_path)
+    mp = MavProxy(14550 + 39, tmp_path)
     try:
         mp.expect(r"online system 1", timeout_s=20)
-        mp.send("param fetch")
-        mp.expect(rf"Received {len(NAMES)} parameters")
-        mp.send("param set FL_H_KP 2.5")
-        mp.expect(r"FL_H_KP\s+2\.5$", repeat="param show FL_H_KP")
-        mp.send("param set FL_H_KP 99")
-        mp.expect(r"PARAM_SET refused: FL_H_KP=99 outside")
+        since = mp.send("param fetch")
+        mp.expect(rf"Received {len(NAMES)} parameters", since)
+        since = mp.send("param set FL_H_KP 2.5")
+        mp.expect(r"FL_H_KP\s+2\.5$", since, repeat="param show FL_H_KP")
+        since = mp.send("param set FL_H_KP 99")
+        mp.expect(r"PARAM_SET refused: FL_H_KP=99 outside", since)
     finally:
         mp.close()
     assert read(connect(procs), "FL_H_KP").param_value == 2.5

@@ -148,6 +148,8 @@ class CommandService:
     def _set_mode(self, c, ep):
         if not int(c.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return False, "only custom modes (PX4 main/sub) are supported"
+        if c.param2 >= 65536:     # a whole PX4 custom_mode (pymavlink/MAVProxy's ``mode N``)
+            return self.commander.set_mode(*modes.decode(int(c.param2)))
         return self.commander.set_mode(int(c.param2), int(c.param3))
 
 
