@@ -18,7 +18,7 @@ import math
 from fcc import modes
 from fcc.land_detector import LandDetector
 from fcc.params import Param
-from fcc.topics import (AttitudeSetpoint, Mission, NavRequest, NavTarget, OffboardSetpoint, SensorGps, VehicleAttitude,
+from fcc.topics import (AttitudeSetpoint, HomeRequest, Mission, NavRequest, NavTarget, OffboardSetpoint, SensorGps, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
@@ -43,6 +43,7 @@ class Commander:
         self.takeoff_alt = params["COM_TKO_ALT"]
         self._landed_since = None
         self._request_serial = 0
+        self._home_serial = 0
 
     def configure(self, p) -> None:
         self.land_detector.configure(p)
@@ -158,6 +159,17 @@ class Commander:
         self.bus.emit(SEV_INFO, "Home set")
         return True, ""
 
+    def _mission_home(self) -> None:
+        """A mission's DO_SET_HOME (via the navigator)."""
+        req = self.bus.get(HomeRequest)
+        if req is None or req.serial == self._home_serial:
+            return
+        self._home_serial = req.serial
+        if math.isnan(req.x):
+            self.set_home()
+        else:
+            self.set_home(req.x, req.y, req.z)
+
     def _home_here(self) -> bool:
         pos = self.bus.get(VehicleLocalPosition)
         att = self.bus.get(VehicleAttitude)
@@ -187,6 +199,7 @@ class Commander:
         landed = self.land_detector.update(now_us, self.armed, thrust, vz)
         if self.home is None:
             self._home_here()
+        self._mission_home()
         if self.armed:
             self._auto_transitions(now_us, landed)
         self.bus.publish(self._status(now_us, landed))

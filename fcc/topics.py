@@ -148,6 +148,18 @@ class OffboardSetpoint(Msg):
     __slots__ = ("t_us", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate", "valid")
 
 
+class HomeRequest(Msg):
+    """A mission's DO_SET_HOME for the commander: local NED point (NaN x =
+    'where the vehicle is'); ``serial`` increases per request."""
+    __slots__ = ("t_us", "x", "y", "z", "serial")
+
+
+class GripperCommand(Msg):
+    """DO_GRIPPER for the payload actuator: ``action`` 0 release, 1 grab;
+    ``serial`` increases per command."""
+    __slots__ = ("t_us", "instance", "action", "serial")
+
+
 class Mission(Msg):
     """The stored mission (mission_type 0): ``items`` is a tuple of
     fcc.mission.items.MissionItem, seq 0 first; ``version`` changes whenever

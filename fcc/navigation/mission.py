@@ -2,7 +2,8 @@
 
 NAV items become behaviours (fcc.navigation.behaviours); DO_ and
 CONDITION_ items act at once (or wait, for CONDITION_DELAY) and the runner
-moves on. Each item reached is reported (MissionStatus.reached and
+moves on; DO_SET_HOME and DO_GRIPPER are handed to the navigator as
+``actions``, which it publishes for the commander and the payload. Each item reached is reported (MissionStatus.reached and
 reached_count), the ground station sees MISSION_CURRENT and
 MISSION_ITEM_REACHED from that. DO_JUMP jumps ``param2`` times (-1 =
 forever) to item ``param1``. At the end the runner holds, lands or returns
@@ -66,6 +67,7 @@ class MissionRunner:
         self.yaw = None
         self._delay_until = None
         self._last_point = None      # where the previous NAV item left the vehicle (leg start)
+        self.actions = []            # ('home', (x, y, z)) / ('gripper', (instance, action)) for the navigator
 
     def set_current(self, seq: int) -> None:
         self.current = min(max(seq, 0), len(self.items))
@@ -125,6 +127,11 @@ class MissionRunner:
             return self._jump(item)
         elif cmd == C.MAV_CMD_DO_CHANGE_SPEED and item.param2 != -1:      # -1: no change, -2: default
             self.speed = item.param2 if item.param2 > 0 else None
+        elif cmd == C.MAV_CMD_DO_SET_HOME:
+            where = (math.nan,) * 3 if item.param1 == 1 else local_point(item, pos, status)
+            self.actions.append(("home", where))
+        elif cmd == C.MAV_CMD_DO_GRIPPER:
+            self.actions.append(("gripper", (int(item.param1), int(item.param2))))
         elif cmd == C.MAV_CMD_CONDITION_YAW:
             turn = math.radians(item.param1) * (-1.0 if item.param3 < 0 else 1.0)
             self.yaw = self.yaw + turn if item.param4 else math.radians(item.param1)

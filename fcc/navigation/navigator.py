@@ -17,8 +17,8 @@ from fcc.commander import ON_GROUND
 from fcc.navigation.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
 from fcc.navigation.mission import MissionRunner
 from fcc.params import Param
-from fcc.topics import (Mission, MissionSetCurrent, MissionStatus, NavRequest, NavTarget, VehicleAttitude,
-                        VehicleLocalPosition, VehicleStatus)
+from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, MissionStatus, NavRequest,
+                        NavTarget, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 
 PARAMS = (
     Param("NAV_CRUISE", 5.0, 0.5, 20.0, "Horizontal cruise speed (m/s)"),
@@ -83,6 +83,7 @@ class Navigator:
             return None
         if mode == modes.MISSION and self.runner is not None:
             self.behaviour = self.runner.step(now_us, pos, status, att.yaw) or self._hold(pos, att)
+            self._publish_actions(now_us)
         else:
             self.behaviour.step(now_us, pos, status)
         t = self.behaviour.t
@@ -155,6 +156,17 @@ class Navigator:
             yaw = req.yaw if not math.isnan(req.yaw) else att.yaw
             self.behaviour = Goto(req.x, req.y, z, yaw, self.lim, speed=req.speed if req.speed > 0 else None,
                                   forever=True)
+
+    def _publish_actions(self, now_us) -> None:
+        for kind, args in self.runner.actions:
+            self._serials[kind] = self._serials.get(kind, 0) + 1
+            if kind == "home":
+                self.bus.publish(HomeRequest(t_us=now_us, x=args[0], y=args[1], z=args[2],
+                                             serial=self._serials[kind]))
+            else:
+                self.bus.publish(GripperCommand(t_us=now_us, instance=args[0], action=args[1],
+                                                serial=self._serials[kind]))
+        self.runner.actions.clear()
 
     def _publish(self, now_us, t) -> None:
         runner = self.runner
