@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 fly: $(STAMP)
-	$(BIN)/sitl fly --takeoff-alt 10 --hover 20
+	$(BIN)/sitl fly missions/square.waypoints
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
