@@ -20,7 +20,6 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 _crc = crc16.mcrf4xx
 STX_V2 = 0xFD
-HEADER = struct.Struct("<BBBBBBBHB")     # stx len incompat compat seq sys comp msgid(lo16) msgid(hi8)
 SIGNED = 0x01
 
 
@@ -52,26 +51,26 @@ class Codec:
         self.struct = struct.Struct(cls.unpacker.format)
         self.size = self.struct.size
         self.wire_lengths = cls.array_lengths            # pymavlink keeps these in wire order
-        self.wire_of_field = [cls.fieldnames.index(f) for f in cls.ordered_fieldnames]
         self.wire_names = cls.ordered_fieldnames
+        self.definition_names = cls.fieldnames
         slots = tuple(cls.fieldnames)
         self.msg_class = type(f"Fast_{self.name}", (FastMsg,), {"__slots__": slots})
         self.decode = self._compile_decoder()
+        self.encode = self._compile_encoder()
 
-    def encode(self, seq: int, sysid: int, compid: int, *values) -> bytes:
-        """Frame a message from field values in *definition* order (as pymavlink's encode)."""
-        flat = []
-        for field_i, n in zip(self.wire_of_field, self.wire_lengths):
-            if n:
-                flat.extend(values[field_i])
-            else:
-                flat.append(values[field_i])
-        payload = self.struct.pack(*flat).rstrip(b"\0") or b"\0"
-        mid = self.msgid
-        header = HEADER.pack(STX_V2, len(payload), 0, 0, seq & 0xFF, sysid, compid, mid & 0xFFFF, mid >> 16)
-        body = header[1:] + payload
-        return header[:1] + body + struct.pack("<H", _crc(self.crc_extra, _crc(body)))
-
+    def _compile_encoder(self):
+        """encode(seq, sysid, compid, *fields in definition order) -> frame,
+        generated so the fields go straight into one ``struct.pack``."""
+        args = ", ".join(self.definition_names)
+        flat = ", ".join(f"*{n}" if k else n for n, k in zip(self.wire_names, self.wire_lengths))
+        src = (f"def encode(seq, sysid, compid, {args}):\n"
+               f"    payload = pack({flat}).rstrip(b'\\0') or b'\\0'\n"
+               f"    body = header(len(payload), 0, 0, seq & 0xFF, sysid, compid, lo, hi) + payload\n"
+               f"    return b'\\xfd' + body + crc_pack(crc(extra, crc(body)))\n")
+        scope = {"pack": self.struct.pack, "header": struct.Struct("<BBBBBBHB").pack, "lo": self.msgid & 0xFFFF,
+                 "hi": self.msgid >> 16, "crc": _crc, "extra": self.crc_extra, "crc_pack": struct.Struct("<H").pack}
+        exec(src, scope)
+        return scope["encode"]
 
     def _compile_decoder(self):
         """decode(payload, src) -> message, generated like a dataclass __init__:

@@ -47,8 +47,9 @@ class Router:
         for tick in self.tickers:
             tick(now_us)
         for ep in self.endpoints:
+            now = ep.now_us()
             for stream in self.streams:
-                stream.send_if_due(ep)
+                stream.send_if_due(ep, now)
         for severity, text in self.bus.drain_events():
             self.broadcast_text(severity, text)
 

@@ -63,11 +63,11 @@ class Stream:
         self._period[ep] = self.default_us if interval_us == 0 else max(0, interval_us)
         self._next[ep] = ep.now_us()
 
-    def send_if_due(self, ep) -> None:
-        period = self.interval_us(ep)
+    def send_if_due(self, ep, now: int) -> None:
+        """``now``: the endpoint's clock (read once per endpoint per GCS task run)."""
+        period = self._period.get(ep, self.default_us)
         if period <= 0:
             return
-        now = ep.now_us()
         due = self._next.get(ep, 0)
         if now < due:
             return
