@@ -10,27 +10,39 @@
     gcs params load FILE         set those in a QGC / MAVProxy file that differ
     gcs monitor [--count N]      one refreshing line: mode, armed, position, speed,
                                  battery, GPS, mission item
+    gcs fly FILE                 upload a mission, arm, fly it to the landing with a live
+                                 progress line, print a summary
+    gcs log summary PATH [--json]
+                                 figures of a flight from a run folder's fcc_log.npz
+                                 (and truth.npz beside it)
+    gcs log plot RUN_DIR [--mission FILE] [-o PNG]
+                                 a PNG report: path vs plan, altitude, speed,
+                                 cross-track, acceleration command vs response
 
-Every command takes ``--connect URL`` (pymavlink form, default
-``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends ground-station
-traffic), ``--instance N`` (shifts that default port by N, as ``sitl run
---instance N`` does) and ``--timeout S`` (how long to wait for the vehicle).
-A user's error -- a bad file (with its line), no vehicle, a refusal with
-its MAVLink code -- prints one line and exits 1.
+Every command that talks to a vehicle takes ``--connect URL`` (pymavlink
+form, default ``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends
+ground-station traffic), ``--instance N`` (shifts that default port by N, as
+``sitl run --instance N`` does) and ``--timeout S`` (how long to wait for the
+vehicle); ``gcs log`` reads files only. A user's error -- a bad file (with
+its line), no vehicle, a refusal with its MAVLink code -- prints one line
+and exits 1.
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
+import json
+import math
 import sys
 import time
 
 from fcc import modes
-from gcs_tools import missionfile
+from gcs_tools import missionfile, report
 from gcs_tools.errors import FileFormatError, GcsError
-from gcs_tools.link import Link, default_url, mavlink as C, mavutil
+from gcs_tools.link import Link, default_url, enum_name, mavlink as C, mavutil
 from gcs_tools.mission_client import MissionClient, command_name
 from gcs_tools.param_client import ParamClient, ParamFileError, read_file, write_file
+from sitl.mission_eval import expected_reached
 
 VEHICLE_TIMEOUT_S = 10.0
 HOME_TIMEOUT_S = 1.0
@@ -71,6 +83,8 @@ def _parser() -> argparse.ArgumentParser:
     _leaf(params, "list", _param_list, "print all parameters")
     _leaf(params, "save", _param_save, "save all parameters to a file").add_argument("file")
     _leaf(params, "load", _param_load, "set the parameters of a file").add_argument("file")
+    _fly_parser(sub)
+    _log_parser(sub)
     return parser
 
 
@@ -276,6 +290,253 @@ def _mode(hb) -> str:
             return "no mode"
         return modes.name(*modes.decode(hb.custom_mode))
     return mavutil.mode_string_v10(hb)
+
+
+# -- flying a mission --
+
+FLY_TYPES = ("HEARTBEAT", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "NAV_CONTROLLER_OUTPUT", "MISSION_CURRENT",
+             "MISSION_ITEM_REACHED", "COMMAND_ACK", "STATUSTEXT")
+GCS_HEARTBEAT_S = 1.0
+ARM_RETRY_S = 1.0
+ARMED_TIMEOUT_S = 5.0
+COMMAND_TIMEOUT_S, COMMAND_TRIES = 1.5, 3
+PROGRESS_PERIOD_S = 0.5
+MISSION_ENDS_LANDED = (C.MAV_CMD_NAV_LAND, C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+
+
+def _fly_parser(sub) -> None:
+    fly = _leaf(sub, "fly", _fly, "fly a mission: upload, arm, start, follow to the landing")
+    fly.add_argument("file", help="mission file (.waypoints or .plan)")
+    fly.add_argument("--arm-timeout", type=float, default=60.0, metavar="S",
+                     help="seconds to keep retrying the arming while pre-arm checks fail (default 60)")
+    fly.add_argument("--mission-timeout", type=float, default=1800.0, metavar="S",
+                     help="seconds the mission may take (default 1800)")
+    fly.add_argument("--land-timeout", type=float, default=300.0, metavar="S",
+                     help="seconds from the mission's end to landed and disarmed (default 300)")
+
+
+def _fly(args) -> int:
+    items = missionfile.read(args.file).items
+    if not items:
+        raise GcsError(f"{args.file}: no mission items")
+    with _connected(args) as link:
+        flight = _Flight(link, items, sys.stdout)
+        flight.beat()
+        MissionClient(link).upload(items)
+        flight.event(f"uploaded {len(items)} items from {args.file}")
+        expected = expected_reached(items)
+        try:
+            flight.arm(args.arm_timeout)
+            flight.start()
+            flight.follow(expected, args.mission_timeout)
+            flight.land(items[expected[-1]].command not in MISSION_ENDS_LANDED, args.land_timeout)
+        finally:
+            flight.end_line()
+    complete = flight.reached == expected
+    print(flight.summary(args.file, expected, complete))
+    if not complete:
+        print(f"gcs: mission not completed: reached {flight.reached}, expected {expected}", file=sys.stderr)
+        return 1
+    return 0
+
+
+class _Flight:
+    """One ``gcs fly`` session: the vehicle's latest telemetry and what it reported.
+
+    Unlike the short-lived commands, this is a ground station flying the
+    vehicle for minutes, so it sends the 1 Hz GCS HEARTBEAT one owes the
+    vehicle (its GCS-loss failsafe keys on them). Every wait goes through
+    :meth:`wait`, which keeps the heartbeat, the telemetry and the progress
+    line going in this one thread: nothing else writes to the link.
+    """
+
+    def __init__(self, link, items, out):
+        self.link, self.items, self.out = link, items, out
+        self.live = out.isatty()
+        self.latest = {"HEARTBEAT": link.heartbeat}
+        self.reached, self.acks = [], []
+        self.last_text, self.max_xtrack = "", 0.0
+        self.armed_at = self.disarmed_at = None
+        self._beat_due = self._line_due = time.monotonic()
+
+    # -- vehicle state --
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.latest["HEARTBEAT"].base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def landed(self) -> bool:
+        ext = self.latest.get("EXTENDED_SYS_STATE")
+        return ext is not None and ext.landed_state == C.MAV_LANDED_STATE_ON_GROUND
+
+    def _clock(self) -> tuple[float, float | None]:
+        """(wall s, vehicle boot s or None): flight times in both clocks, as a
+        SITL at a speed-up runs the vehicle's faster than ours. The disarm is
+        seen in a 1 Hz HEARTBEAT, so the end is up to one wall second late."""
+        pos = self.latest.get("GLOBAL_POSITION_INT")
+        return time.monotonic(), pos.time_boot_ms / 1000.0 if pos is not None else None
+
+    # -- the loop --
+
+    def wait(self, cond, timeout_s: float) -> bool:
+        """Read telemetry until ``cond()`` holds (True) or ``timeout_s`` passes (False)."""
+        deadline = time.monotonic() + timeout_s
+        while not cond():
+            now = time.monotonic()
+            if now >= deadline:
+                return False
+            self._tick(now)
+            msg = self.link.recv(FLY_TYPES, min(deadline, self._beat_due, self._line_due) - now)
+            if msg is not None:
+                self._take(msg)
+        return True
+
+    def expect(self, cond, timeout_s: float, what: str) -> None:
+        if not self.wait(cond, timeout_s):
+            reason = f" (vehicle: {self.last_text})" if self.last_text else ""
+            raise GcsError(f"{what}: not within {timeout_s:g} s{reason}")
+
+    def beat(self) -> None:
+        self.link.send(C.MAVLink_heartbeat_message(C.MAV_TYPE_GCS, C.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                   C.MAV_STATE_ACTIVE, 3))
+        self._beat_due = time.monotonic() + GCS_HEARTBEAT_S
+
+    def _tick(self, now: float) -> None:
+        if now >= self._beat_due:
+            self.beat()
+        if now >= self._line_due:
+            if self.live:
+                self.out.write(f"\r{self.progress_line()}\x1b[K")
+                self.out.flush()
+            self._line_due = now + PROGRESS_PERIOD_S
+
+    def _take(self, msg) -> None:
+        kind = msg.get_type()
+        self.latest[kind] = msg
+        if kind == "MISSION_ITEM_REACHED":
+            self.reached.append(msg.seq)
+            self.event(f"reached item {msg.seq} {self._item_name(msg.seq)}")
+        elif kind == "COMMAND_ACK" and self.link.addressed_to_us(msg):
+            self.acks.append(msg)
+        elif kind == "STATUSTEXT" and msg.text != self.last_text:
+            self.last_text = msg.text
+            self.event(f"vehicle: {msg.text}")
+        elif kind == "NAV_CONTROLLER_OUTPUT":
+            self.max_xtrack = max(self.max_xtrack, abs(msg.xtrack_error))
+
+    # -- output --
+
+    def event(self, text: str) -> None:
+        """A line of its own, above the live progress line."""
+        self.out.write(f"\r{text}\x1b[K\n" if self.live else text + "\n")
+        self.out.flush()
+
+    def end_line(self) -> None:
+        if self.live:
+            self.out.write("\n")
+
+    def progress_line(self) -> str:
+        """item i/N, mode, altitude, distance to the next waypoint, cross-track."""
+        cur = self.latest.get("MISSION_CURRENT")
+        parts = [f"item {cur.seq}/{len(self.items)}" if cur is not None else "item -",
+                 _mode(self.latest["HEARTBEAT"]), "ARMED" if self.armed else "disarmed"]
+        if (pos := self.latest.get("GLOBAL_POSITION_INT")) is not None:
+            parts.append(f"alt {pos.relative_alt * 1e-3:.1f} m")
+        if (nav := self.latest.get("NAV_CONTROLLER_OUTPUT")) is not None:
+            parts.append(f"to wp {nav.wp_dist} m  xtrack {nav.xtrack_error:+.2f} m")
+        return "  ".join(parts)
+
+    def _item_name(self, seq: int) -> str:
+        return f"({command_name(self.items[seq].command)})" if 0 <= seq < len(self.items) else "(not in our mission)"
+
+    def summary(self, path: str, expected: list, complete: bool) -> str:
+        lines = [f"mission {path}: {'all' if complete else 'NOT all'} items reached, "
+                 f"{len(self.reached)}/{len(expected)}: {' '.join(map(str, self.reached))}"]
+        (w0, v0), (w1, v1) = self.armed_at, self.disarmed_at
+        vehicle = f"{v1 - v0:.1f} s vehicle clock, " if v0 is not None and v1 is not None else ""
+        lines.append(f"flight time {vehicle}{w1 - w0:.1f} s wall")
+        lines.append(f"max cross-track error {self.max_xtrack:.2f} m")
+        return "\n".join(lines)
+
+    # -- the steps of a flight --
+
+    def command(self, command: int, *params: float) -> int:
+        """Send a COMMAND_LONG until its COMMAND_ACK comes; the MAV_RESULT."""
+        def acked():
+            return any(a.command == command for a in self.acks)
+        for _ in range(COMMAND_TRIES):
+            self.acks.clear()
+            self.link.send(self.link.command_msg(command, *params))
+            if self.wait(acked, COMMAND_TIMEOUT_S):
+                return next(a.result for a in self.acks if a.command == command)
+        raise GcsError(f"{command_name(command)}: no COMMAND_ACK after {COMMAND_TRIES} tries")
+
+    def arm(self, timeout_s: float) -> None:
+        """Retry every second until the pre-arm checks pass: a vehicle just
+        booted needs a GPS fix and a converged estimate first."""
+        deadline = time.monotonic() + timeout_s
+        while self.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1) != C.MAV_RESULT_ACCEPTED:
+            if time.monotonic() > deadline:
+                raise GcsError(f"could not arm within {timeout_s:g} s (vehicle: {self.last_text or 'no reason'})")
+            self.wait(lambda: False, ARM_RETRY_S)
+        self.armed_at = self._clock()           # the ACK is prompt, the HEARTBEAT up to a second late
+        self.expect(lambda: self.armed, ARMED_TIMEOUT_S, "armed in the HEARTBEAT")
+        self.event("armed")
+
+    def start(self) -> None:
+        result = self.command(C.MAV_CMD_MISSION_START, 0, 0)
+        if result != C.MAV_RESULT_ACCEPTED:
+            raise GcsError(f"mission start refused: {enum_name('MAV_RESULT', result)}")
+        self.reached.clear()
+        self.event("mission started")
+
+    def follow(self, expected: list, timeout_s: float) -> None:
+        """Until the mission's last item is reached (its last time round, with
+        DO_JUMP loops) or the vehicle disarms."""
+        last, rounds = expected[-1], expected.count(expected[-1])
+        self.expect(lambda: self.reached.count(last) >= rounds or not self.armed, timeout_s, "mission complete")
+
+    def land(self, ends_airborne: bool, timeout_s: float) -> None:
+        """A mission that doesn't end in LAND or RTL leaves the vehicle
+        hovering: land it where it is."""
+        if ends_airborne and self.armed:
+            result = self.command(C.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan)
+            if result != C.MAV_RESULT_ACCEPTED:
+                raise GcsError(f"land refused: {enum_name('MAV_RESULT', result)}")
+            self.event("mission ended in the air: landing")
+        self.expect(lambda: self.landed and not self.armed, timeout_s, "landed and disarmed")
+        self.disarmed_at = self._clock()
+        self.event("landed and disarmed")
+
+
+# -- flight logs --
+
+def _log_parser(sub) -> None:
+    log = sub.add_parser("log", help="summarise or plot a flight log").add_subparsers(dest="log_command",
+                                                                                       required=True)
+    summary = log.add_parser("summary", help="figures of a flight",
+                             description="Figures of a flight from fcc_log.npz (and truth.npz beside it).")
+    summary.add_argument("path", metavar="RUN_DIR_OR_LOG", help="a run folder, or its fcc_log.npz")
+    summary.add_argument("--json", action="store_true", help="print the figures as JSON")
+    summary.set_defaults(run=_log_summary)
+    plot = log.add_parser("plot", help="a PNG report of a flight",
+                          description="A PNG report: path vs plan (top-down, 3-D), altitude, speed, "
+                                      "cross-track, acceleration command vs response.")
+    plot.add_argument("path", metavar="RUN_DIR", help="a run folder, or its fcc_log.npz")
+    plot.add_argument("--mission", metavar="FILE", help="mission file whose planned path to draw")
+    plot.add_argument("-o", "--output", metavar="PNG", help="where to write it (default RUN_DIR/report.png)")
+    plot.set_defaults(run=_log_plot)
+
+
+def _log_summary(args) -> None:
+    s = report.summary(args.path)
+    print(json.dumps(s, indent=1) if args.json else report.format_summary(s))
+
+
+def _log_plot(args) -> None:
+    _, out = report.plot(args.path, args.mission, args.output)
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
