@@ -12,7 +12,7 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import commander, guidance, land_detector, logger, model  # noqa: E402
+from fcc import commander, guidance, health, land_detector, logger, model  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
 from fcc.control import cascade  # noqa: E402
@@ -42,7 +42,7 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
-PARAM_GROUPS = (model.PARAMS, commander.PARAMS, land_detector.PARAMS, navigator.PARAMS,
+PARAM_GROUPS = (model.PARAMS, commander.PARAMS, health.PARAMS, land_detector.PARAMS, navigator.PARAMS,
                 guidance.PARAMS, logger.PARAMS, offboard.PARAMS, mission_protocol.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
 
 
@@ -86,6 +86,7 @@ class FlightControlComputer:
     def _build_modules(self) -> None:
         p, bus = self.params, self.bus
         self.estimator = estimator.EstimatorModule(bus, p)
+        self.health = health.HealthMonitor(bus, p, self.gcs_silence)
         self.commander = Commander(bus, p)
         self.navigator = Navigator(bus, p)
         self.position = cascade.PositionModule(bus, p)
@@ -93,7 +94,7 @@ class FlightControlComputer:
         self.attitude = cascade.AttitudeModule(bus, p)
         self.mixer = cascade.MixerModule(bus, p, self.airframe.rotors)
         self.logger = logger.TopicLogger(bus)
-        self.modules = (self.estimator, self.commander, self.navigator, self.position,
+        self.modules = (self.estimator, self.health, self.commander, self.navigator, self.position,
                         self.accel, self.attitude, self.mixer, self.logger)
 
     def _build_gcs(self) -> None:
@@ -120,6 +121,7 @@ class FlightControlComputer:
         log_hz = self.params["LOG_RATE_HZ"]
         return [
             Task("estimator", self.estimator.update, 250, 100, 0),
+            Task("health", self.health.update, 10, 50, 5),
             Task("commander", self.commander.update, 50, 50, 10),
             Task("navigator", self.navigator.update, 10, 50, 20),
             Task("position", self.position.update, 50, 60, 30),
@@ -137,6 +139,12 @@ class FlightControlComputer:
     def capabilities(self) -> int:
         """AUTOPILOT_VERSION capabilities: what MAVSDK and QGC check before use."""
         return CAPABILITIES | PARAM_CAPABILITIES
+
+    def gcs_silence(self):
+        """Time since a ground station's last HEARTBEAT on the freshest link,
+        each measured in its own endpoint's clock; None before any."""
+        silences = [s for s in (ep.gcs_silence_us() for ep in self.endpoints) if s is not None]
+        return min(silences) if silences else None
 
     def comm_errors(self) -> int:
         """Malformed frames on every link (SYS_STATUS.errors_comm)."""

@@ -18,10 +18,11 @@ import math
 from fcc import modes
 from fcc.land_detector import LandDetector
 from fcc.params import Param
-from fcc.topics import (AttitudeSetpoint, HomeRequest, Mission, NavRequest, NavTarget, OffboardSetpoint, SensorGps, VehicleAttitude,
+from fcc.topics import (AttitudeSetpoint, HealthStatus, HomeRequest, Mission, NavRequest, SensorBattery, NavTarget, OffboardSetpoint, SensorGps, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
-SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
+SEV_EMERGENCY, SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 0, 2, 4, 5, 6
+MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY, MAV_STATE_TERMINATION = 5, 6, 7
 AVAILABLE = (modes.LOITER, modes.LAND, modes.TAKEOFF, modes.RTL, modes.MISSION, modes.OFFBOARD)
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
 
@@ -44,9 +45,14 @@ class Commander:
         self._landed_since = None
         self._request_serial = 0
         self._home_serial = 0
+        self.first_takeoff = None     # where the vehicle first armed: the emergency return point (seed 004)
+        self.failsafe = ""
+        self._triggered = set()
+        self.system_status = 0
 
     def configure(self, p) -> None:
         self.land_detector.configure(p)
+        self.bat_low_cell = p["BAT_LOW_CELL"] if p["FS_BAT_ENABLE"] else 0.0
         self.default_takeoff_alt = p["COM_TKO_ALT"]
         self.disarm_delay_us = int(p["COM_DISARM_LAND"] * 1e6)
 
@@ -62,6 +68,12 @@ class Commander:
             return "attitude estimate not converged"
         if pos is None or not (pos.xy_valid and pos.z_valid):
             return "position estimate not valid"
+        bat = self.bus.get(SensorBattery)
+        if bat is not None and bat.cells and bat.voltage / bat.cells < self.bat_low_cell:
+            return f"battery low ({bat.voltage:.2f} V)"
+        health = self.bus.get(HealthStatus)
+        if health is not None and health.imu_lost:
+            return "IMU not responding"
         return None
 
     def arm(self, force: bool = False):
@@ -73,6 +85,9 @@ class Commander:
             return False, failure
         if not self.home_from_gcs:
             self._home_here()
+        if self.first_takeoff is None and self.home is not None:
+            self.first_takeoff = self.home[:3]
+        self.failsafe = ""
         self.armed = True
         self.land_detector.reset()
         self.mode = modes.LOITER
@@ -86,6 +101,9 @@ class Commander:
             return False, "not landed (use force to disarm in flight)"
         self.armed = False
         self.mode = modes.LOITER
+        self._triggered.clear()
+        if self.system_status != MAV_STATE_TERMINATION:
+            self.system_status = 0
         self.bus.emit(SEV_INFO, "Disarmed")
         return True, ""
 
@@ -201,8 +219,52 @@ class Commander:
             self._home_here()
         self._mission_home()
         if self.armed:
+            self._failsafes(landed)
+        if self.armed:
             self._auto_transitions(now_us, landed)
         self.bus.publish(self._status(now_us, landed))
+
+    # -- failsafes: each cause acts once per flight; a later mode change by a
+    # ground station (link back) takes over, as ArduPilot and PX4 allow --
+
+    def _failsafes(self, landed: bool) -> None:
+        h = self.bus.get(HealthStatus)
+        if h is None:
+            return
+        if h.imu_lost:
+            self._trigger("imu_lost", "IMU lost: motors stopped", SEV_EMERGENCY, MAV_STATE_TERMINATION, None)
+            self.disarm(force=True)
+            return
+        if landed:
+            return
+        if h.battery_critical:
+            self._trigger("battery_critical", "Battery critical: landing here", SEV_EMERGENCY,
+                          MAV_STATE_EMERGENCY, modes.LAND)
+        elif h.battery_low:
+            self._trigger("battery_low", "Battery low: emergency return", SEV_CRITICAL, MAV_STATE_CRITICAL,
+                          modes.RTL)
+        if h.gcs_lost:
+            self._trigger("gcs_lost", "GCS link lost: emergency return", SEV_CRITICAL, MAV_STATE_CRITICAL,
+                          modes.RTL)
+        if h.gps_lost:
+            self._trigger("gps_lost", "GPS lost: landing on attitude and baro", SEV_EMERGENCY,
+                          MAV_STATE_EMERGENCY, modes.LAND)
+        if h.fence_breach:
+            self._trigger("geofence", "Geofence breach: returning", SEV_CRITICAL, MAV_STATE_CRITICAL, modes.RTL)
+
+    def _trigger(self, cause: str, text: str, severity: int, state: int, mode) -> None:
+        if cause in self._triggered:
+            return
+        self._triggered.add(cause)
+        if mode == modes.LAND and self.mode == modes.LAND:
+            mode = None                 # already landing: a worse cause doesn't restart it
+        if mode == modes.RTL and self.failsafe in ("battery_critical", "gps_lost"):
+            mode = None                 # landing in place beats returning
+        self.failsafe = cause
+        self.system_status = max(self.system_status, state)
+        self.bus.emit(severity, text)
+        if mode is not None:
+            self._set_mode(mode)
 
     def _auto_transitions(self, now_us: int, landed: bool) -> None:
         target = self.bus.get(NavTarget)
@@ -232,10 +294,20 @@ class Commander:
             return LANDING
         return IN_AIR
 
+    def _return_point(self):
+        """RTL goes home; an emergency return goes to the first take-off position."""
+        if self.failsafe in ("battery_low", "gcs_lost") and self.first_takeoff is not None:
+            return self.first_takeoff
+        return self.home[:3] if self.home else (math.nan,) * 3
+
     def _status(self, now_us: int, landed: bool) -> VehicleStatus:
         hx, hy, hz, hyaw = self.home if self.home else (math.nan,) * 4
+        rx, ry, rz = self._return_point()
+        health = self.bus.get(HealthStatus)
         return VehicleStatus(
             t_us=now_us, armed=self.armed, main_mode=self.mode[0], sub_mode=self.mode[1],
             landed_state=self._landed_state(landed), ground_contact=self.land_detector.ground_contact,
             home_x=hx, home_y=hy, home_z=hz, home_yaw=hyaw, home_valid=self.home is not None,
-            takeoff_alt=self.takeoff_alt, prearm_ok=self.armed or self.prearm_failure() is None)
+            takeoff_alt=self.takeoff_alt, prearm_ok=self.armed or self.prearm_failure() is None,
+            return_x=rx, return_y=ry, return_z=rz, failsafe=self.failsafe, system_status=self.system_status,
+            battery_ok=not (health and (health.battery_low or health.battery_critical)))

@@ -31,11 +31,19 @@ def _number(value) -> float:
     return float(value)
 
 
+def _numeric_fields(msg) -> tuple:
+    """The fields a column can hold (numbers, flags, None); text such as a
+    failsafe cause is announced by STATUSTEXT and kept in the .tlog instead."""
+    return tuple(f for f in type(msg).__slots__
+                 if getattr(msg, f) is None or isinstance(getattr(msg, f), (int, float)))
+
+
 class TopicLogger:
     def __init__(self, bus, topics=LOGGED):
         self.bus = bus
         self.topics = topics
         self.rows = {topic: [] for topic in topics}
+        self.fields = {}
 
     def configure(self, p) -> None:
         """The rate is fixed in the task table at start; nothing to reconfigure."""
@@ -44,14 +52,17 @@ class TopicLogger:
         get = self.bus.get
         for topic in self.topics:
             msg = get(topic)
-            if msg is not None:
-                self.rows[topic].append([_number(getattr(msg, f)) for f in topic.__slots__])
+            if msg is None:
+                continue
+            fields = self.fields.get(topic) or self.fields.setdefault(topic, _numeric_fields(msg))
+            self.rows[topic].append([_number(getattr(msg, f)) for f in fields])
 
     def write(self, path: str) -> None:
         arrays = {}
         for topic, rows in self.rows.items():
-            data = np.array(rows, dtype=float).reshape(-1, len(topic.__slots__))
-            for i, field in enumerate(topic.__slots__):
+            fields = self.fields.get(topic, ())
+            data = np.array(rows, dtype=float).reshape(-1, len(fields))
+            for i, field in enumerate(fields):
                 arrays[f"{topic.__name__}.{field}"] = data[:, i]
         folder = os.path.dirname(os.path.abspath(path))
         os.makedirs(folder, exist_ok=True)

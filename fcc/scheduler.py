@@ -7,7 +7,8 @@ rate divides the loop rate runs every ``loop_hz / rate_hz`` ticks; tasks due
 in the same tick run in priority order (lower first), as the order of
 AP_Scheduler's table does.
 
-Accounting, per task: runs, overruns (a run took longer than its budget),
+Accounting, per task: runs, errors (exceptions, counted and printed; the
+loop goes on, as a firmware fault handler would), overruns (a run took longer than its budget),
 slips (the task was due but ran after the tick's time was already spent, so
 on hardware it would have run late), and the loop's load =
 busy time / loop period. ArduPilot sheds a task that doesn't fit the time
@@ -17,6 +18,8 @@ would make a run depend on the host's speed and break reproducibility.
 """
 from __future__ import annotations
 
+import sys
+import traceback
 from dataclasses import dataclass
 from time import perf_counter_ns
 from typing import Callable
@@ -36,6 +39,7 @@ class Task:
     slips: int = 0
     busy_ns: int = 0
     max_ns: int = 0
+    errors: int = 0
     _every: int = 1
 
     @property
@@ -73,7 +77,10 @@ class Scheduler:
             t0 = perf_counter_ns()
             if t0 > deadline:
                 task.slips += 1
-            task.fn(now_us)
+            try:
+                task.fn(now_us)
+            except Exception:  # noqa: BLE001 -- a faulty task must not stop the loop (firmware fault handler)
+                self._fault(task)
             took = perf_counter_ns() - t0
             task.runs += 1
             task.busy_ns += took
@@ -87,6 +94,13 @@ class Scheduler:
             self.long_loops += 1
         self._update_load(busy)
         self.ticks = tick + 1
+
+    def _fault(self, task: Task) -> None:
+        """Count a task's exception; print the first few with their traceback."""
+        task.errors += 1
+        if task.errors <= 3:
+            print(f"fcc: task {task.name} raised (counted, loop continues):\n{traceback.format_exc()}",
+                  file=sys.stderr, flush=True)
 
     def _update_load(self, busy_ns: int) -> None:
         """Load over one-second windows, like AP_Scheduler's 'load' figure."""
@@ -108,7 +122,7 @@ class Scheduler:
     def report(self) -> list[dict]:
         """Per-task statistics for telemetry and logs."""
         return [dict(name=t.name, rate_hz=t.rate_hz, budget_us=t.budget_us, priority=t.priority,
-                     runs=t.runs, overruns=t.overruns, slips=t.slips,
+                     runs=t.runs, overruns=t.overruns, slips=t.slips, errors=t.errors,
                      mean_us=round(t.mean_us, 2), max_us=round(t.max_ns / 1000.0, 1))
                 for t in self.tasks]
 

@@ -59,6 +59,19 @@ class SensorGps(Msg):
                  "fix_type", "satellites", "eph", "epv")
 
 
+class HealthStatus(Msg):
+    """The health monitor's verdict (each flag already debounced and gated
+    by its enable parameter); ``gcs_seen``: a ground station has been heard."""
+    __slots__ = ("t_us", "battery_low", "battery_critical", "gcs_seen", "gcs_lost", "gps_lost", "imu_lost",
+                 "fence_breach")
+
+
+class SensorBattery(Msg):
+    """Main battery: pack voltage (V), cell count, current (A), remaining
+    fraction 0..1 (NaN unknown), charge used (mAh)."""
+    __slots__ = ("t_us", "voltage", "cells", "current", "remaining", "consumed_mah")
+
+
 class VehicleAttitude(Msg):
     """Estimated attitude: quaternion body->NED (w, x, y, z), Euler angles (rad),
     bias-corrected body rates p, q, r (rad/s)."""
@@ -128,9 +141,12 @@ class ActuatorOutputs(Msg):
 
 class VehicleStatus(Msg):
     """Commander state: armed flag, PX4 main/sub mode, landed state
-    (MAV_LANDED_STATE), and the controller selected for acceleration."""
+    (MAV_LANDED_STATE), home, where RTL returns to (``return_*``: home, or
+    the first take-off position in an emergency), the active failsafe's
+    cause ('' none) and the MAV_STATE to report (0 = derive from armed)."""
     __slots__ = ("t_us", "armed", "main_mode", "sub_mode", "landed_state", "ground_contact",
-                 "home_x", "home_y", "home_z", "home_yaw", "home_valid", "takeoff_alt", "prearm_ok")
+                 "home_x", "home_y", "home_z", "home_yaw", "home_valid", "takeoff_alt", "prearm_ok",
+                 "return_x", "return_y", "return_z", "battery_ok", "failsafe", "system_status")
 
 
 class NavRequest(Msg):

@@ -12,6 +12,6 @@ def fly_hover(tmp_path, name: str, instance: int, **cfg_kw) -> tuple[dict, dict]
     plan = HoverPlan(takeoff_alt=cfg_kw.pop("takeoff_alt", 10.0), hover_s=cfg_kw.pop("hover_s", 20.0))
     cfg = SitlConfig(instance=instance, run_dir=str(tmp_path / name), **cfg_kw)
     summary = run_flight(cfg, plan)
-    assert summary["ok"], summary
+    assert summary["ok"], (summary.get("error"), summary.get("fcc_log_tail"), summary.get("sim_log_tail"))
     truth = dict(np.load(tmp_path / name / "truth.npz"))
     return summary, truth

@@ -13,7 +13,6 @@ import time
 
 import pytest
 
-mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action.action import Action  # noqa: E402
 from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw  # noqa: E402

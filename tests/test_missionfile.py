@@ -309,7 +309,7 @@ def test_bundled_missions_are_up_to_date(name):
 
 @pytest.mark.parametrize("name", sorted(example_missions.MISSIONS))
 def test_bundled_missions_pass_the_fcc_upload_checks(name):
-    validate = pytest.importorskip("fcc.mission.validate")
+    from fcc.mission import validate
     for path in example_missions.paths(name):
         items = missionfile.read(path).items
         verdicts = [validate.validate(item, len(items)) for item in items]

@@ -21,7 +21,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from conftest import mavlink_client  # noqa: E402
-from mavproxy_driver import MAVPROXY, MavProxy  # noqa: E402
+from mavproxy_driver import MavProxy  # noqa: E402
 from fcc.app import PARAM_GROUPS, FlightControlComputer  # noqa: E402
 from fcc.links.gcs import LinkStats  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
@@ -326,7 +326,6 @@ def test_value_survives_an_fcc_restart(sitl_factory, tmp_path):
     assert read(conn, "FL_H_KP").param_value == 2.5
 
 
-@pytest.mark.skipif(not os.path.exists(MAVPROXY), reason="MAVProxy not installed in .venv")
 def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
     procs = sitl_factory(39)
     mp = MavProxy(14550 + 39, tmp_path)

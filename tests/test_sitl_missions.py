@@ -21,7 +21,7 @@ def fly(tmp_path, name: str, instance: int, **cfg_kw) -> dict:
     plan = MissionPlan(path, missionfile.read(path).items)
     summary = run_flight(SitlConfig(instance=instance, run_dir=str(tmp_path / name), **cfg_kw), plan,
                          script=fly_mission)
-    assert summary["ok"], summary
+    assert summary["ok"], (summary.get("error"), summary.get("fcc_log_tail"), summary.get("sim_log_tail"))
     return summary
 
 

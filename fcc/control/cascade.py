@@ -91,6 +91,9 @@ class PositionModule:
         if live and (status.main_mode, status.sub_mode) == modes.OFFBOARD and offboard is not None:
             self._offboard(now_us, offboard, pos, att)
             return
+        if not pos.xy_valid:
+            self._without_position(now_us, target, pos, att, dt)
+            return
         ref = self.ref
         ref.update(target, pos, dt)
         # feed-forward through the acceleration loop's inverse: it responds as
@@ -106,6 +109,17 @@ class PositionModule:
                                             vz=ref.vz, ax=ref.ax, ay=ref.ay, az=ref.az, yaw=target.yaw,
                                             yaw_rate=0.0, xtrack=xtrack))
         self._publish_accel(now_us, an, ae, ad, att.yaw, target.yaw, 0.0)
+
+    def _without_position(self, now_us, target, pos, att, dt) -> None:
+        """No horizontal position (GPS lost): level flight, zero horizontal
+        acceleration command -- attitude and baro only, as a pilot would --
+        while the vertical axis still follows the target (e.g. landing)."""
+        ref = self.ref
+        ref.update(target, pos, dt)
+        _, _, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, math.nan, math.nan, ref.z,
+                                  0.0, 0.0, ref.vz, 0.0, 0.0, ref.az)
+        self.ref.reset(pos.x, pos.y, ref.z, 0.0, 0.0, ref.vz)
+        self._publish_accel(now_us, 0.0, 0.0, ad, att.yaw, target.yaw, 0.0)
 
     def _offboard(self, now_us, sp, pos, att) -> None:
         """Offboard: the PD on whatever position/velocity is commanded; an axis

@@ -34,6 +34,7 @@ class EstimatorModule:
         self.pos = PositionEstimator(params)
         self.obs = AccelObserver(params)
         self._last_t = None
+        self._last_imu = None
         self._seen = {SensorMag: None, SensorBaro: None, SensorGps: None}
         self._accel_lp = [0.0, 0.0, 0.0]
         self.configure(params)
@@ -53,8 +54,9 @@ class EstimatorModule:
 
     def update(self, now_us: int) -> None:
         imu = self.bus.get(SensorImu)
-        if imu is None:
-            return
+        if imu is None or imu is self._last_imu:
+            return            # no new IMU sample this tick (a failed IMU): nothing to integrate
+        self._last_imu = imu
         dt = (imu.t_us - self._last_t) * 1e-6 if self._last_t is not None else DEFAULT_DT
         self._last_t = imu.t_us
         if dt <= 0.0:

@@ -69,11 +69,17 @@ class GcsEndpoint:
         self.parser = _fresh_parser()
         self.stats = LinkStats()
         self.heard = False
+        self.gcs_heartbeat_us = None      # last GCS HEARTBEAT, in this endpoint's clock (link-loss timing)
         self.sync_period_us = 0
         self._next_sync_us = 0
 
     def now_us(self) -> int:
         return self.clock()
+
+    def gcs_silence_us(self):
+        """How long since a ground station's HEARTBEAT, in the ground station's
+        clock; None before the first one (link loss counts only after that)."""
+        return None if self.gcs_heartbeat_us is None else self.clock() - self.gcs_heartbeat_us
 
     def send(self, msg) -> None:
         try:
@@ -103,9 +109,12 @@ class GcsEndpoint:
             return []
         good = []
         for msg in msgs:
-            if msg.get_type() == "BAD_DATA":
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
                 self.stats.bad_frames += 1
                 continue
+            if kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
+                self.gcs_heartbeat_us = self.clock()
             good.append(msg)
         if good:
             self.remote = addr

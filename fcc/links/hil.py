@@ -7,10 +7,15 @@ simulator's ``time_usec`` *is* the FCC clock. HIL_GPS is turned into a GPS
 topic; HIL_STATE_QUATERNION (ground truth) is never read for control.
 
 ``fields_updated`` decides which sensor topics a HIL_SENSOR carries, group
-by group, as PX4 does: a group counts only if all its bits are set.
+by group, as PX4 does: a group counts only if all its bits are set. Every
+HIL_SENSOR is a tick, IMU bits or not: the simulator waits for our answer,
+and a sample without accelerometer and gyro (a failed IMU) must still get
+one -- the estimator sees the IMU topic go stale instead of the loop
+stopping. BATTERY_STATUS from the simulator becomes the battery topic.
 """
 from __future__ import annotations
 
+import math
 import os
 import socket
 import time
@@ -19,7 +24,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 import mavhil  # noqa: E402
-from fcc.topics import SensorBaro, SensorGps, SensorImu, SensorMag  # noqa: E402
+from fcc.topics import SensorBaro, SensorBattery, SensorGps, SensorImu, SensorMag  # noqa: E402
 
 BASE_PORT = 4560
 ACCEL_GYRO = 0x3F
@@ -27,6 +32,7 @@ MAG = 0x1C0
 BARO = 0x200 | 0x800 | 0x1000
 MODE_ARMED = 1 | 128
 FLAG_LOCKSTEP = 1
+UINT16_MAX = 65535
 
 
 class _Sink:
@@ -94,7 +100,17 @@ class SimLink:
                 t_us=msg.time_usec, lat_deg=msg.lat * 1e-7, lon_deg=msg.lon * 1e-7, alt_m=msg.alt * 1e-3,
                 vn=msg.vn * 0.01, ve=msg.ve * 0.01, vd=msg.vd * 0.01, fix_type=msg.fix_type,
                 satellites=msg.satellites_visible, eph=msg.eph * 0.01, epv=msg.epv * 0.01))
+        elif mid == mavlink.MAVLINK_MSG_ID_BATTERY_STATUS:
+            self._battery(msg)
         return False
+
+    def _battery(self, msg) -> None:
+        cells = [v for v in msg.voltages if v != UINT16_MAX]
+        self.bus.publish(SensorBattery(
+            t_us=self.now_us, voltage=sum(cells) * 1e-3 if cells else math.nan, cells=len(cells),
+            current=msg.current_battery * 0.01 if msg.current_battery >= 0 else math.nan,
+            remaining=msg.battery_remaining / 100.0 if msg.battery_remaining >= 0 else math.nan,
+            consumed_mah=float(msg.current_consumed)))
 
     @property
     def bad_frames(self) -> int:
@@ -109,10 +125,9 @@ class SimLink:
         if bits & BARO == BARO:
             self.bus.publish(SensorBaro(t_us=t, pressure_hpa=msg.abs_pressure, alt_m=msg.pressure_alt,
                                         temperature_c=msg.temperature))
-        if bits & ACCEL_GYRO != ACCEL_GYRO:
-            return False
-        self.bus.publish(SensorImu(t_us=t, ax=msg.xacc, ay=msg.yacc, az=msg.zacc,
-                                   gx=msg.xgyro, gy=msg.ygyro, gz=msg.zgyro))
+        if bits & ACCEL_GYRO == ACCEL_GYRO:
+            self.bus.publish(SensorImu(t_us=t, ax=msg.xacc, ay=msg.yacc, az=msg.zacc,
+                                       gx=msg.xgyro, gy=msg.ygyro, gz=msg.zgyro))
         self.ticks += 1
         return True
 

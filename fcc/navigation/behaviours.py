@@ -11,7 +11,8 @@ the mission runner strings them together item by item.
   loops start while still on the ground).
 - Land: hold the horizontal point, descend by velocity, fast above
   NAV_LAND_ALT; done when the commander reports the vehicle landed.
-- Rtl: climb to NAV_RTL_ALT above home if lower, fly home, land.
+- Rtl: climb to NAV_RTL_ALT above home if lower, fly to the return point
+  (home; the first take-off position in an emergency), land.
 """
 from __future__ import annotations
 
@@ -141,7 +142,7 @@ class Rtl:
 
     def __init__(self, pos, status, yaw, lim: Limits):
         self.lim = lim
-        self.home = (status.home_x, status.home_y, status.home_z)
+        self.home = (status.return_x, status.return_y, status.home_z)
         z_return = min(pos.z, status.home_z - lim.rtl_alt)
         self.phases = [Goto(pos.x, pos.y, z_return, yaw, lim),
                        Goto(self.home[0], self.home[1], z_return, yaw, lim),

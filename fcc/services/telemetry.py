@@ -16,9 +16,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc import modes  # noqa: E402
 from fcc.estimation.position import global_from_local  # noqa: E402
-from fcc.topics import (ActuatorControls, AttitudeSetpoint, NavTarget, SensorBaro, SensorGps,  # noqa: E402
-                        SensorImu, SensorMag, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition,
-                        VehicleStatus)
+from fcc.topics import (ActuatorControls, AttitudeSetpoint, NavTarget, SensorBaro, SensorBattery,  # noqa: E402
+                        SensorGps, SensorImu, SensorMag, TrajectorySetpoint, VehicleAttitude,
+                        VehicleLocalPosition, VehicleStatus)
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 BASE_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -39,6 +39,7 @@ CONTROL_BITS = (S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | S.MAV_SYS_STATUS_
                 | S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
                 | S.MAV_SYS_STATUS_AHRS)
 PREARM = S.MAV_SYS_STATUS_PREARM_CHECK
+BATTERY_BIT = S.MAV_SYS_STATUS_SENSOR_BATTERY
 
 
 def statustext(severity: int, text: str):
@@ -115,9 +116,10 @@ class Telemetry:
         st = self.bus.get(VehicleStatus)
         armed = bool(st and st.armed)
         custom = modes.encode(st.main_mode, st.sub_mode) if st else modes.encode(*modes.LOITER)
+        state = st.system_status if st and st.system_status else (MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY)
         return mavlink.MAVLink_heartbeat_message(
             self.mav_type, mavlink.MAV_AUTOPILOT_GENERIC, BASE_CUSTOM | (BASE_ARMED if armed else 0),
-            custom, MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY, 3)
+            custom, state, 3)
 
     def _sensor_health(self) -> tuple[int, int]:
         now = self.clock()
@@ -137,13 +139,19 @@ class Telemetry:
         att = self.bus.get(VehicleAttitude)
         st = self.bus.get(VehicleStatus)
         present |= CONTROL_BITS | PREARM
-        enabled = present
         healthy |= CONTROL_BITS if att is not None and att.converged else 0
         if st is not None and st.prearm_ok:
             healthy |= PREARM
         errors = min(self.comm_errors(), UINT16_MAX)
+        b = self.bus.get(SensorBattery)
+        volt, amps, remaining = UINT16_MAX, -1, -1
+        if b is not None and not math.isnan(b.voltage):
+            present |= BATTERY_BIT
+            volt, amps, remaining = int(b.voltage * 1000), _or(b.current * 100, -1), _or(b.remaining * 100, -1)
+            if st is None or st.battery_ok:
+                healthy |= BATTERY_BIT
         return mavlink.MAVLink_sys_status_message(
-            present, enabled, healthy, min(1000, int(self.load() * 1000)), UINT16_MAX, -1, -1,
+            present, present, healthy, min(1000, int(self.load() * 1000)), volt, amps, remaining,
             0, errors, 0, 0, 0, 0)
 
     def extended_sys_state(self):
@@ -247,14 +255,26 @@ class Telemetry:
             else 0, bearing, min(65535, int(dist)), alt_err, 0.0, sp.xtrack)
 
     def battery_status(self):
-        """No battery model yet: every field says 'unknown' (MAVLink's values for that)."""
+        """The simulator's battery as the FCC measures it; 'unknown' fields
+        (MAVLink's values for that) until a reading arrives."""
+        b = self.bus.get(SensorBattery)
+        if b is None or b.cells == 0 or math.isnan(b.voltage):
+            return mavlink.MAVLink_battery_status_message(
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, [UINT16_MAX] * 10,
+                -1, -1, -1, -1)
+        cell_mv = int(round(b.voltage * 1000 / b.cells))
+        cells = [cell_mv] * int(b.cells) + [UINT16_MAX] * (10 - int(b.cells))
         return mavlink.MAVLink_battery_status_message(
-            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, [UINT16_MAX] * 10,
-            -1, -1, -1, -1)
+            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells[:10],
+            _or(b.current * 100, -1), int(b.consumed_mah), -1, _or(b.remaining * 100, -1))
 
     def autopilot_version(self, capabilities: int):
         return mavlink.MAVLink_autopilot_version_message(
             capabilities, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, UID, [0] * 18)
+
+
+def _or(value: float, unknown: int) -> int:
+    return unknown if math.isnan(value) else int(round(value))
 
 
 def _cdeg(angle_rad: float) -> int:
