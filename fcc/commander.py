@@ -238,10 +238,10 @@ class Commander:
         if landed:
             return
         if h.battery_critical:
-            self._trigger("battery_critical", "Battery critical: landing here", SEV_EMERGENCY,
+            self._trigger("battery_critical", "Critical battery: landing here", SEV_EMERGENCY,
                           MAV_STATE_EMERGENCY, modes.LAND)
         elif h.battery_low:
-            self._trigger("battery_low", "Battery low: emergency return", SEV_CRITICAL, MAV_STATE_CRITICAL,
+            self._trigger("battery_low", "Low battery: emergency return to the take-off point", SEV_CRITICAL, MAV_STATE_CRITICAL,
                           modes.RTL)
         if h.gcs_lost:
             self._trigger("gcs_lost", "GCS link lost: emergency return", SEV_CRITICAL, MAV_STATE_CRITICAL,
