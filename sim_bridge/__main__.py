@@ -1,7 +1,9 @@
 """``python -m sim_bridge``: run the physics process on its own.
 
 Listens on TCP 4560 + instance for one autopilot (ours or PX4), runs in
-lockstep with it and exits when it disconnects.
+lockstep with it and exits when it disconnects. Faults: ``--faults-json``
+schedules a list of them from the start; UDP 4660 + instance takes more at
+run time (see sim_bridge/server.py and sim_bridge/faults.py).
 """
 from __future__ import annotations
 
@@ -23,14 +25,22 @@ def parse_speed(text: str) -> float:
     return value
 
 
-def _json_dict(text: str) -> dict:
+def _json(text: str, kind: type):
     try:
         value = json.loads(text)
     except json.JSONDecodeError as exc:
         raise argparse.ArgumentTypeError(f"not JSON: {exc}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("expected a JSON object")
+    if not isinstance(value, kind):
+        raise argparse.ArgumentTypeError(f"expected a JSON {'object' if kind is dict else 'list'}")
     return value
+
+
+def _json_dict(text: str) -> dict:
+    return _json(text, dict)
+
+
+def _json_list(text: str) -> list:
+    return _json(text, list)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--rate", type=float, default=250.0, help="physics/IMU rate in Hz")
     ap.add_argument("--env", type=_json_dict, default={}, help="environment config as JSON (wind, gust, turbulence)")
     ap.add_argument("--sensors", type=_json_dict, default={}, help="sensor config as JSON (noise, rates)")
+    ap.add_argument("--battery", type=_json_dict, default={},
+                    help='overrides of the vehicle\'s [battery] as JSON, e.g. {"initial_soc": 0.3}')
+    ap.add_argument("--faults-json", type=_json_list, default=[],
+                    help='faults as a JSON list, e.g. [{"kind": "sensor_stop", "target": "gps", "at_s": 30}]')
     ap.add_argument("--truth-log", help="write ground truth to this .npz when the run ends")
     ap.add_argument("--max-sim-s", type=float, default=float("inf"), help="stop after this much sim time")
     return ap
@@ -50,13 +64,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate)
+        sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate,
+                         battery=args.battery, faults=args.faults_json)
     except (ValueError, OSError) as exc:
         print(f"sim_bridge: {exc}", file=sys.stderr)
         return 2
     server = SimServer(sim, instance=args.instance, speed=args.speed, truth_log=args.truth_log,
                        max_sim_s=args.max_sim_s)
     srv = server.listen()
+    if server.control:
+        print(f"sim_bridge: fault control on udp:{server.host}:{server.control_port}", flush=True)
     print(f"sim_bridge: {sim.vehicle.name} listening on tcp:{server.host}:{server.port}", flush=True)
     try:
         server.serve(srv)

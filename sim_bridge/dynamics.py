@@ -8,7 +8,9 @@ body rate (rad/s), ``w`` the normalised rotor speeds in [0, 1].
 Motors (per rotor i, command u_i clamped to [0, 1], NaN -> 0)::
 
     dw_i/dt = (u_i - w_i) / tau,   tau = tau_up if u_i > w_i else tau_down
-    T_i = T_max * w_i^2,           Q_i = k_m * T_i * spin_i   (spin +1 CCW, -1 CW)
+    T_i = k_i * T_max * w_i^2,     Q_i = k_m * T_i * spin_i   (spin +1 CCW, -1 CW)
+
+k_i = 1 except for a failed motor (``set_thrust_factors``: 0 dead, 0.5 half thrust).
 
 The command is held over the step (zero-order hold), so the lag is integrated
 *exactly*: ``w(t) = u + (w0 - u) * exp(-t/tau)``; the solution never crosses u, so
@@ -97,8 +99,9 @@ class Multirotor:
                      (izz - iyy) / ixx, (ixx - izz) / iyy, (iyy - ixx) / izz)
         tm, km = vdef.max_thrust, vdef.moment_constant
         # Per rotor: (thrust, roll torque, pitch torque, yaw torque) per unit w^2.
-        self._coef = tuple((tm, -r.position[1] * tm, r.position[0] * tm, km * r.spin * tm)
-                           for r in vdef.rotors)
+        self._coef_nominal = tuple((tm, -r.position[1] * tm, r.position[0] * tm, km * r.spin * tm)
+                                   for r in vdef.rotors)
+        self._coef = self._coef_nominal
         self._drag = (vdef.drag[1], vdef.drag[0] - vdef.drag[1], vdef.drag[2])
         self._lag_dt = None
         self.touchdowns: list[Touchdown] = []
@@ -112,6 +115,17 @@ class Multirotor:
             raise ValueError(f"mass must be > 0, got {mass!r}")
         self.mass = float(mass)
         self._m_inv = 1.0 / self.mass
+
+    def set_thrust_factors(self, factors) -> None:
+        """Scale each rotor's thrust (and with it its torques) by a factor, e.g. 0 for a dead motor."""
+        if len(factors) != len(self._coef_nominal):
+            raise ValueError(f"{len(factors)} thrust factors for {len(self._coef_nominal)} motors")
+        self._coef = tuple(tuple(c * k for c in coef) for coef, k in zip(self._coef_nominal, factors))
+        self._wrench0 = self._wrench(self.w)
+
+    def rotor_thrusts(self) -> list[float]:
+        """Thrust of each rotor now, N."""
+        return [coef[0] * w * w for coef, w in zip(self._coef, self.w)]
 
     def reset(self, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
               omega=(0.0, 0.0, 0.0), rotor_speed: float = 0.0) -> None:

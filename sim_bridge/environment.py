@@ -108,19 +108,23 @@ class Environment:
         unknown = set(cfg) - _KEYS
         if unknown:
             raise ValueError(f"environment: unknown keys {sorted(unknown)} (known: {sorted(_KEYS)})")
-        self.wind_speed = float(cfg.get("wind_speed", 0.0))
-        if self.wind_speed < 0:
-            raise ValueError(f"environment: wind_speed must be >= 0, got {self.wind_speed}")
-        frm = math.radians(float(cfg.get("wind_dir_deg", 0.0)))
-        # Blowing FROM direction frm means the air moves towards frm + 180 deg.
-        self._axis = (-math.cos(frm), -math.sin(frm))
-        self.mean = (self.wind_speed * self._axis[0], self.wind_speed * self._axis[1], 0.0)
+        self.set_mean_wind(float(cfg.get("wind_speed", 0.0)), float(cfg.get("wind_dir_deg", 0.0)))
         self.gust = self._parse_gust(cfg.get("gust"))
         self.w20 = self._parse_turbulence(cfg.get("turbulence"))
         self._rng = rng = random.Random(f"{seed}/turbulence")
         self._u, self._v, self._w = _Lag(rng), _Lag(rng), _Lag(rng)
         self._t = None
         self._turb = (0.0, 0.0, 0.0)
+
+    def set_mean_wind(self, speed: float, dir_deg: float) -> None:
+        """Set the steady wind (m/s, blowing FROM dir_deg); turbulence axes follow it."""
+        if speed < 0:
+            raise ValueError(f"environment: wind_speed must be >= 0, got {speed}")
+        self.wind_speed, self.wind_dir_deg = speed, dir_deg
+        frm = math.radians(dir_deg)
+        # Blowing FROM direction frm means the air moves towards frm + 180 deg.
+        self._axis = (-math.cos(frm), -math.sin(frm))
+        self.mean = (speed * self._axis[0], speed * self._axis[1], 0.0)
 
     @staticmethod
     def _parse_gust(gust):

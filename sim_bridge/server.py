@@ -3,12 +3,29 @@
 Protocol (PX4-Autopilot ``simulator_mavlink``): the simulator listens on TCP
 4560 + instance and the autopilot connects. Each step the simulator sends
 HIL_GPS (when a fix is due), HIL_STATE_QUATERNION (ground truth, at the rate
-the autopilot asked with SET_MESSAGE_INTERVAL; off until asked) and HIL_SENSOR
--- always last, because the IMU sample is what clocks the autopilot's loop,
-so everything of the same instant is already in its buffer. The autopilot
-answers with HIL_ACTUATOR_CONTROLS and only then does the simulator step:
-lockstep. Every actuator message steps it, lockstep flag or not (a
-non-lockstep autopilot then simply runs at the simulator's pace).
+the autopilot asked with SET_MESSAGE_INTERVAL; off until asked),
+BATTERY_STATUS (10 Hz of sim time) and HIL_SENSOR -- always last, because
+the IMU sample is what clocks the autopilot's loop, so everything of the
+same instant is already in its buffer. The autopilot answers with
+HIL_ACTUATOR_CONTROLS and only then does the simulator step: lockstep.
+Every actuator message steps it, lockstep flag or not (a non-lockstep
+autopilot then simply runs at the simulator's pace).
+
+BATTERY_STATUS (msg 147, as a smart battery / power module would send it):
+id 0, function ALL, type LIPO, temperature INT16_MAX (unknown), voltages[]
+the cell voltages in mV (the pack voltage / cells; unused cells UINT16_MAX,
+cells 11-14 in voltages_ext), current_battery in cA, current_consumed mAh,
+energy_consumed hJ, battery_remaining % (the true SoC), time_remaining s
+(remaining charge / current), charge_state UNDEFINED (judging low/critical
+is the autopilot's job).
+
+Run-time fault injection: UDP 4660 + instance on the same host takes JSON
+datagrams ``{"fault": {...}}`` (a fault table as in sim_bridge/faults.py,
+at_s omitted = now) and answers each with ``{"ok": true, "t_s": ...,
+"fault": {...}}`` or ``{"ok": false, "error": "..."}``. The socket is polled,
+non-blocking, every CONTROL_POLL_S of sim time (so at most that often in
+wall time at speed 1); a fault takes effect from the instant polled on.
+gcs_link faults are refused there: the launcher owns that link.
 
 Pacing: ``speed`` > 0 holds sim time = speed x wall time by sleeping;
 ``speed`` = 0 runs free. When the autopilot disconnects the server returns
@@ -16,20 +33,27 @@ cleanly (after writing the truth log, if asked for one).
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import socket
+import sys
 import time
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 import mavhil  # noqa: E402
+from sim_bridge.battery import BatterySample  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402
 from sim_bridge.truth_log import TruthLog  # noqa: E402
 
 BASE_PORT = 4560
+CONTROL_BASE_PORT = 4660
+CONTROL_POLL_S = 0.05        # sim seconds between polls of the fault-control socket
 HIL_STATE_QUATERNION = 115
+UINT16_MAX, INT16_MAX, INT32_MAX = 65535, 32767, 2**31 - 1
+CELL_SLOTS, CELL_EXT_SLOTS = 10, 4
 
 
 class _Sink:
@@ -57,12 +81,27 @@ class SimServer:
         self._next_truth_us = 0
         self.log = TruthLog(truth_log, sim, truth_rate_hz) if truth_log else None
         self.steps = 0
+        self.control_port = CONTROL_BASE_PORT + instance
+        self.control = None
+        self._poll_every = max(1, round(sim.rate_hz * CONTROL_POLL_S))
+        self._next_poll = math.inf
 
     def listen(self) -> socket.socket:
+        """Bind the HIL TCP port and the fault-control UDP port (a busy UDP port only warns)."""
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         srv.bind((self.host, self.port))
         srv.listen(1)
+        control = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            control.bind((self.host, self.control_port))
+        except OSError as exc:
+            control.close()
+            print(f"sim_bridge: no fault control (udp:{self.host}:{self.control_port}: {exc})", file=sys.stderr)
+            return srv
+        control.setblocking(False)
+        self.control = control
+        self._next_poll = 0
         return srv
 
     def serve(self, srv: socket.socket) -> None:
@@ -74,6 +113,8 @@ class SimServer:
             self._run(conn)
         finally:
             conn.close()
+            if self.control:
+                self.control.close()
             if self.log:
                 self.log.write()
 
@@ -94,6 +135,9 @@ class SimServer:
                 lag = sim.time_usec / 1e6 / self.speed - (time.monotonic() - wall0)
                 if lag > 0:
                     time.sleep(lag)
+            if self.steps >= self._next_poll:
+                self._next_poll = self.steps + self._poll_every
+                self.poll_control()
             conn.sendall(self._outgoing())
 
     def _wait_actuators(self, conn: socket.socket):
@@ -119,6 +163,34 @@ class SimServer:
     def bad_frames(self) -> int:
         return self.parser.bad_frames
 
+    def poll_control(self) -> None:
+        """Answer every fault command waiting on the control socket (never blocks)."""
+        while True:
+            try:
+                data, addr = self.control.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                return
+            reply = self.fault_command(data)
+            try:
+                self.control.sendto(json.dumps(reply).encode(), addr)
+            except OSError:
+                pass
+
+    def fault_command(self, data: bytes) -> dict:
+        """One JSON command ``{"fault": {...}}`` -> the reply (see the module docstring)."""
+        try:
+            request = json.loads(data)
+            if not (isinstance(request, dict) and set(request) == {"fault"}):
+                raise ValueError('expected {"fault": {...}}')
+            spec = request["fault"]
+            if isinstance(spec, dict) and spec.get("kind") == "gcs_link":
+                raise ValueError("gcs_link faults are applied by the launcher, which owns the GCS link")
+            fault = self.sim.inject_fault(spec)
+        except ValueError as exc:
+            return {"ok": False, "error": str(exc)}
+        print(f"sim_bridge: fault at {self.sim.time_usec / 1e6:.3f} s: {fault.as_dict()}", flush=True)
+        return {"ok": True, "t_s": self.sim.time_usec / 1e6, "fault": fault.as_dict()}
+
     def _command(self, msg) -> None:
         """SET_MESSAGE_INTERVAL (as COMMAND_LONG 511) for the ground-truth stream."""
         if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and int(msg.param1) == HIL_STATE_QUATERNION:
@@ -137,6 +209,9 @@ class SimServer:
         if self.truth_interval_us and sim.time_usec >= self._next_truth_us:
             self._next_truth_us += self.truth_interval_us
             out.append(self._truth_msg().pack(mav))
+        battery = sim.battery_sample()
+        if battery is not None:
+            out.append(battery_status_msg(mav, battery).pack(mav))
         s = sim.sensor_sample()
         out.append(mavhil.HIL_SENSOR.encode(
             self._next_seq(), 1, 51, s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
@@ -157,3 +232,17 @@ class SimServer:
             int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)),
             int(round(t.airspeed * 100)), int(round(t.airspeed * 100)),
             int(round(an / 9.80665 * 1000)), int(round(ae / 9.80665 * 1000)), int(round(ad / 9.80665 * 1000)))
+
+
+def battery_status_msg(mav, b: BatterySample):
+    """BATTERY_STATUS of one battery sample (field conventions in the module docstring)."""
+    cell_mv = min(UINT16_MAX - 1, max(1, round(b.voltage_v / b.cells * 1000)))
+    n_main = min(b.cells, CELL_SLOTS)
+    n_ext = b.cells - n_main
+    voltages = [cell_mv] * n_main + [UINT16_MAX] * (CELL_SLOTS - n_main)
+    ext = [cell_mv] * n_ext + [0] * (CELL_EXT_SLOTS - n_ext)
+    remaining_s = min(INT32_MAX, round(b.time_remaining_s)) if math.isfinite(b.time_remaining_s) else 0
+    return mav.battery_status_encode(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, INT16_MAX, voltages,
+        min(INT16_MAX, round(b.current_a * 100)), round(b.consumed_ah * 1000), round(b.energy_j / 100),
+        round(b.soc * 100), remaining_s, mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED, ext)

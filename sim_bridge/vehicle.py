@@ -29,13 +29,30 @@ Layout (all keys required, SI units, FRD body axes, metres)::
     friction_mu = 0.5               # Coulomb coefficient of the landing gear
     friction_viscous_per_s = 1.0    # viscous part, deceleration per unit speed
     level_tau_s = 0.05              # time constant with which the gear levels roll/pitch
+
+Two tables are optional, and so is each of their keys; a missing one takes
+the default shown (the Iris-like quad's values; see sim_bridge/battery.py
+for the power model that uses them)::
+
+    [propulsion]
+    prop_diameter_m = 0.254         # rotor disk A = pi D^2 / 4
+    figure_of_merit = 0.55          # ideal (momentum-theory) / actual shaft power in hover
+    drive_efficiency = 0.80         # shaft power / electrical power (motor x ESC)
+
+    [battery]
+    cells = 3                       # LiPo cells in series, 1..14
+    capacity_ah = 5.1
+    r_cell_ohm = 0.010              # internal resistance per cell (pack: cells x r_cell)
+    initial_soc = 1.0               # state of charge at t = 0, 0..1
+    avionics_w = 5.0                # constant load besides the motors
 """
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from sim_bridge.table import Table
 
 VEHICLES_DIR = Path(__file__).with_name("vehicles")
 SPIN = {"ccw": 1, "cw": -1}
@@ -47,6 +64,21 @@ class Rotor:
 
     position: tuple[float, float, float]
     spin: int
+
+
+@dataclass(frozen=True)
+class BatteryDef:
+    """The ``[battery]`` table (see the module docstring for meanings)."""
+
+    cells: int = 3
+    capacity_ah: float = 5.1
+    r_cell_ohm: float = 0.010
+    initial_soc: float = 1.0
+    avionics_w: float = 5.0
+
+
+MAX_CELLS = 14               # BATTERY_STATUS carries 14 cell voltages (voltages + voltages_ext)
+PROPULSION_DEFAULTS = {"prop_diameter_m": 0.254, "figure_of_merit": 0.55, "drive_efficiency": 0.80}
 
 
 @dataclass(frozen=True)
@@ -67,6 +99,10 @@ class VehicleDef:
     friction_mu: float
     friction_viscous: float
     level_tau: float
+    prop_diameter: float = PROPULSION_DEFAULTS["prop_diameter_m"]
+    figure_of_merit: float = PROPULSION_DEFAULTS["figure_of_merit"]
+    drive_efficiency: float = PROPULSION_DEFAULTS["drive_efficiency"]
+    battery: BatteryDef = BatteryDef()
 
     @property
     def n_motors(self) -> int:
@@ -78,58 +114,10 @@ class VehicleDef:
         return self.n_motors * self.max_thrust / (self.mass * 9.80665)
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-class _Table:
-    """Typed, checked access to one TOML table; errors name the file and field."""
-
-    def __init__(self, data: dict, where: str, path: Path):
-        self.data, self.where, self.path = data, where, path
-        self.used: set[str] = set()
-
-    def fail(self, key: str, why: str):
-        raise ValueError(f"{self.path}: {self.where}{key}: {why}")
-
-    def get(self, key: str):
-        if key not in self.data:
-            self.fail(key, "missing")
-        self.used.add(key)
-        return self.data[key]
-
-    def number(self, key: str, positive: bool = True) -> float:
-        """A number > 0 (``positive``) or >= 0."""
-        value = self.get(key)
-        if not _is_number(value):
-            self.fail(key, f"expected a finite number, got {value!r}")
-        if value < 0 or (positive and value == 0):
-            self.fail(key, f"{value!r} must be {'> 0' if positive else '>= 0'}")
-        return float(value)
-
-    def vector(self, key: str, n: int = 3, positive: bool = False) -> tuple[float, ...]:
-        value = self.get(key)
-        ok = isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)
-        if not ok or (positive and min(value) <= 0):
-            self.fail(key, f"expected {n} {'positive ' if positive else ''}numbers, got {value!r}")
-        return tuple(float(v) for v in value)
-
-    def table(self, key: str) -> "_Table":
-        value = self.get(key)
-        if not isinstance(value, dict):
-            self.fail(key, "expected a table")
-        return _Table(value, f"[{key}] ", self.path)
-
-    def done(self):
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            self.fail(extra[0], "unknown field")
-
-
 def _rotor(raw, index: int, path: Path) -> Rotor:
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: [[rotor]] {index + 1}: expected a table")
-    t = _Table(raw, f"[[rotor]] {index + 1} ", path)
+    t = Table(raw, f"[[rotor]] {index + 1} ", path)
     position = t.vector("position_m")
     spin = t.get("spin")
     if spin not in SPIN:
@@ -138,10 +126,29 @@ def _rotor(raw, index: int, path: Path) -> Rotor:
     return Rotor(position, SPIN[spin])
 
 
+def _battery(t: Table, base: BatteryDef) -> BatteryDef:
+    """Read a [battery] table; keys it lacks keep ``base``'s values."""
+    b = BatteryDef(cells=t.integer("cells", default=base.cells, minimum=1, maximum=MAX_CELLS),
+                   capacity_ah=t.number("capacity_ah", default=base.capacity_ah),
+                   r_cell_ohm=t.number("r_cell_ohm", positive=False, default=base.r_cell_ohm),
+                   initial_soc=t.number("initial_soc", positive=False, default=base.initial_soc, maximum=1.0),
+                   avionics_w=t.number("avionics_w", positive=False, default=base.avionics_w))
+    t.done()
+    return b
+
+
+def override_battery(base: BatteryDef, overrides: dict | None, source: str = "battery") -> BatteryDef:
+    """``base`` with some fields replaced (e.g. ``{"initial_soc": 0.3}``), checked like a vehicle file."""
+    if not isinstance(overrides or {}, dict):
+        raise ValueError(f"{source}: expected a table of [battery] fields, got {overrides!r}")
+    return _battery(Table(overrides or {}, "[battery] ", source), base)
+
+
 def parse_vehicle(data: dict, path: Path) -> VehicleDef:
     """Build a VehicleDef from parsed TOML; ValueError names ``path`` and the bad field."""
-    top = _Table(data, "", path)
+    top = Table(data, "", path)
     motor, drag, ground = top.table("motor"), top.table("drag"), top.table("ground")
+    prop = top.table("propulsion", optional=True)
     rotors_raw = top.get("rotor")
     if not isinstance(rotors_raw, list) or not rotors_raw:
         top.fail("rotor", "expected one or more [[rotor]] tables")
@@ -167,8 +174,14 @@ def parse_vehicle(data: dict, path: Path) -> VehicleDef:
         friction_mu=ground.number("friction_mu", positive=False),
         friction_viscous=ground.number("friction_viscous_per_s", positive=False),
         level_tau=ground.number("level_tau_s"),
+        prop_diameter=prop.number("prop_diameter_m", default=PROPULSION_DEFAULTS["prop_diameter_m"]),
+        figure_of_merit=prop.number("figure_of_merit", default=PROPULSION_DEFAULTS["figure_of_merit"],
+                                    maximum=1.0),
+        drive_efficiency=prop.number("drive_efficiency", default=PROPULSION_DEFAULTS["drive_efficiency"],
+                                     maximum=1.0),
+        battery=_battery(top.table("battery", optional=True), BatteryDef()),
     )
-    for t in (top, motor, drag, ground):
+    for t in (top, motor, drag, ground, prop):
         t.done()
     return vdef
 

@@ -310,7 +310,7 @@ def test_bundled_scenarios_load_and_set_up_the_simulator():
                          battery=args.battery, faults=args.faults_json)
         assert sim.faults.faults == list(sc.faults)
     low = load_scenario("low_battery")
-    assert low.param_args() == ["--param", "BAT_LOW_V=10.8", "--param", "BAT_CRIT_V=10.5"]
+    assert low.param_args() == ["--param", "BAT_LOW_CELL=3.6", "--param", "BAT_CRIT_CELL=3.5"]
     assert FaultSchedule(load_scenario("link_loss").faults).active_gcs_link_drop(100.0)
 
 

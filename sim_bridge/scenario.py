@@ -1,0 +1,183 @@
+"""Scenario files: one whole SITL run described as data (``missions/scenarios/*.toml``).
+
+Format (every key optional except as noted; unknown keys are errors)::
+
+    description = "..."                     one line of text
+    vehicle = "quad_x"                      sim_bridge vehicle name or .toml path (default quad_x)
+    seed = 0                                seed of every noise source
+    mission = "missions/square.waypoints"   .waypoints/.plan; relative to the scenario file, else
+                                            to the repository root
+    [env]        Environment cfg: wind_speed, wind_dir_deg, [env.gust], [env.turbulence]
+    [sensors]    Sensors cfg: noise, noise_scale, rates, ...
+    [battery]    fields of the vehicle's [battery] to override (initial_soc, capacity_ah, ...)
+    [params]     FCC parameters, NAME = number; the launcher passes each as --param NAME=VALUE
+    [[faults]]   fault tables as in sim_bridge/faults.py (kind, at_s, duration_s, ...)
+    [expect]     pass criteria for whoever runs the scenario; free-form, but these keys have
+                 a meaning and are type-checked:
+                   outcome = "mission_complete" | "rtl" | "land_in_place" | "critical_failure"
+                               (critical_failure: HEARTBEAT system_status CRITICAL, EMERGENCY or
+                               FLIGHT_TERMINATION and a STATUSTEXT of severity CRITICAL or worse)
+                   touchdown_from_home_max_m   final touchdown within this horizontal distance of
+                                               the first take-off position (truth)
+                   touchdown_from_fault_max_m  ... of the truth position at the first fault's at_s
+                   disarmed = true             disarmed at the end
+                   statustext = "low battery"  a STATUSTEXT containing this (any case) reaches the GCS
+                   max_sim_s = 180             all of it within this much sim time
+
+``load_scenario(path)`` checks everything it can without flying: the
+vehicle loads, env/sensors/battery are accepted by their models, each fault
+parses (motor numbers against the vehicle), the mission file exists, param
+names are MAVLink parameter ids. A ValueError names the file and the key.
+
+Who applies what: :meth:`Scenario.sim_args` sets up ``python -m
+sim_bridge`` (vehicle, seed, env, sensors, battery, faults); the launcher
+adds instance, speed and logs, passes :meth:`Scenario.param_args` to the
+FCC, uploads and flies the mission, cuts its ground-station link while
+``FaultSchedule(scenario.faults).active_gcs_link_drop(t)``, and judges
+``expect``.
+"""
+from __future__ import annotations
+
+import json
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from sim_bridge.environment import Environment
+from sim_bridge.faults import Fault, parse_fault
+from sim_bridge.sensors import Sensors
+from sim_bridge.table import Table, is_number
+from sim_bridge.vehicle import load_vehicle, override_battery
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SCENARIOS_DIR = REPO_ROOT / "missions" / "scenarios"
+PARAM_ID = re.compile(r"[A-Z][A-Z0-9_]{0,15}")            # MAVLink param_id: at most 16 characters
+OUTCOMES = ("mission_complete", "rtl", "land_in_place", "critical_failure")
+_EXPECT_READ = {
+    "outcome": lambda t: t.string("outcome", choices=OUTCOMES),
+    "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),
+    "touchdown_from_fault_max_m": lambda t: t.number("touchdown_from_fault_max_m"),
+    "disarmed": lambda t: t.boolean("disarmed"),
+    "statustext": lambda t: t.string("statustext"),
+    "max_sim_s": lambda t: t.number("max_sim_s"),
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded, checked scenario (see the module docstring)."""
+
+    path: Path
+    description: str
+    vehicle: str
+    seed: int
+    env: dict
+    sensors: dict
+    battery: dict
+    mission: Path | None
+    faults: tuple[Fault, ...]
+    params: dict
+    expect: dict
+
+    @property
+    def name(self) -> str:
+        return self.path.stem
+
+    def sim_args(self) -> list[str]:
+        """Arguments of ``python -m sim_bridge`` for this scenario."""
+        return ["--vehicle", self.vehicle, "--seed", str(self.seed), "--env", json.dumps(self.env),
+                "--sensors", json.dumps(self.sensors), "--battery", json.dumps(self.battery),
+                "--faults-json", json.dumps([f.as_dict() for f in self.faults])]
+
+    def param_args(self) -> list[str]:
+        """``--param NAME=VALUE`` pairs for the FCC."""
+        return [arg for name, value in self.params.items() for arg in ("--param", f"{name}={value}")]
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """``low_battery`` -> ``missions/scenarios/low_battery.toml``; anything with a suffix or a slash is a path."""
+    p = Path(name_or_path)
+    return p if p.suffix or len(p.parts) > 1 else SCENARIOS_DIR / f"{p}.toml"
+
+
+def bundled() -> list[Path]:
+    return sorted(SCENARIOS_DIR.glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    path = scenario_path(name_or_path)
+    if not path.is_file():
+        known = ", ".join(p.stem for p in bundled())
+        raise ValueError(f"{path}: no such scenario file (bundled: {known})")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    return parse_scenario(data, path)
+
+
+def parse_scenario(data: dict, path: Path) -> Scenario:
+    """A Scenario from parsed TOML; ValueError names ``path`` and the key."""
+    top = Table(data, "", path)
+    vehicle = top.string("vehicle", default="quad_x")
+    try:
+        vdef = load_vehicle(vehicle)
+    except ValueError as exc:
+        top.fail("vehicle", str(exc))
+    seed = top.integer("seed", default=0)
+    env, sensors = top.table("env", optional=True).data, top.table("sensors", optional=True).data
+    _check_model(path, "[env]", lambda: Environment(env, seed))
+    _check_model(path, "[sensors]", lambda: Sensors(sensors, seed))
+    battery = top.table("battery", optional=True).data
+    override_battery(vdef.battery, battery, path)
+    scenario = Scenario(
+        path=path, description=top.string("description", default=""), vehicle=vehicle, seed=seed,
+        env=env, sensors=sensors, battery=battery,
+        mission=_mission(top, path),
+        faults=_faults(top, path, vdef.n_motors),
+        params=_params(top.table("params", optional=True)),
+        expect=_expect(top.table("expect", optional=True)))
+    top.done()
+    return scenario
+
+
+def _check_model(path: Path, where: str, build) -> None:
+    try:
+        build()
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: {where} {exc}") from None
+
+
+def _mission(top: Table, path: Path) -> Path | None:
+    text = top.string("mission", default=None)
+    if text is None:
+        return None
+    tried = [Path(text)] if Path(text).is_absolute() else [path.parent / text, REPO_ROOT / text]
+    for candidate in tried:
+        if candidate.is_file():
+            return candidate
+    top.fail("mission", f"{text!r} not found (looked for {', '.join(map(str, tried))})")
+
+
+def _faults(top: Table, path: Path, n_motors: int) -> tuple[Fault, ...]:
+    raw = top.get("faults", [])
+    if not isinstance(raw, list):
+        top.fail("faults", "expected [[faults]] tables")
+    return tuple(parse_fault(f, f"[[faults]] {i + 1} ", path, n_motors) for i, f in enumerate(raw))
+
+
+def _params(t: Table) -> dict:
+    for name, value in t.data.items():
+        if not PARAM_ID.fullmatch(name):
+            t.fail(name, "not a parameter id (A-Z, 0-9, _, at most 16 characters, a letter first)")
+        if not is_number(value):
+            t.fail(name, f"expected a number, got {value!r}")
+    return dict(t.data)
+
+
+def _expect(t: Table) -> dict:
+    for key, read in _EXPECT_READ.items():
+        if t.has(key):
+            read(t)
+    return dict(t.data)
