@@ -241,7 +241,7 @@ class Commander:
             self._trigger("battery_critical", "Critical battery: landing here", SEV_EMERGENCY,
                           MAV_STATE_EMERGENCY, modes.LAND)
         elif h.battery_low:
-            self._trigger("battery_low", "Low battery: emergency return to the take-off point", SEV_CRITICAL, MAV_STATE_CRITICAL,
+            self._trigger("battery_low", "Low battery: returning to the take-off point", SEV_CRITICAL, MAV_STATE_CRITICAL,
                           modes.RTL)
         if h.gcs_lost:
             self._trigger("gcs_lost", "GCS link lost: emergency return", SEV_CRITICAL, MAV_STATE_CRITICAL,

@@ -47,6 +47,7 @@ class SimClockGcs:
         self.mission_acks = []
         self._pending_sync = None
         self._next_heartbeat_ns = 0
+        self.link_down = lambda sim_s: False      # a scripted radio failure: no heartbeat while true
 
     # -- clock and state --
 
@@ -140,7 +141,7 @@ class SimClockGcs:
         self.wait(lambda: self.sim_ns >= end, seconds + 1.0, "hold")
 
     def _release(self) -> None:
-        if self.sim_ns >= self._next_heartbeat_ns:
+        if self.sim_ns >= self._next_heartbeat_ns and not self.link_down(self.sim_s):
             self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self._next_heartbeat_ns = self.sim_ns + 1_000_000_000
         self.mav.timesync_send(self.sim_ns or 1, self._pending_sync)

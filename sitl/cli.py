@@ -18,6 +18,7 @@ from sim_bridge.__main__ import parse_speed
 from gcs_tools import missionfile
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig, SitlProcesses
+from sitl.scenario_run import run_scenario
 from sitl.summary import format_summary
 
 
@@ -66,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     fly = sub.add_parser("fly", help="fly a mission file, or a scripted take-off, hover and landing")
     _common(fly)
     fly.add_argument("mission", nargs="?", help="mission file (.waypoints or .plan); omit to hover")
+    fly.add_argument("--scenario", help="scenario file or name in missions/scenarios (faults, battery, expectations)")
     fly.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off altitude above home (m)")
     fly.add_argument("--hover", type=float, default=20.0, help="hover time (s, sim)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -98,6 +100,8 @@ def _announce(args, cfg) -> None:
 
 
 def cmd_fly(args) -> int:
+    if args.scenario:
+        return _fly_scenario(args)
     if args.mission:
         try:
             mission = missionfile.read(args.mission)
@@ -113,6 +117,24 @@ def cmd_fly(args) -> int:
 
 def _terminate(signum, frame):
     raise SystemExit(128 + signum)
+
+
+def _fly_scenario(args) -> int:
+    try:
+        summary = run_scenario(args.scenario, instance=args.instance, run_dir=args.run_dir, pin=not args.no_pin)
+    except (OSError, ValueError) as exc:
+        print(f"sitl fly: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(summary, indent=1, default=str))
+    else:
+        print(format_summary(summary))
+        print(f"  scenario {summary['scenario']}: {'PASSED' if summary['passed'] else 'FAILED'}")
+        for key, verdict in summary["expect"].items():
+            print(f"    {'ok ' if verdict['ok'] else 'BAD'} {key}: {verdict['measured']}")
+        for t, _, text in summary["events"]:
+            print(f"    [{t:7.2f} s] {text}")
+    return 0 if summary["passed"] else 1
 
 
 def main(argv=None) -> int:

@@ -103,12 +103,15 @@ def fly_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
     rec.reached = list(gcs.reached)
 
 
-def run_flight(cfg: SitlConfig, plan, script=fly_hover) -> dict:
-    """Start SITL, fly ``script``, stop everything, return the summary dict."""
+def run_flight(cfg: SitlConfig, plan, script=fly_hover, link_down=None) -> dict:
+    """Start SITL, fly ``script``, stop everything, return the summary dict.
+    ``link_down(sim_s)``: while true the ground station's heartbeat is off."""
     cfg.gcs_on_sim_clock = True
     cfg.speed = 0.0
     rec = FlightRecord()
     gcs = SimClockGcs(cfg.instance)
+    if link_down is not None:
+        gcs.link_down = link_down
     procs = SitlProcesses(cfg)
     try:
         procs.start()

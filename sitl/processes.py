@@ -35,6 +35,7 @@ class SitlConfig:
     pin: bool = True
     profile: bool = False      # run both under cProfile, .prof files in run_dir
     fcc_args: list = field(default_factory=list)
+    sim_args: list = field(default_factory=list)      # extra python -m sim_bridge flags (battery, faults)
 
 
 def _die_with_parent() -> None:
@@ -69,7 +70,7 @@ class SitlProcesses:
         sim_cmd = [*self._python("sim_bridge"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
                    "--speed", "max" if cfg.speed <= 0 else str(cfg.speed), "--seed", str(cfg.seed),
                    "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
-                   "--truth-log", self.truth_path]
+                   "--truth-log", self.truth_path, *cfg.sim_args]
         fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
                    "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report, "--log", self.fcc_log,
                    *cfg.fcc_args]

@@ -111,9 +111,10 @@ class PositionModule:
         self._publish_accel(now_us, an, ae, ad, att.yaw, target.yaw, 0.0)
 
     def _without_position(self, now_us, target, pos, att, dt) -> None:
-        """No horizontal position (GPS lost): level flight, zero horizontal
-        acceleration command -- attitude and baro only, as a pilot would --
-        while the vertical axis still follows the target (e.g. landing)."""
+        """No horizontal position (GPS lost): zero horizontal acceleration
+        command -- the acceleration module holds the attitude level, attitude
+        and baro only -- while the vertical axis follows the target (e.g.
+        landing)."""
         ref = self.ref
         ref.update(target, pos, dt)
         _, _, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, math.nan, math.nan, ref.z,
@@ -184,9 +185,14 @@ class AccelModule:
         if not self._live:
             self.ctrl.reset(self.u_takeoff if status.landed_state == ON_GROUND else self.u_hover)
             self._live = True
-        a_lon, a_lat = (est.lon, est.lat) if status.landed_state == ON_GROUND else (sp.lon, sp.lat)
+        pos = self.bus.get(VehicleLocalPosition)
+        blind = pos is not None and not pos.xy_valid
+        a_lon, a_lat = (est.lon, est.lat) if status.landed_state == ON_GROUND or blind else (sp.lon, sp.lat)
         roll, pitch, thrust = self.ctrl.update(a_lon, a_lat, sp.down, est.lon, est.lat, est.down,
                                                att.roll, att.pitch, att.r, dt)
+        if blind:   # GPS lost: without it the accelerometer can't tell acceleration from tilt -- fly level
+            self.ctrl.level()
+            roll = pitch = 0.0
         self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=roll, pitch=pitch, yaw=sp.yaw, yaw_rate=sp.yaw_rate,
                                           thrust=thrust, active=True))
 

@@ -58,6 +58,11 @@ class FFPIDAccelController(ThrustVectorMap):
             pid.set_gains(p[f"FFP_{axis}_KP"], p[f"FFP_{axis}_KI"], p[f"FFP_{axis}_FF"],
                           p[f"FFP_{axis}_KD"], wc)
 
+    def level(self) -> None:
+        """Clear the horizontal PIDs (see FLAccelController.level)."""
+        self._pid[0].reset()
+        self._pid[1].reset()
+
     def reset(self, u_thr: float = 0.0) -> None:
         """Clear the integrals and filters (``u_thr`` accepted for interface
         compatibility: the output is not integrated, hover trim is g)."""

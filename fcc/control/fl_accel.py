@@ -140,6 +140,14 @@ class FLAccelController(ThrustVectorMap):
         for pi in self._pi:
             pi.reset()
 
+    def level(self) -> None:
+        """Horizontal thrust back to zero and its integrators cleared: flying
+        without a horizontal acceleration reference (GPS lost), the attitude
+        is held level instead of integrated against an unobservable error."""
+        self.x = self.y = 0.0
+        self._pi[0].reset()
+        self._pi[1].reset()
+
     def update(self, acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down,
                roll, pitch, r, dt, wind_lon=0.0, wind_lat=0.0):
         lon, lat, down = self._pi

@@ -1,0 +1,43 @@
+"""Failsafes, each fault injected mid-mission by a bundled scenario file
+(missions/scenarios/*.toml), judged on ground truth and the STATUSTEXTs the
+ground station received (sitl.scenario_run).
+
+- low_battery / link_loss: emergency return to the first take-off
+  position, touchdown within 0.5 m, disarmed.
+- link_blip: a link drop shorter than FS_GCS_TIMEOUT does nothing.
+- critical_battery: lands where it is. geofence: RTL. imu_loss: critical
+  failure, motors stopped.
+- gps_loss: lands in place on attitude + baro -- within 3 m is the goal;
+  the level-attitude landing drifts ~10 m today, so it is an expected
+  failure until the dead-reckoning hold lands (strict: it flips when fixed).
+"""
+import pytest
+
+from sitl.scenario_run import run_scenario
+
+PASSING = ["low_battery", "link_loss", "link_blip", "critical_battery", "geofence", "imu_loss"]
+
+
+def _fly(tmp_path, name, instance):
+    summary = run_scenario(name, instance=instance, run_dir=str(tmp_path / name))
+    return summary, summary["expect"]
+
+
+@pytest.mark.parametrize("name", PASSING)
+def test_scenario(tmp_path, name):
+    summary, verdicts = _fly(tmp_path, name, 18)
+    assert summary["expect"], summary.get("error")
+    assert summary["passed"], (verdicts, summary.get("error"), summary["events"])
+
+
+@pytest.mark.xfail(strict=True, reason="GPS-loss landing drifts ~10 m on a level attitude (goal <= 3 m)")
+def test_gps_loss_lands_in_place(tmp_path):
+    summary, verdicts = _fly(tmp_path, "gps_loss", 18)
+    assert summary["passed"], verdicts
+
+
+def test_link_loss_before_any_gcs_was_seen_does_nothing(tmp_path):
+    """The FCC never heard a GCS heartbeat: the link-loss failsafe stays quiet."""
+    summary = run_scenario("link_blip", instance=18, run_dir=str(tmp_path / "silent"), gcs_heartbeat=False)
+    assert summary["passed"], summary["expect"]
+    assert not any("link lost" in text.lower() for _, _, text in summary["events"])
