@@ -14,15 +14,15 @@ import os
 import numpy as np
 
 from fcc.params import Param
-from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint,
-                        TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, HealthStatus,
+                        SensorBattery, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 
 PARAMS = (
     Param("LOG_RATE_HZ", 25.0, 0.0, 250.0, "Flight-log sample rate (Hz, must divide 250); 0 = off"),
 )
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
-          AttitudeSetpoint, ActuatorControls, VehicleStatus)
+          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery)
 
 
 def _number(value) -> float:

@@ -11,6 +11,7 @@ ground station received (sitl.scenario_run).
   the level-attitude landing drifts ~10 m today, so it is an expected
   failure until the dead-reckoning hold lands (strict: it flips when fixed).
 """
+import numpy as np
 import pytest
 
 from sitl.scenario_run import run_scenario
@@ -28,6 +29,11 @@ def test_scenario(tmp_path, name):
     summary, verdicts = _fly(tmp_path, name, 18)
     assert summary["expect"], summary.get("error")
     assert summary["passed"], (verdicts, summary.get("error"), summary["events"])
+    if name == "low_battery":       # home before the pack reached the critical level (3S x 3.5 V)
+        truth = np.load(tmp_path / name / "truth.npz")
+        assert truth["battery_v"].min() > 3 * 3.5
+        log = np.load(tmp_path / name / "fcc_log.npz")             # the cause is in the flight log
+        assert log["HealthStatus.battery_low"].max() == 1.0
 
 
 @pytest.mark.xfail(strict=True, reason="GPS-loss landing drifts ~10 m on a level attitude (goal <= 3 m)")
