@@ -2,10 +2,10 @@
 
 The scenario sets up the simulator (vehicle, seed, environment, sensors,
 battery, faults) and the FCC's parameters; the scripted ground station
-uploads and starts the mission, keeps its heartbeat off while a
-``gcs_link`` fault is active (that is how a lost radio looks to the FCC),
-and waits for the vehicle to be disarmed -- whether the mission or a
-failsafe brought it down. The ``[expect]`` table is then checked against
+flies the mission as ``sitl fly`` does (sitl.flight.fly_mission: it ends
+when the mission does or the vehicle disarms -- a failsafe landing) and
+keeps its heartbeat off while a ``gcs_link`` fault is active (that is how a
+lost radio looks to the FCC). The ``[expect]`` table is then checked against
 ground truth and the STATUSTEXTs the ground station received.
 """
 from __future__ import annotations
@@ -14,33 +14,12 @@ import json
 import math
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_tools import missionfile
 from sim_bridge.faults import FaultSchedule
 from sim_bridge.scenario import load_scenario
-from sitl.flight import FlightRecord, MissionPlan, arm_when_ready, run_flight
+from sitl.flight import MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig
-
-
-def fly_until_disarmed(gcs, plan: MissionPlan, rec: FlightRecord) -> None:
-    gcs.wait_heartbeat()
-    result = gcs.upload_mission(plan.items)
-    if result != mavlink.MAV_MISSION_ACCEPTED:
-        raise RuntimeError(f"mission refused: {mavlink.enums['MAV_MISSION_RESULT'][result].name}")
-    arm_when_ready(gcs, plan.arm_timeout_s)
-    rec.mark("armed", gcs)
-    if gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0) != mavlink.MAV_RESULT_ACCEPTED:
-        raise RuntimeError("mission start refused")
-    rec.mark("mission_start", gcs)
-    gcs.wait(lambda: not gcs.armed or any(seq == len(plan.items) - 1 for _, seq in gcs.reached),
-             plan.mission_timeout_s, "mission end or failsafe landing")
-    rec.mark("mission_end", gcs)
-    if gcs.armed and gcs.landed_state != 1:
-        gcs.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, float("nan"))
-    gcs.wait(lambda: not gcs.armed, plan.land_timeout_s, "disarmed")
-    rec.mark("disarmed", gcs)
-    rec.reached = list(gcs.reached)
 
 
 def _truth_at(truth, t_s: float):
@@ -98,7 +77,7 @@ def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool 
                                "--faults-json", json.dumps([f.as_dict() for f in scenario.faults])])
     link_down = FaultSchedule(scenario.faults).active_gcs_link_drop if gcs_heartbeat else (lambda t: True)
     plan = MissionPlan(str(scenario.mission), items)
-    summary = run_flight(cfg, plan, script=fly_until_disarmed, link_down=link_down)
+    summary = run_flight(cfg, plan, script=fly_mission, link_down=link_down)
     summary["scenario"] = scenario.name
     truth_path = f"{cfg.run_dir}/truth.npz"
     try:
