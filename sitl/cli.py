@@ -2,6 +2,9 @@
 
     sitl run  [--speed 1|N|max] [--vehicle quad_x|x8] [--instance N]
         start sim_bridge + fcc in lockstep and leave them up for ground stations
+    sitl fault KIND [key=value ...] [--instance N]
+        inject a fault into a running simulator now, e.g.
+        `sitl fault motor_failure motor=1 thrust_factor=0.5`, `sitl fault sensor_stop target=gps`
     sitl fly  [MISSION_FILE] [--takeoff-alt 10] [--hover 20] [--json]
         start both free-running, fly the mission (upload, arm, start, follow to
         the end) or a take-off/hover/land, scripted on the sim clock; stop both,
@@ -12,9 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import signal
+import socket
 import sys
 
 from sim_bridge.__main__ import parse_speed
+from sim_bridge.server import CONTROL_BASE_PORT
 from gcs_tools import missionfile
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig, SitlProcesses
@@ -71,7 +76,36 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off altitude above home (m)")
     fly.add_argument("--hover", type=float, default=20.0, help="hover time (s, sim)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
+    fault = sub.add_parser("fault", help="inject a fault into a running simulator (sim_bridge's UDP control port)")
+    fault.add_argument("kind", help="sensor_stop, sensor_freeze, gps_degrade, motor_failure, wind, battery_drain")
+    fault.add_argument("fields", nargs="*", metavar="KEY=VALUE", help="the fault's fields (see sim_bridge/faults.py)")
+    fault.add_argument("--instance", type=int, default=0)
     return ap
+
+
+def _field(text: str):
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise SystemExit(f"sitl fault: expected KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def cmd_fault(args) -> int:
+    """Send one fault to the simulator's control port and print its answer."""
+    spec = {"kind": args.kind, **dict(_field(f) for f in args.fields)}
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.settimeout(3.0)
+        sock.sendto(json.dumps({"fault": spec}).encode(), ("127.0.0.1", CONTROL_BASE_PORT + args.instance))
+        try:
+            reply = json.loads(sock.recv(65536))
+        except (socket.timeout, ConnectionRefusedError):
+            print(f"sitl fault: no simulator answered on udp:{CONTROL_BASE_PORT + args.instance}", file=sys.stderr)
+            return 1
+    print(json.dumps(reply))
+    return 0 if reply.get("ok") else 1
 
 
 def cmd_run(args) -> int:
@@ -140,7 +174,7 @@ def _fly_scenario(args) -> int:
 def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     args = build_parser().parse_args(argv)
-    return {"run": cmd_run, "fly": cmd_fly}[args.command](args)
+    return {"run": cmd_run, "fly": cmd_fly, "fault": cmd_fault}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -47,3 +47,14 @@ def test_link_loss_before_any_gcs_was_seen_does_nothing(tmp_path):
     summary = run_scenario("link_blip", instance=18, run_dir=str(tmp_path / "silent"), gcs_heartbeat=False)
     assert summary["passed"], summary["expect"]
     assert not any("link lost" in text.lower() for _, _, text in summary["events"])
+
+
+def test_sitl_fault_injects_at_run_time(sitl_factory, capsys):
+    """`sitl fault` reaches a running simulator; a bad fault is refused with its reason."""
+    from sitl.cli import main
+    procs = sitl_factory(19)
+    assert main(["fault", "gps_degrade", "noise_m=2.0", "--instance", "19"]) == 0
+    assert '"ok": true' in capsys.readouterr().out
+    assert main(["fault", "motor_failure", "motor=9", "--instance", "19"]) == 1
+    assert "motor" in capsys.readouterr().out
+    assert procs.alive()
