@@ -7,16 +7,15 @@ ground station received (sitl.scenario_run).
 - link_blip: a link drop shorter than FS_GCS_TIMEOUT does nothing.
 - critical_battery: lands where it is. geofence: RTL. imu_loss: critical
   failure, motors stopped.
-- gps_loss: lands in place on attitude + baro -- within 3 m is the goal;
-  the level-attitude landing drifts ~10 m today, so it is an expected
-  failure until the dead-reckoning hold lands (strict: it flips when fixed).
+- gps_loss: lands in place on attitude + baro, within 3 m of where the
+  landing began (drag-measured velocity damped, see fcc/control/cascade.py).
 """
 import numpy as np
 import pytest
 
 from sitl.scenario_run import run_scenario
 
-PASSING = ["low_battery", "link_loss", "link_blip", "critical_battery", "geofence", "imu_loss"]
+PASSING = ["low_battery", "link_loss", "link_blip", "critical_battery", "geofence", "imu_loss", "gps_loss"]
 
 
 def _fly(tmp_path, name, instance):
@@ -34,12 +33,6 @@ def test_scenario(tmp_path, name):
         assert truth["battery_v"].min() > 3 * 3.5
         log = np.load(tmp_path / name / "fcc_log.npz")             # the cause is in the flight log
         assert log["HealthStatus.battery_low"].max() == 1.0
-
-
-@pytest.mark.xfail(strict=True, reason="GPS-loss landing drifts ~10 m on a level attitude (goal <= 3 m)")
-def test_gps_loss_lands_in_place(tmp_path):
-    summary, verdicts = _fly(tmp_path, "gps_loss", 18)
-    assert summary["passed"], verdicts
 
 
 def test_link_loss_before_any_gcs_was_seen_does_nothing(tmp_path):

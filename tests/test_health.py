@@ -68,3 +68,21 @@ def test_gps_and_imu_loss_and_the_fence():
     assert h.imu_lost and not h.gps_lost                                # IMU 1 s old, GPS within 2 s
     hm.update(13 * S)
     assert bus.get(HealthStatus).gps_lost
+
+
+def test_emergency_return_then_a_ground_station_takes_over():
+    """Link loss starts the emergency return once; when the link is back the
+    ground station's mode change is obeyed and the emergency does not restart."""
+    from fcc import modes
+    from fcc.commander import Commander
+    bus = Bus()
+    p = ParamStore(collect(PARAM_GROUPS))
+    c = Commander(bus, p)
+    c.armed, c.home, c.first_takeoff = True, (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    bus.publish(HealthStatus(gcs_seen=True, gcs_lost=True))
+    c._failsafes(landed=False)
+    assert c.mode == modes.RTL and c.failsafe == "gcs_lost"
+    bus.publish(HealthStatus(gcs_seen=True, gcs_lost=False))            # link back
+    assert c.set_mode(*modes.LOITER)[0]
+    c._failsafes(landed=False)
+    assert c.mode == modes.LOITER

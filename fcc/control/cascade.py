@@ -33,8 +33,12 @@ from fcc.guidance import Reference, cross_track
 from fcc.model import G, ned_to_lld
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
-                        NavTarget, OffboardSetpoint, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition,
-                        VehicleStatus)
+                        NavTarget, OffboardSetpoint, SensorImu, TrajectorySetpoint, VehicleAttitude,
+                        VehicleLocalPosition, VehicleStatus)
+
+DRAG_V_TAU = 0.5      # s, low-pass of the drag-measured air velocity (accelerometer noise / C is large)
+DRAG_OFFSET_TAU = 10.0  # s, learning the drag velocity's offset (accelerometer bias, wind) while GPS is good
+DRAG_V_GAIN = 2.0     # 1/s, velocity damping without GPS
 
 PARAMS = (
     Param("ACC_CTRL", 0, 0, 1, "Acceleration controller: 0 = feedback linearisation, 1 = FF-PID (sec. 4.1)",
@@ -160,12 +164,15 @@ class AccelModule:
         self.configure(p)
         self._last_us = None
         self._live = False
+        self._drag_v = [0.0, 0.0]
+        self._drag_offset = [0.0, 0.0]
 
     def configure(self, p) -> None:
         self.fl.configure(p)
         self.ffpid.configure(p)
         self.ctrl = self.ffpid if p["ACC_CTRL"] == 1 else self.fl
         self.u_hover = G / p["MDL_C_THR"]
+        self.c_lon, self.c_lat = max(p["MDL_C_LON"], 1e-3), max(p["MDL_C_LAT"], 1e-3)
         self.u_takeoff = p["ACC_TKO_FRAC"] * self.u_hover
         self.u_idle = p["FL_THR_MIN"]
 
@@ -190,11 +197,49 @@ class AccelModule:
         a_lon, a_lat = (est.lon, est.lat) if status.landed_state == ON_GROUND or blind else (sp.lon, sp.lat)
         roll, pitch, thrust = self.ctrl.update(a_lon, a_lat, sp.down, est.lon, est.lat, est.down,
                                                att.roll, att.pitch, att.r, dt)
-        if blind:   # GPS lost: without it the accelerometer can't tell acceleration from tilt -- fly level
-            self.ctrl.level()
-            roll = pitch = 0.0
+        if blind:
+            roll, pitch = self._drag_damped_attitude(att, dt)
+        elif pos is not None:
+            self._learn_drag_offset(pos, att, dt)
         self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=roll, pitch=pitch, yaw=sp.yaw, yaw_rate=sp.yaw_rate,
                                           thrust=thrust, active=True))
+
+
+    def _drag_velocity(self, dt):
+        """Air velocity from drag: thrust is along body -z, so the body x/y
+        specific force is the drag of Eq. 2-3, f = -C v_air, i.e. v = -f/C
+        (small tilt: body ~ lon/lat axes), low-passed (accelerometer noise / C
+        is large)."""
+        imu = self.bus.get(SensorImu)
+        k = dt / (DRAG_V_TAU + dt)
+        v = self._drag_v
+        v[0] += k * (-imu.ax / self.c_lon - v[0])
+        v[1] += k * (-imu.ay / self.c_lat - v[1])
+        return v
+
+    def _learn_drag_offset(self, pos, att, dt):
+        """With GPS: the drag velocity minus the estimated ground velocity is
+        the accelerometer bias (as b/C) plus the wind; learnt slowly so that,
+        without GPS, drag gives ground velocity."""
+        v = self._drag_velocity(dt)
+        g_lon, g_lat = ned_to_lld(pos.vx, pos.vy, att.yaw)
+        k, off = dt / (DRAG_OFFSET_TAU + dt), self._drag_offset
+        off[0] += k * (v[0] - g_lon - off[0])
+        off[1] += k * (v[1] - g_lat - off[1])
+
+    def _drag_damped_attitude(self, att, dt):
+        """GPS lost: the accelerometer alone can't tell an acceleration from a
+        tilt, but it does measure drag (:meth:`_drag_velocity`). Fly level
+        with the ground velocity from drag damped to zero (thrust vector
+        X = -a_lon, Y = a_lat for a = -K v), on attitude, accelerometer and
+        baro only. Not in seed 004: drag-aided flight is how multirotor
+        estimators survive a GPS outage; the drag model is the seed's."""
+        v = self._drag_velocity(dt)
+        v_lon, v_lat = v[0] - self._drag_offset[0], v[1] - self._drag_offset[1]
+        self.ctrl.level()
+        x, y = DRAG_V_GAIN * v_lon, -DRAG_V_GAIN * v_lat
+        roll, pitch, _ = self.ctrl.attitude(x, y, max(self.ctrl.z, 1e-3), att.roll, att.pitch)
+        return roll, pitch
 
 
 class AttitudeModule:
