@@ -82,6 +82,8 @@ def test_emergency_return_then_a_ground_station_takes_over():
     bus.publish(HealthStatus(gcs_seen=True, gcs_lost=True))
     c._failsafes(landed=False)
     assert c.mode == modes.RTL and c.failsafe == "gcs_lost"
+    assert c.system_status == 5                                         # HEARTBEAT: MAV_STATE_CRITICAL
+    assert any("link lost" in text for _, text in bus.drain_events())   # STATUSTEXT
     bus.publish(HealthStatus(gcs_seen=True, gcs_lost=False))            # link back
     assert c.set_mode(*modes.LOITER)[0]
     c._failsafes(landed=False)
