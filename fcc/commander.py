@@ -220,7 +220,7 @@ class Commander:
         self._mission_home()
         if self.armed:
             self._failsafes(landed)
-        if self.armed:
+        if self.armed:              # again: a failsafe (IMU lost) may just have disarmed
             self._auto_transitions(now_us, landed)
         self.bus.publish(self._status(now_us, landed))
 
