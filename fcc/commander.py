@@ -18,7 +18,8 @@ import math
 from fcc import modes
 from fcc.land_detector import LandDetector
 from fcc.params import Param
-from fcc.topics import (AttitudeSetpoint, HealthStatus, HomeRequest, Mission, NavRequest, SensorBattery, NavTarget, OffboardSetpoint, SensorGps, VehicleAttitude,
+from fcc.topics import (AttitudeSetpoint, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
+                        OffboardSetpoint, SensorBattery, SensorGps, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 SEV_EMERGENCY, SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 0, 2, 4, 5, 6
@@ -214,7 +215,8 @@ class Commander:
         sp = self.bus.get(AttitudeSetpoint)
         thrust = sp.thrust if sp else 0.0
         vz = pos.vz if pos else 0.0
-        landed = self.land_detector.update(now_us, self.armed, thrust, vz)
+        ref = self.bus.get(TrajectorySetpoint)
+        landed = self.land_detector.update(now_us, self.armed, thrust, vz, ref.vz if ref else 0.0)
         if self.home is None:
             self._home_here()
         self._mission_home()

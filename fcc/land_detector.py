@@ -1,7 +1,12 @@
 """Land detector: ground contact and landed state from thrust and motion.
 
-Like PX4's multicopter land detector: *ground contact* when the commanded
-throttle is well below hover and the vehicle is not moving vertically; the
+Like PX4's multicopter land detector: *ground contact* when the vehicle is
+not moving vertically and either the commanded throttle is well below hover
+or the reference asks for a descent (faster than DESCEND_FRAC * LND_VZ_MAX)
+that is not happening -- PX4's "hit ground". The second keeps a controller
+without an integrator on thrust (the FF-PID baseline, whose throttle stays
+near hover on the ground) from hovering on its landing gear for ever; the
+
 vehicle counts as *landed* once ground contact has lasted LND_TRIGGER_S.
 It is *in the air* again as soon as the throttle rises above a fraction of
 hover. Flight logic time (FCC clock) only.
@@ -17,6 +22,7 @@ PARAMS = (
     Param("LND_TRIGGER_S", 0.5, 0.1, 5.0, "Ground contact lasting this long means landed (s)"),
     Param("LND_AIR_FRAC", 0.7, 0.1, 1.0, "In the air above this fraction of hover throttle"),
 )
+DESCEND_FRAC = 1.5     # a reference descending this many times LND_VZ_MAX counts as 'descending'
 
 
 class LandDetector:
@@ -29,6 +35,7 @@ class LandDetector:
         self.thr_contact = p["LND_THR_FRAC"] * hover
         self.thr_air = p["LND_AIR_FRAC"] * hover
         self.vz_max = p["LND_VZ_MAX"]
+        self.vz_descend = DESCEND_FRAC * p["LND_VZ_MAX"]
         self.trigger_us = int(p["LND_TRIGGER_S"] * 1e6)
 
     def reset(self) -> None:
@@ -36,13 +43,13 @@ class LandDetector:
         self.ground_contact = True
         self._contact_since = None
 
-    def update(self, now_us: int, armed: bool, thrust: float, vz: float) -> bool:
-        """Advance; returns the landed flag."""
+    def update(self, now_us: int, armed: bool, thrust: float, vz: float, vz_ref: float = 0.0) -> bool:
+        """Advance (vz_ref: the reference's vertical speed, NaN = none); returns the landed flag."""
         if not armed:
             self.reset()
             return True
         still = abs(vz) < self.vz_max
-        self.ground_contact = still and thrust < self.thr_contact
+        self.ground_contact = still and (thrust < self.thr_contact or vz_ref > self.vz_descend)
         if self.landed:
             if thrust > self.thr_air:
                 self.landed = False

@@ -90,6 +90,17 @@ class SimClockGcs:
         self.command(command, *params)
         return self.command_ack(command, timeout_s)
 
+    def arm(self, timeout_s: float) -> None:
+        """Retry arming once per sim second until the pre-arm checks pass."""
+        deadline = self.sim_s + timeout_s
+        while True:
+            if self.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED:
+                self.wait(lambda: self.armed, 5.0, "armed in the heartbeat")
+                return
+            if self.sim_s > deadline:
+                raise GcsTimeout(f"could not arm within {timeout_s:g} s sim time")
+            self.hold(1.0)
+
     # -- waiting --
 
     def wait(self, condition, timeout_s: float, what: str = "condition") -> None:

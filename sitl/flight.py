@@ -42,21 +42,9 @@ class FlightRecord:
         self.phase_wall[phase] = time.monotonic() - self.wall0
 
 
-def arm_when_ready(gcs: SimClockGcs, timeout_s: float) -> None:
-    """Retry arming once per sim second until the pre-arm checks pass."""
-    deadline = gcs.sim_s + timeout_s
-    while True:
-        if gcs.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED:
-            gcs.wait(lambda: gcs.armed, 5.0, "armed in the heartbeat")
-            return
-        if gcs.sim_s > deadline:
-            raise GcsTimeout(f"could not arm within {timeout_s:g} s sim time")
-        gcs.hold(1.0)
-
-
 def fly_hover(gcs: SimClockGcs, plan: HoverPlan, rec: FlightRecord) -> None:
     gcs.wait_heartbeat()
-    arm_when_ready(gcs, plan.arm_timeout_s)
+    gcs.arm(plan.arm_timeout_s)
     rec.mark("armed", gcs)
     result = gcs.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, plan.takeoff_alt)
     if result != mavlink.MAV_RESULT_ACCEPTED:
@@ -86,7 +74,7 @@ def fly_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
     result = gcs.upload_mission(plan.items)
     if result != mavlink.MAV_MISSION_ACCEPTED:
         raise RuntimeError(f"mission refused: {mavlink.enums['MAV_MISSION_RESULT'][result].name}")
-    arm_when_ready(gcs, plan.arm_timeout_s)
+    gcs.arm(plan.arm_timeout_s)
     rec.mark("armed", gcs)
     result = gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
     if result != mavlink.MAV_RESULT_ACCEPTED:

@@ -29,8 +29,10 @@ def test_scenario(tmp_path, name):
     assert summary["expect"], summary.get("error")
     assert summary["passed"], (verdicts, summary.get("error"), summary["events"])
     if name == "low_battery":       # home before the pack reached the critical level (3S x 3.5 V)
-        truth = np.load(tmp_path / name / "truth.npz")
-        assert truth["battery_v"].min() > 3 * 3.5
+        truth = np.load(tmp_path / name / "truth.npz")   # judged as the FCC does: held for BAT_LOW_T = 3 s
+        n = int(round(3.0 / (truth["t"][1] - truth["t"][0])))
+        assert np.convolve(truth["battery_v"], np.ones(n) / n, mode="valid").min() > 3 * 3.5
+        assert not any("critical" in text.lower() for _, _, text in summary["events"])
         log = np.load(tmp_path / name / "fcc_log.npz")             # the cause is in the flight log
         assert log["HealthStatus.battery_low"].max() == 1.0
 

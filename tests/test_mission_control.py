@@ -9,7 +9,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_tools import missionfile
-from sitl.flight import FlightRecord, MissionPlan, arm_when_ready, run_flight
+from sitl.flight import FlightRecord, MissionPlan, run_flight
 from sitl.processes import SitlConfig
 
 M = mavlink
@@ -23,7 +23,7 @@ def _reached(gcs, seq):
 def pause_resume_skip(gcs, plan, rec: FlightRecord):
     gcs.wait_heartbeat()
     assert gcs.upload_mission(plan.items) == M.MAV_MISSION_ACCEPTED
-    arm_when_ready(gcs, 60)
+    gcs.arm(60)
     assert gcs.command_ok(M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
     gcs.wait(_reached(gcs, 3), 120, "item 3")
     assert gcs.command_ok(M.MAV_CMD_DO_SET_MODE, 1, 4, 3) == M.MAV_RESULT_ACCEPTED     # pause: AUTO.LOITER

@@ -32,6 +32,16 @@ K_P F_f + K_I) ~ K_P/(s + K_P): bandwidth ~ K_P. A held acceleration
 command ends with u_FL = 0, hence e = 0, whatever C_thr's error (the
 integrator, not the model, holds the thrust).
 
+Default K_I = 0 (our choice; the seed keeps K_I and F_f "well below" K_P
+without numbers): the plant is already the pure integrator, so P alone has
+zero steady-state error on a held step. A small leaky K_I adds a slow
+pole-zero pair (K_P 3, K_I 0.3, F_f 0.1: pole -0.21, zero -0.20) whose tail,
+~3 % of the step decaying over ~5 s, was measured as 0.1-0.2 m/s^2 of
+"steady-state" error at the end of 2.5 s holds of a 3 m/s^2 step
+(sitl/experiments/accel_steps.py); with K_I = 0 it is 0.01-0.03 m/s^2. The
+term remains for a user who wants the extra low-frequency gain against a
+drag-model error (the error of a ramp disturbance, 1/(K_P + K_I/F_f)).
+
 Attitude/throttle compensation (Eq. 5-6 and the "throttle", "roll
 compensation for longitudinal" items of the seed), with measured roll and
 pitch and T = |(X, Y, Z)|:
@@ -58,10 +68,11 @@ from fcc.params import Param
 PARAMS = (
     Param("FL_H_KP", 3.0, 0.0, 20.0,
           "FL horizontal PI K_P (1/s), Eq. 20; closed-loop bandwidth ~ K_P (Eq. 22)"),
-    Param("FL_H_KI", 0.3, 0.0, 20.0, "FL horizontal PI K_I (1/s^2), Eq. 20; << K_P"),
+    Param("FL_H_KI", 0.0, 0.0, 20.0,
+          "FL horizontal PI K_I (1/s^2), Eq. 20; 0 by default, see the module docstring"),
     Param("FL_H_FF", 0.1, 0.0, 10.0, "FL horizontal forgetting factor F_f (1/s), Eq. 20"),
     Param("FL_V_KP", 4.0, 0.0, 20.0, "FL vertical PI K_P (1/s), Eq. 20"),
-    Param("FL_V_KI", 0.4, 0.0, 20.0, "FL vertical PI K_I (1/s^2), Eq. 20"),
+    Param("FL_V_KI", 0.0, 0.0, 20.0, "FL vertical PI K_I (1/s^2), Eq. 20; 0 by default"),
     Param("FL_V_FF", 0.1, 0.0, 10.0, "FL vertical forgetting factor F_f (1/s), Eq. 20"),
     Param("FL_TILT_MAX", 35.0, 5.0, 80.0,
           "Max tilt of the commanded thrust vector (deg); shared by FL and FF-PID"),

@@ -10,6 +10,8 @@ ground truth never enters here.
 """
 from __future__ import annotations
 
+from collections import deque
+
 from fcc.estimation import accel_observer, attitude, position
 from fcc.estimation.accel_observer import AccelObserver
 from fcc.estimation.attitude import AttitudeEstimator
@@ -21,8 +23,11 @@ from fcc.topics import (AccelEstimate, ActuatorControls, SensorBaro, SensorGps, 
 
 PARAMS = (
     Param("EKF_MAN_TAU", 3.0, 0.1, 60.0,
-          "High-pass time constant of the manoeuvre acceleration fed to the attitude filter (s)"),
+          "Crossover (s) of the attitude filter's manoeuvre acceleration: the position "
+          "filter's acceleration above it, GPS-velocity differences below it"),
 )
+GPS_ACCEL_MAX_GAP_S = 0.5     # GPS velocities further apart than this give no acceleration
+ACCEL_HIST_LEN = 256          # ticks of a_pos integral kept: > (GPS delay + gap) at 250 Hz
 PARAM_GROUPS = (PARAMS, attitude.PARAMS, position.PARAMS, accel_observer.PARAMS)
 DEFAULT_DT = 0.004
 
@@ -37,12 +42,18 @@ class EstimatorModule:
         self._last_imu = None
         self._seen = {SensorMag: None, SensorBaro: None, SensorGps: None}
         self._accel_lp = [0.0, 0.0, 0.0]
+        self._accel_corr = [0.0, 0.0, 0.0]
+        self._accel_int = [0.0, 0.0, 0.0]
+        self._accel_hist = deque(maxlen=ACCEL_HIST_LEN)
+        self._gps_accel_until = 0
+        self._last_gps = None
         self.configure(params)
 
     def configure(self, p) -> None:
         for part in (self.att, self.pos, self.obs):
             part.configure(p)
         self.man_tau = p["EKF_MAN_TAU"]
+        self._gps_delay_us = int(p["EKF_GPS_DELAY"] * 1e6)
 
     def _new(self, topic):
         """The topic's latest sample if it arrived since the last tick."""
@@ -65,7 +76,8 @@ class EstimatorModule:
         mag = self._new(SensorMag)
         if mag is not None:
             att.update_mag(mag.x, mag.y, mag.z)
-        att.update_imu(imu.gx, imu.gy, imu.gz, imu.ax, imu.ay, imu.az, dt, self._manoeuvre_accel(dt))
+        att.update_imu(imu.gx, imu.gy, imu.gz, imu.ax, imu.ay, imu.az, dt,
+                       self._manoeuvre_accel(dt, imu.t_us))
         if not att.initialised:
             return
         an, ae, ad = att.body_to_ned(imu.ax, imu.ay, imu.az)
@@ -75,26 +87,65 @@ class EstimatorModule:
             pos.update_baro(baro.t_us, baro.alt_m)
         gps = self._new(SensorGps)
         if gps is not None:
+            self._difference_gps(gps)
             pos.update_gps(gps.t_us, gps.lat_deg, gps.lon_deg, gps.alt_m, gps.vn, gps.ve, gps.vd, gps.fix_type)
         self._observe(imu, dt)
         self._publish(now_us)
 
-    def _manoeuvre_accel(self, dt: float):
-        """The position filter's NED acceleration, high-passed (time constant
-        EKF_MAN_TAU), as the attitude filter's manoeuvre compensation.
+    def _manoeuvre_accel(self, dt: float, t_us: int):
+        """The attitude filter's manoeuvre compensation: the position filter's
+        NED acceleration a_pos plus a slow correction c, ``a_pos + c``.
 
-        Fed unfiltered it closes a loop with a neutral mode: at rest a tilt
-        error d and an accelerometer bias g*d look the same to the position
-        filter, whose bias state then hands the tilted 'gravity' back to the
-        attitude filter -- and the tilt random-walks (0.8 deg in 40 s seen).
-        High-passed, gravity alone levels the estimate in steady flight while
-        manoeuvres of a few seconds are still compensated."""
-        pos, lp = self.pos, self._accel_lp
-        k = dt / (self.man_tau + dt)
-        lp[0] += k * (pos.ax - lp[0])
-        lp[1] += k * (pos.ay - lp[1])
-        lp[2] += k * (pos.az - lp[2])
-        return pos.ax - lp[0], pos.ay - lp[1], pos.az - lp[2]
+        With GPS, c low-passes (time constant EKF_MAN_TAU) the difference
+        between the acceleration of two consecutive GPS velocities and the
+        mean of a_pos over the same (delayed) interval: the low-frequency
+        part of the result is the GPS acceleration, which does not depend on
+        the attitude. Without fresh GPS, c relaxes to -LP(a_pos): a
+        high-passed a_pos.
+
+        a_pos alone closes a loop with a neutral mode: at rest a tilt error d
+        and an accelerometer bias g*d look the same to the position filter,
+        whose bias state then hands the tilted 'gravity' back to the attitude
+        filter -- and the tilt random-walks (0.8 deg in 40 s seen). High-passed
+        (what this was before the GPS term), a *sustained* acceleration was
+        slowly read as tilt: held 3 s at 3 m/s^2 it left the FL loop's
+        estimate 0.3-0.8 m/s^2 off. Comparing over the same interval matters:
+        against the undelayed a_pos, the GPS's 0.15 s lag put a pulse of
+        0.17 m/s^2 into c at every acceleration step (1 deg of tilt)."""
+        pos, c, ia = self.pos, self._accel_corr, self._accel_int
+        ia[0] += pos.ax * dt
+        ia[1] += pos.ay * dt
+        ia[2] += pos.az * dt
+        self._accel_hist.append((t_us, ia[0], ia[1], ia[2]))
+        if t_us > self._gps_accel_until:
+            k = dt / (self.man_tau + dt)
+            c[0] += k * (-pos.ax - c[0])
+            c[1] += k * (-pos.ay - c[1])
+            c[2] += k * (-pos.az - c[2])
+        return pos.ax + c[0], pos.ay + c[1], pos.az + c[2]
+
+    def _difference_gps(self, gps) -> None:
+        """A GPS fix: update c from this and the previous 3D fix (see _manoeuvre_accel)."""
+        last, self._last_gps = self._last_gps, (gps if gps.fix_type >= 3 else None)
+        if last is None or self._last_gps is None:
+            return
+        gap_s = (gps.t_us - last.t_us) * 1e-6
+        i1 = self._accel_integral(gps.t_us - self._gps_delay_us)
+        i0 = self._accel_integral(last.t_us - self._gps_delay_us)
+        if not 0.0 < gap_s <= GPS_ACCEL_MAX_GAP_S or i0 is None or i1 is None:
+            return
+        k = gap_s / (self.man_tau + gap_s)
+        c = self._accel_corr
+        for j, dv in enumerate((gps.vn - last.vn, gps.ve - last.ve, gps.vd - last.vd)):
+            c[j] += k * ((dv - (i1[j] - i0[j])) / gap_s - c[j])
+        self._gps_accel_until = gps.t_us + int(GPS_ACCEL_MAX_GAP_S * 1e6)
+
+    def _accel_integral(self, t_us: int):
+        """The running integral of a_pos at the latest tick <= t_us (None if too old)."""
+        for t, x, y, z in reversed(self._accel_hist):
+            if t <= t_us:
+                return x, y, z
+        return None
 
     def _observe(self, imu, dt: float) -> None:
         """The observer's measurement is the IMU acceleration in NED *with the
