@@ -114,18 +114,20 @@ def jump_mission(alt: float = 10.0, repeat: int = 2) -> list:
     return _numbered([takeoff(alt), change_speed(), *triangle, jump(first, repeat), land(*corners[-1])])
 
 
-def pick_and_place(alt: float = 10.0, low: float = 1.0, pick=(15.0, 0.0), distance: float = 20.0,
-                   settle_s: float = 2.0, grip_s: float = 1.0) -> list:
-    """Fly to the pick point, descend to ``low``, settle, grab, climb, fly
-    ``distance`` m east, descend, settle, release, climb, RTL."""
+def pick_and_place(alt: float = 10.0, pick_low: float = 0.25, place_low: float = 0.375, pick=(15.0, 0.0),
+                   distance: float = 20.0, settle_s: float = 3.0, grip_s: float = 1.0) -> list:
+    """Seed 004 section 4.3: fly to the pick point, magnet on (DO_GRIPPER
+    grab), descend to ``pick_low`` and settle (the object attaches as the
+    magnet comes within reach), climb, fly ``distance`` m east, descend to
+    ``place_low``, settle, release, climb, RTL. pick_low 0.25 m puts the X8's
+    magnet (0.20 m below its CG, sim_bridge/vehicles/x8.toml) on the top of
+    a 0.05 m object; place_low leaves the object a short fall."""
     place = (pick[0], pick[1] + distance)
-
-    def visit(point, action):
-        return [waypoint(*point, alt), loiter(*point, low, settle_s), gripper(action), delay(grip_s),
-                waypoint(*point, alt)]
-
-    return _numbered([takeoff(alt), change_speed(), *visit(pick, C.GRIPPER_ACTION_GRAB),
-                      *visit(place, C.GRIPPER_ACTION_RELEASE), rtl()])
+    grab = [waypoint(*pick, alt), gripper(C.GRIPPER_ACTION_GRAB), loiter(*pick, pick_low, settle_s),
+            waypoint(*pick, alt)]
+    release = [waypoint(*place, alt), loiter(*place, place_low, settle_s), gripper(C.GRIPPER_ACTION_RELEASE),
+               delay(grip_s), waypoint(*place, alt)]
+    return _numbered([takeoff(alt), change_speed(), *grab, *release, rtl()])
 
 
 MISSIONS = {"square": square, "survey": survey, "jump": jump_mission, "pick_and_place": pick_and_place}

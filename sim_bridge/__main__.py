@@ -3,7 +3,9 @@
 Listens on TCP 4560 + instance for one autopilot (ours or PX4), runs in
 lockstep with it and exits when it disconnects. Faults: ``--faults-json``
 schedules a list of them from the start; UDP 4660 + instance takes more at
-run time (see sim_bridge/server.py and sim_bridge/faults.py).
+run time (see sim_bridge/server.py and sim_bridge/faults.py). ``--world``
+adds a moving landing platform (its camera detections go to UDP 4760 +
+instance as LANDING_TARGET) and objects for a gripper (sim_bridge/world.py).
 """
 from __future__ import annotations
 
@@ -56,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help='overrides of the vehicle\'s [battery] as JSON, e.g. {"initial_soc": 0.3}')
     ap.add_argument("--faults-json", type=_json_list, default=[],
                     help='faults as a JSON list, e.g. [{"kind": "sensor_stop", "target": "gps", "at_s": 30}]')
+    ap.add_argument("--world", type=_json_dict, default={},
+                    help='world objects as JSON, e.g. {"platform": {"path": "curve", "speed": 2}, '
+                         '"objects": [{"name": "box", "position_ned": [5, 0], "mass_kg": 0.3}]}')
     ap.add_argument("--truth-log", help="write ground truth to this .npz when the run ends")
     ap.add_argument("--max-sim-s", type=float, default=float("inf"), help="stop after this much sim time")
     return ap
@@ -65,7 +70,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate,
-                         battery=args.battery, faults=args.faults_json)
+                         battery=args.battery, faults=args.faults_json, world=args.world)
     except (ValueError, OSError) as exc:
         print(f"sim_bridge: {exc}", file=sys.stderr)
         return 2

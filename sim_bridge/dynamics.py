@@ -36,14 +36,29 @@ Integration: one classical RK4 step per call (dt = 1/250 s in the simulation),
 quaternion renormalised after it. Accuracy against dt/8 is measured in
 tests/test_sim_dynamics.py and docs/sim_bridge.md.
 
-Ground contact: while resting (z = 0) and the free vertical acceleration
-points down, the vehicle stays at z = 0 with v_down = 0; roll and pitch decay
-to level with ``level_tau`` (the landing gear), body rates are zero (yaw angle
-kept), and horizontal motion sees Coulomb friction ``mu * N`` plus viscous
-friction, stepped semi-implicitly so that a vehicle at rest stays at rest. It
-lifts off as soon as the thrust's upward acceleration exceeds gravity. A
-flight step that ends below the ground is clamped to z = 0 (no tunnelling)
-and recorded in ``touchdowns`` with its vertical speed.
+Contact: the vehicle is a point (its CG) that rests on a *surface*: a
+height z and the horizontal motion under it (:class:`Surface`). The
+ground is z = 0, at rest (``GROUND``). A ``terrain`` (sim_bridge/world.py: a
+moving platform's deck) may add surfaces; ``terrain.under(t, n, e)`` returns
+the highest surface under the CG point and ``terrain.top_z`` bounds them, so
+a flight step above every surface never asks. While resting on a surface
+and the free vertical acceleration points down, the vehicle stays at the
+surface's z with v_down = 0; roll and pitch decay to level with
+``level_tau`` (the landing gear), the body yaws with the surface (gyro r =
+its yaw rate; roll and pitch rates zero), and the velocity *relative to the
+surface* sees Coulomb friction ``mu * N`` plus viscous friction, stepped
+semi-implicitly so that a vehicle at rest on it stays at rest on it, riding
+a moving deck (``accel_ned`` is then the velocity change per step, so the
+accelerometer feels the deck's acceleration; the position step takes the
+surface's acceleration into account, so the CG stays on its point of the
+deck, and the yaw uses the end-of-step rate). It lifts off as soon as the
+thrust's upward acceleration exceeds gravity, and it falls when the surface
+under the CG drops away (it slid or was driven off a deck's edge). A flight
+step that ends at or below the surface under it is clamped to that surface
+(no tunnelling) and recorded in ``touchdowns`` with its vertical speed.
+Our simplifications: no side collisions -- a deck that drives under a
+vehicle lower than its top lifts it onto the deck -- and surfaces have no
+vertical velocity.
 """
 from __future__ import annotations
 
@@ -54,6 +69,10 @@ from sim_bridge.vehicle import VehicleDef
 
 G = 9.80665
 Touchdown = namedtuple("Touchdown", "time_s v_down")
+# A contact surface under the CG point: the NED z the resting CG takes, the horizontal velocity
+# (m/s) and acceleration (m/s^2) of the surface at that point, its yaw rate (rad/s, about NED down).
+Surface = namedtuple("Surface", "z vn ve an ae yaw_rate")
+GROUND = Surface(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 LEVEL_SNAP_RAD = 1e-7   # roll/pitch below this are set to exactly 0 while resting
 
 
@@ -83,15 +102,28 @@ def quat_from_euler(roll: float, pitch: float, yaw: float):
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
+def yawed(q, angle: float):
+    """q turned by ``angle`` (rad) about NED down: q_z(angle) * q."""
+    qw, qx, qy, qz = q
+    c, s = math.cos(0.5 * angle), math.sin(0.5 * angle)
+    return (c * qw - s * qz, c * qx - s * qy, c * qy + s * qx, c * qz + s * qw)
+
+
 def _axpy(s, k, h):
     return [a + h * b for a, b in zip(s, k)]
 
 
 class Multirotor:
-    """Rigid-body multirotor of a :class:`VehicleDef`; call :meth:`step` once per physics tick."""
+    """Rigid-body multirotor of a :class:`VehicleDef`; call :meth:`step` once per physics tick.
 
-    def __init__(self, vdef: VehicleDef):
+    ``terrain``: None (the ground only) or an object with ``top_z`` and
+    ``under(t, n, e) -> Surface`` (see the module docstring).
+    """
+
+    def __init__(self, vdef: VehicleDef, terrain=None):
         self.vehicle = vdef
+        self.terrain = terrain
+        self._top_z = 0.0 if terrain is None else min(0.0, terrain.top_z)
         ixx, iyy, izz = vdef.inertia
         c = vdef.rot_damping
         # Euler's equation per axis: domega_x = tau_x/Ixx - c/Ixx*p - (Izz-Iyy)/Ixx*q*r, etc.
@@ -129,14 +161,16 @@ class Multirotor:
 
     def reset(self, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
               omega=(0.0, 0.0, 0.0), rotor_speed: float = 0.0) -> None:
-        """Set the state (only this way: it refreshes the cached thrust); z >= 0 means on the ground at z = 0."""
+        """Set the state (only this way: it refreshes the cached thrust); z at or below the surface
+        under the CG (z >= 0 for the ground) means resting on it."""
         n = math.sqrt(sum(c * c for c in q))
         self.q = tuple(c / n for c in q)
         self.p, self.v = tuple(map(float, position)), tuple(map(float, velocity))
         self.omega = tuple(map(float, omega))
-        self.on_ground = self.p[2] >= 0.0
+        surface_z = self._surface(self.p[0], self.p[1]).z
+        self.on_ground = self.p[2] >= surface_z
         if self.on_ground:
-            self.p, self.v = (self.p[0], self.p[1], 0.0), (self.v[0], self.v[1], 0.0)
+            self.p, self.v = (self.p[0], self.p[1], surface_z), (self.v[0], self.v[1], 0.0)
         self.w = [float(rotor_speed)] * self.vehicle.n_motors
         self._wrench0 = self._wrench(self.w)
         self.accel_ned = (0.0, 0.0, 0.0) if self.on_ground else self._lin_accel(
@@ -149,10 +183,11 @@ class Multirotor:
         w_mid, w_end = self._spin_motors(dt, motor_cmds)
         wr_mid, wr_end = self._wrench(w_mid), self._wrench(w_end)
         self.t += dt
-        if self.on_ground and self._lin_accel(*self.v, *self.q, wr_end[0], wind_ned)[2] >= 0.0:
-            self._rest(dt, wr_end[0], wind_ned)
-        else:
+        surface = self._support(dt, wr_end[0], wind_ned) if self.on_ground else None
+        if surface is None:
             self._fly(dt, self._wrench0, wr_mid, wr_end, wind_ned)
+        else:
+            self._rest(dt, wr_end[0], wind_ned, surface)
         self._wrench0 = wr_end
 
     def specific_force_body(self):
@@ -165,6 +200,21 @@ class Multirotor:
         return quat_to_euler(self.q)
 
     # -- model -----------------------------------------------------------------------
+
+    def _surface(self, n: float, e: float) -> Surface:
+        """The surface under the point (n, e) now."""
+        return GROUND if self.terrain is None else self.terrain.under(self.t, n, e)
+
+    def _support(self, dt, thrust, wind) -> Surface | None:
+        """The surface a resting vehicle stays on this step; None if it lifts off or the surface dropped away.
+
+        Asked at the point the CG is heading for (p + v dt): the new velocity is then the surface's where
+        the CG ends up, not where it was (on a turning deck these differ by yaw rate x v dt)."""
+        pn, pe, pd = self.p
+        surface = self._surface(pn + self.v[0] * dt, pe + self.v[1] * dt)
+        if surface.z > pd or self._lin_accel(*self.v, *self.q, thrust, wind)[2] < 0.0:
+            return None
+        return surface
 
     def _spin_motors(self, dt, cmds):
         """Exact first-order lag over dt; returns rotor speeds at dt/2 and dt, updates self.w."""
@@ -250,31 +300,41 @@ class Multirotor:
         self.q = (qw * n, qx * n, qy * n, qz * n)
         self.omega = (p, q, r)
         self.accel_ned = self._lin_accel(vn, ve, vd, *self.q, wr_end[0], wind)
-        was_resting, self.on_ground = self.on_ground, pd >= 0.0
+        was_resting = self.on_ground
+        if pd >= self._top_z:    # at or below the highest surface: look at the one under the CG
+            surface = self._surface(pn, pe)
+            self.on_ground = pd >= surface.z
+        else:
+            self.on_ground = False
         if self.on_ground:   # contact: clamp; a lift-off attempt that sank back is no touchdown
             if not was_resting:
                 self.touchdowns.append(Touchdown(self.t, vd))
-            pd = vd = 0.0
+            pd, vd = surface.z, 0.0
             self.omega = (0.0, 0.0, 0.0)
             self.accel_ned = (self.accel_ned[0], self.accel_ned[1], 0.0)
         self.p = (pn, pe, pd)
         self.v = (vn, ve, vd)
 
-    def _rest(self, dt, thrust, wind):
-        """Resting on the ground: friction-limited horizontal motion, gear levels roll/pitch."""
+    def _rest(self, dt, thrust, wind, surface):
+        """Resting on a surface: friction-limited motion relative to it, yaw with it, gear levels roll/pitch."""
+        z, sn, se, san, sae, yaw_rate = surface
         vn0, ve0, _ = self.v
         an, ae, normal = self._lin_accel(vn0, ve0, 0.0, *self.q, thrust, wind)
         veh = self.vehicle
-        vn, ve = vn0 + an * dt, ve0 + ae * dt
-        speed = math.hypot(vn, ve)
+        rn, re = vn0 + an * dt - sn, ve0 + ae * dt - se     # slip velocity without friction
+        speed = math.hypot(rn, re)
         stop = veh.friction_mu * normal * dt
         k = 0.0 if speed <= stop else (1.0 - stop / speed) / (1.0 + veh.friction_viscous * dt)
-        vn *= k
-        ve *= k
+        vn, ve = sn + rn * k, se + re * k
         self.v = (vn, ve, 0.0)
-        self.p = (self.p[0] + vn * dt, self.p[1] + ve * dt, 0.0)
+        # semi-implicit (p += v_new dt) less the surface's a dt^2 / 2: riding, the CG then follows the
+        # surface point to O(dt^3) a step instead of drifting inwards on a turning deck
+        h2 = 0.5 * dt * dt
+        self.p = (self.p[0] + vn * dt - h2 * san, self.p[1] + ve * dt - h2 * sae, z)
         self.accel_ned = ((vn - vn0) / dt, (ve - ve0) / dt, 0.0)
-        self.omega = (0.0, 0.0, 0.0)
+        self.omega = (0.0, 0.0, yaw_rate)   # exact while level; roll/pitch levelling is the gear's
+        if yaw_rate:
+            self.q = yawed(self.q, yaw_rate * dt)
         if self.q[1] or self.q[2]:
             self.q = self._levelled(dt)
 

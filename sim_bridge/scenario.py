@@ -12,6 +12,9 @@ Format (every key optional except as noted; unknown keys are errors)::
     [battery]    fields of the vehicle's [battery] to override (initial_soc, capacity_ah, ...)
     [params]     FCC parameters, NAME = number; the launcher passes each as --param NAME=VALUE
     [[faults]]   fault tables as in sim_bridge/faults.py (kind, at_s, duration_s, ...)
+    [world]      world objects as in sim_bridge/world.py: [world.platform] (a moving landing
+                 deck), [world.camera] (its marker detections), [[world.objects]] (things
+                 for the vehicle's gripper); ``python -m sim_bridge --world`` gets it as JSON
     [expect]     pass criteria for whoever runs the scenario; free-form, but these keys have
                  a meaning and are type-checked:
                    outcome = "mission_complete" | "rtl" | "land_in_place" | "critical_failure"
@@ -25,12 +28,13 @@ Format (every key optional except as noted; unknown keys are errors)::
                    max_sim_s = 180             all of it within this much sim time
 
 ``load_scenario(path)`` checks everything it can without flying: the
-vehicle loads, env/sensors/battery are accepted by their models, each fault
-parses (motor numbers against the vehicle), the mission file exists, param
+vehicle loads, env/sensors/battery/world are accepted by their models (objects
+need a vehicle with a [gripper]), each fault parses (motor numbers against
+the vehicle), the mission file exists, param
 names are MAVLink parameter ids. A ValueError names the file and the key.
 
 Who applies what: :meth:`Scenario.sim_args` sets up ``python -m
-sim_bridge`` (vehicle, seed, env, sensors, battery, faults); the launcher
+sim_bridge`` (vehicle, seed, env, sensors, battery, faults, world); the launcher
 adds instance, speed and logs, passes :meth:`Scenario.param_args` to the
 FCC, uploads and flies the mission, cuts its ground-station link while
 ``FaultSchedule(scenario.faults).active_gcs_link_drop(t)``, and judges
@@ -41,7 +45,7 @@ from __future__ import annotations
 import json
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from sim_bridge.environment import Environment
@@ -49,6 +53,7 @@ from sim_bridge.faults import Fault, parse_fault
 from sim_bridge.sensors import Sensors
 from sim_bridge.table import Table, is_number
 from sim_bridge.vehicle import load_vehicle, override_battery
+from sim_bridge.world import parse_world
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS_DIR = REPO_ROOT / "missions" / "scenarios"
@@ -79,6 +84,7 @@ class Scenario:
     faults: tuple[Fault, ...]
     params: dict
     expect: dict
+    world: dict = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -88,7 +94,8 @@ class Scenario:
         """Arguments of ``python -m sim_bridge`` for this scenario."""
         return ["--vehicle", self.vehicle, "--seed", str(self.seed), "--env", json.dumps(self.env),
                 "--sensors", json.dumps(self.sensors), "--battery", json.dumps(self.battery),
-                "--faults-json", json.dumps([f.as_dict() for f in self.faults])]
+                "--faults-json", json.dumps([f.as_dict() for f in self.faults]),
+                *(["--world", json.dumps(self.world)] if self.world else [])]
 
     def param_args(self) -> list[str]:
         """``--param NAME=VALUE`` pairs for the FCC."""
@@ -131,13 +138,16 @@ def parse_scenario(data: dict, path: Path) -> Scenario:
     _check_model(path, "[sensors]", lambda: Sensors(sensors, seed))
     battery = top.table("battery", optional=True).data
     override_battery(vdef.battery, battery, path)
+    world = top.get("world", {})
+    parse_world(world, path, "world.", vdef)
     scenario = Scenario(
         path=path, description=top.string("description", default=""), vehicle=vehicle, seed=seed,
         env=env, sensors=sensors, battery=battery,
         mission=_mission(top, path),
         faults=_faults(top, path, vdef.n_motors),
         params=_params(top.table("params", optional=True)),
-        expect=_expect(top.table("expect", optional=True)))
+        expect=_expect(top.table("expect", optional=True)),
+        world=world)
     top.done()
     return scenario
 

@@ -8,6 +8,7 @@ HIL_GPS's worth (:meth:`Sensors.hil_gps`, when due). cfg keys (all optional)::
     noise_scale  1.0       multiplies every noise, bias and drift sigma
     gps_rate_hz  10        mag_rate_hz 100        baro_rate_hz 50
     gps_delay_s  0.1       GPS reports the truth of t - delay (ring buffer of truth)
+    gps_noise_m  0.05      GPS horizontal white position noise (m; vertical stays 0.15 m)
 
 A sensor with rate f is due at the first IMU sample in each 1/f interval
 (t = 0 included), so rates that do not divide the IMU rate keep their mean.
@@ -26,7 +27,7 @@ Models (sigmas are before noise_scale; dt = 1/imu_rate_hz)::
            abs_pressure = ISA p(h), pressure_alt = h, temperature = ISA T(h_true)
     GPS:   pos = truth(t - delay) + e + n, e Gauss-Markov started at 0 (gps_wander_m
            horizontal = 0.10 m, 1.5x that vertical, tau gps_wander_tau_s = 1800 s),
-           n white (0.05 m horizontal, 0.15 m vertical);
+           n white (gps_noise_m = 0.05 m horizontal, 0.15 m vertical);
            vel = truth(t - delay) + N(0, 0.05^2) m/s
 
 The slow GPS error e starts at zero (a receiver's error relative to the fix
@@ -82,7 +83,8 @@ FLAGS_BARO = 0x200 | 0x800 | 0x1000   # abs_pressure | pressure_alt | temperatur
 
 _CFG_DEFAULTS = {"noise": True, "noise_scale": 1.0, "gps_rate_hz": 10.0, "gps_delay_s": 0.1,
                  "mag_rate_hz": 100.0, "baro_rate_hz": 50.0,
-                 "gps_wander_m": 0.10, "gps_wander_tau_s": 1800.0}   # RTK-grade slow error, chosen
+                 "gps_wander_m": 0.10, "gps_wander_tau_s": 1800.0,   # RTK-grade slow error, chosen
+                 "gps_noise_m": GPS_H_NOISE}
 
 
 @dataclass(slots=True)
@@ -220,8 +222,8 @@ def _cfg(cfg: dict | None) -> dict:
     for key in ("gps_rate_hz", "mag_rate_hz", "baro_rate_hz", "gps_wander_tau_s"):
         if not float(cfg[key]) > 0:
             raise ValueError(f"sensors: {key} must be > 0, got {cfg[key]!r}")
-    if min(float(cfg["noise_scale"]), float(cfg["gps_delay_s"]), float(cfg["gps_wander_m"])) < 0:
-        raise ValueError("sensors: noise_scale, gps_delay_s and gps_wander_m must be >= 0")
+    if min(float(cfg[k]) for k in ("noise_scale", "gps_delay_s", "gps_wander_m", "gps_noise_m")) < 0:
+        raise ValueError("sensors: noise_scale, gps_delay_s, gps_wander_m and gps_noise_m must be >= 0")
     return cfg
 
 
@@ -255,12 +257,13 @@ class Sensors:
         wander = float(cfg["gps_wander_m"])
         self._gps_wander = _GaussMarkov([s * wander, s * wander, s * wander * GPS_V_WANDER_RATIO],
                                         float(cfg["gps_wander_tau_s"]), gps_dt, rng["gps"])
-        self._gps_noise = (s * GPS_H_NOISE, s * GPS_H_NOISE, s * GPS_V_NOISE)
+        h_noise = float(cfg["gps_noise_m"])
+        self._gps_noise = (s * h_noise, s * h_noise, s * GPS_V_NOISE)
         self._gps_vel_sigma = s * GPS_VEL_NOISE
         self._gps_delay_us = round(float(cfg["gps_delay_s"]) * 1e6)
         self._history: deque = deque()
         # eph/epv: 1-sigma per-axis position accuracy in cm (PX4 reads them as m * 100), >= 1
-        self.eph = max(1, round(100 * s * math.hypot(GPS_H_NOISE, wander)))
+        self.eph = max(1, round(100 * s * math.hypot(h_noise, wander)))
         self.epv = max(1, round(100 * s * math.hypot(GPS_V_NOISE, wander * GPS_V_WANDER_RATIO)))
         self._satellites = 11 if self.noisy else 12
         self.mag_field_ned = MAG_FIELD_NED

@@ -27,6 +27,17 @@ non-blocking, every CONTROL_POLL_S of sim time (so at most that often in
 wall time at speed 1); a fault takes effect from the instant polled on.
 gcs_link faults are refused there: the launcher owns that link.
 
+Vision (only with a world that has a platform, sim_bridge/world.py): each
+camera detection goes out as LANDING_TARGET (msg 149) in a UDP datagram to
+127.0.0.1:4760 + instance (VISION_BASE_PORT), fire-and-forget (nobody need
+listen), before that step's HIL_SENSOR. It comes from the vision computer
+(sysid 1, compid 191 MAV_COMP_ID_ONBOARD_COMPUTER, its own sequence):
+time_usec = sim time, target_num 0, frame MAV_FRAME_LOCAL_OFFSET_NED (NED axes, origin
+at the vehicle) with x, y, z
+the marker's position *relative to the vehicle* (p_marker - p_vehicle, NED,
+m), distance = |(x, y, z)|, angle_x/y and size_x/y 0 (not modelled), q
+identity, type LANDING_TARGET_TYPE_VISION_FIDUCIAL, position_valid 1.
+
 Pacing: ``speed`` > 0 holds sim time = speed x wall time by sleeping;
 ``speed`` = 0 runs free. When the autopilot disconnects the server returns
 cleanly (after writing the truth log, if asked for one).
@@ -50,6 +61,9 @@ from sim_bridge.truth_log import TruthLog  # noqa: E402
 
 BASE_PORT = 4560
 CONTROL_BASE_PORT = 4660
+VISION_BASE_PORT = 4760
+VISION_HOST = "127.0.0.1"
+VISION_COMPID = 191          # MAV_COMP_ID_ONBOARD_COMPUTER: the vision computer
 CONTROL_POLL_S = 0.05        # sim seconds between polls of the fault-control socket
 HIL_STATE_QUATERNION = 115
 UINT16_MAX, INT16_MAX, INT32_MAX = 65535, 32767, 2**31 - 1
@@ -85,6 +99,11 @@ class SimServer:
         self.control = None
         self._poll_every = max(1, round(sim.rate_hz * CONTROL_POLL_S))
         self._next_poll = math.inf
+        self.vision_addr = (VISION_HOST, VISION_BASE_PORT + instance)
+        self.vision = None
+        if sim.world is not None and sim.world.camera is not None:
+            self.vision = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.vision_mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=VISION_COMPID)
 
     def listen(self) -> socket.socket:
         """Bind the HIL TCP port and the fault-control UDP port (a busy UDP port only warns)."""
@@ -115,6 +134,8 @@ class SimServer:
             conn.close()
             if self.control:
                 self.control.close()
+            if self.vision:
+                self.vision.close()
             if self.log:
                 self.log.write()
 
@@ -209,6 +230,8 @@ class SimServer:
         if self.truth_interval_us and sim.time_usec >= self._next_truth_us:
             self._next_truth_us += self.truth_interval_us
             out.append(self._truth_msg().pack(mav))
+        if self.vision is not None:
+            self._send_landing_target()
         battery = sim.battery_sample()
         if battery is not None:
             out.append(battery_status_msg(mav, battery).pack(mav))
@@ -217,6 +240,19 @@ class SimServer:
             self._next_seq(), 1, 51, s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
             s.xmag, s.ymag, s.zmag, s.abs_pressure, 0.0, s.pressure_alt, s.temperature, s.fields_updated, 0))
         return b"".join(out)
+
+    def _send_landing_target(self) -> None:
+        target = self.sim.landing_target()
+        if target is None:
+            return
+        mav = self.vision_mav
+        msg = mav.landing_target_encode(
+            target.time_usec, 0, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0.0, 0.0, target.distance, 0.0, 0.0,
+            target.x, target.y, target.z, [1.0, 0.0, 0.0, 0.0], mavlink.LANDING_TARGET_TYPE_VISION_FIDUCIAL, 1)
+        try:
+            self.vision.sendto(msg.pack(mav), self.vision_addr)
+        except OSError:      # nobody listening (ICMP refused) or no route: the datagram is lost, as on a radio
+            pass
 
     def _next_seq(self) -> int:
         self._seq = (self._seq + 1) & 0xFF

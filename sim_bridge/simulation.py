@@ -2,11 +2,12 @@
 
 The network server drives it as::
 
-    sim = Simulation("quad_x", env={...}, sensors={...}, seed=0, battery={...}, faults=[...])
+    sim = Simulation("quad_x", env={...}, sensors={...}, seed=0, battery={...}, faults=[...], world={...})
     send(sim.sensor_sample()); g = sim.gps_sample(); g and send(g)       # t = 0
     on each HIL_ACTUATOR_CONTROLS:
         sim.step(controls)
         send(sim.sensor_sample()); g = sim.gps_sample(); g and send(g)
+        v = sim.landing_target(); v and send_to_vision_port(v)
         b = sim.battery_sample(); b and send(b)
         send(sim.truth()) at its own rate
 
@@ -30,6 +31,14 @@ time with the next event time only; at an event the active faults' combined
 effects are set on the sensors, rotors, wind and battery, and the event is
 appended to ``fault_events`` as (time s, text). With no fault active,
 ``sensor_sample`` and ``gps_sample`` cost one attribute test more.
+
+World (sim_bridge/world.py): ``world`` is a world dict (platform, camera,
+objects) or None. A platform is the dynamics' terrain (its deck is a contact
+surface); after each physics step the world records deck touchdowns and
+steps the gripper, which reads its channel of ``controls``.
+``landing_target`` is called once per step, after ``gps_sample``, and
+returns the camera's detection when a frame is due and sees the marker.
+With no world, ``step`` costs one attribute test more.
 """
 from __future__ import annotations
 
@@ -42,6 +51,7 @@ from sim_bridge.environment import Environment
 from sim_bridge.faults import Fault, FaultSchedule, SensorFaults
 from sim_bridge.sensors import DEFAULT_HOME, GpsSample, SensorSample, Sensors, ned_to_geodetic
 from sim_bridge.vehicle import VehicleDef, load_vehicle, override_battery
+from sim_bridge.world import LandingTarget, World, parse_world
 
 __all__ = ["Simulation", "SensorSample", "GpsSample", "TruthSample", "BatterySample"]
 
@@ -72,11 +82,12 @@ class Simulation:
 
     def __init__(self, vehicle: str | VehicleDef = "quad_x", env: dict | None = None,
                  sensors: dict | None = None, seed: int = 0, rate_hz: float = 250.0,
-                 home=DEFAULT_HOME, battery: dict | None = None, faults=()):
+                 home=DEFAULT_HOME, battery: dict | None = None, faults=(), world: dict | None = None):
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.vehicle = vehicle if isinstance(vehicle, VehicleDef) else load_vehicle(vehicle)
-        self.body = Multirotor(self.vehicle)
+        self.world = World(parse_world(world, vehicle=self.vehicle), self.vehicle, seed) if world else None
+        self.body = Multirotor(self.vehicle, self.world and self.world.platform)
         self.env = Environment(env, seed)
         self.sensors = Sensors(sensors, seed, home, rate_hz)
         self.rate_hz = float(rate_hz)
@@ -100,13 +111,16 @@ class Simulation:
         self.wind = self.env.wind_ned(0.0, self.body.p)
 
     def step(self, controls) -> None:
-        """Advance one IMU period with actuator controls (>= n_motors floats in 0..1; extra ignored)."""
+        """Advance one IMU period with actuator controls (>= n_motors floats in 0..1; of the rest only
+        a world's gripper channel is read)."""
         body = self.body
         if len(controls) < self.vehicle.n_motors:
             raise ValueError(f"{len(controls)} controls for {self.vehicle.n_motors} motors")
         body.step(self.dt, controls, self.wind)
         self.steps += 1
         self.time_usec = round(self.steps * 1e6 / self.rate_hz)
+        if self.world is not None:
+            self.world.step(body.t, body, controls)
         if self.steps >= self._next_battery_step:
             self._next_battery_step += self._battery_every
             self.battery.update(body.rotor_thrusts(), self._battery_every * self.dt)
@@ -157,6 +171,10 @@ class Simulation:
         """A GPS sample if one is due at the current time, else None."""
         g = self.sensors.hil_gps(self.time_usec, self.body.p, self.body.v)
         return self._sensor_faults.hil_gps(g) if self._faulted_sensors else g
+
+    def landing_target(self) -> LandingTarget | None:
+        """The vision computer's marker detection if a camera frame is due now and sees it, else None."""
+        return None if self.world is None else self.world.landing_target(self.time_usec, self.body)
 
     def battery_sample(self) -> BatterySample | None:
         """A battery sample if one is due at the current time (BATTERY_REPORT_HZ), else None."""

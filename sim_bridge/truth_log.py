@@ -8,6 +8,16 @@ tests compute accuracy figures from it. Battery, at the same instants:
 ``battery_v`` (terminal voltage V), ``battery_a`` (current A), ``battery_soc``
 (0..1). Faults: ``fault_t`` (s) and ``fault_event`` (text: the faults active
 from then on), one entry per fault event.
+
+World (sim_bridge/world.py), only when one is configured, at the same instants:
+with a platform, ``platform_pos`` (N x 3: the marker, i.e. the deck centre's
+north, east and deck-top z, m), ``platform_vel`` (N x 3, m/s, down always
+0) and ``deck_touchdowns`` (rows of time_s, v_down, rel_pos_n, rel_pos_e,
+rel_vel_n, rel_vel_e: vehicle minus marker at contact, m and m/s); with
+objects, ``object_names`` (K), ``object_pos`` (N x K x 3, each base centre
+NED m), ``object_attached`` (N x K, held by the magnet), ``object_final_pos``
+(K x 3, where each is when the run ends) and ``gripper`` (N, the gripper
+channel's command; > 0.5 = magnet on).
 """
 from __future__ import annotations
 
@@ -33,6 +43,7 @@ class TruthLog:
         self.sim = sim
         self.every = max(1, int(round(sim.rate_hz / rate_hz)))
         self.rows = []
+        self.world_rows = []
         self._n = 0
 
     def record(self) -> None:
@@ -44,6 +55,8 @@ class TruthLog:
         bat = self.sim.battery
         self.rows.append((t / 1e6, *body.p, *body.v, *body.q, float(body.on_ground),
                           bat.voltage, bat.current, bat.soc))
+        if self.sim.world is not None:
+            self.world_rows.append(self.sim.world.sample(t / 1e6))
 
     def write(self) -> None:
         data = np.array(self.rows, dtype=float).reshape(-1, 15)
@@ -56,5 +69,24 @@ class TruthLog:
                  euler=quat_to_euler(data[:, 7:11]), on_ground=data[:, 11] > 0.5, touchdowns=touchdowns,
                  battery_v=data[:, 12], battery_a=data[:, 13], battery_soc=data[:, 14],
                  fault_t=np.array([t for t, _ in events], dtype=float),
-                 fault_event=np.array([text for _, text in events], dtype=str))
+                 fault_event=np.array([text for _, text in events], dtype=str), **self._world_arrays())
         os.replace(tmp, self.path)
+
+    def _world_arrays(self) -> dict:
+        """The world's keys (see the module docstring); none without a world."""
+        world, rows, out = self.sim.world, self.world_rows, {}
+        if world is None:
+            return out
+        if world.platform is not None:
+            out["platform_pos"] = np.array([r.platform_pos for r in rows], dtype=float).reshape(-1, 3)
+            out["platform_vel"] = np.array([r.platform_vel for r in rows], dtype=float).reshape(-1, 3)
+            out["deck_touchdowns"] = np.array(world.deck_touchdowns, dtype=float).reshape(-1, 6)
+        if world.gripper is not None:
+            objects = world.gripper.objects
+            k = len(objects)
+            out["object_names"] = np.array([o.cfg.name for o in objects], dtype=str)
+            out["object_pos"] = np.array([r.object_pos for r in rows], dtype=float).reshape(-1, k, 3)
+            out["object_attached"] = np.array([r.object_attached for r in rows], dtype=bool).reshape(-1, k)
+            out["object_final_pos"] = np.array([o.position(self.sim.body.t) for o in objects], dtype=float)
+            out["gripper"] = np.array([r.gripper for r in rows], dtype=float)
+        return out

@@ -45,6 +45,16 @@ for the power model that uses them)::
     r_cell_ohm = 0.010              # internal resistance per cell (pack: cells x r_cell)
     initial_soc = 1.0               # state of charge at t = 0, 0..1
     avionics_w = 5.0                # constant load besides the motors
+
+One more optional table, a magnetic gripper (only a vehicle that has one
+can pick up world objects, see sim_bridge/world.py); all four keys required::
+
+    [gripper]
+    channel = 8                     # HIL_ACTUATOR_CONTROLS index, n_motors..15 (the FCC puts it at
+                                    # n_motors, the first after the motors); > 0.5 = magnet on
+    offset_m = 0.20                 # magnet face below the CG along body z (FRD +z), m
+    reach_horizontal_m = 0.06       # an object's top within this horizontal distance ...
+    reach_vertical_m = 0.05         # ... and this vertical distance of the magnet attaches
 """
 from __future__ import annotations
 
@@ -67,6 +77,16 @@ class Rotor:
 
 
 @dataclass(frozen=True)
+class GripperDef:
+    """The ``[gripper]`` table (see the module docstring for meanings)."""
+
+    channel: int
+    offset_m: float
+    reach_horizontal_m: float
+    reach_vertical_m: float
+
+
+@dataclass(frozen=True)
 class BatteryDef:
     """The ``[battery]`` table (see the module docstring for meanings)."""
 
@@ -77,6 +97,7 @@ class BatteryDef:
     avionics_w: float = 5.0
 
 
+HIL_CONTROLS = 16            # HIL_ACTUATOR_CONTROLS carries 16 channels
 MAX_CELLS = 14               # BATTERY_STATUS carries 14 cell voltages (voltages + voltages_ext)
 PROPULSION_DEFAULTS = {"prop_diameter_m": 0.254, "figure_of_merit": 0.55, "drive_efficiency": 0.80}
 
@@ -103,6 +124,7 @@ class VehicleDef:
     figure_of_merit: float = PROPULSION_DEFAULTS["figure_of_merit"]
     drive_efficiency: float = PROPULSION_DEFAULTS["drive_efficiency"]
     battery: BatteryDef = BatteryDef()
+    gripper: GripperDef | None = None
 
     @property
     def n_motors(self) -> int:
@@ -135,6 +157,18 @@ def _battery(t: Table, base: BatteryDef) -> BatteryDef:
                    avionics_w=t.number("avionics_w", positive=False, default=base.avionics_w))
     t.done()
     return b
+
+
+def _gripper(top: Table, n_motors: int) -> GripperDef | None:
+    if not top.has("gripper"):
+        return None
+    t = top.table("gripper")
+    g = GripperDef(channel=t.integer("channel", minimum=n_motors, maximum=HIL_CONTROLS - 1),
+                   offset_m=t.number("offset_m", signed=True),
+                   reach_horizontal_m=t.number("reach_horizontal_m"),
+                   reach_vertical_m=t.number("reach_vertical_m"))
+    t.done()
+    return g
 
 
 def override_battery(base: BatteryDef, overrides: dict | None, source: str = "battery") -> BatteryDef:
@@ -180,6 +214,7 @@ def parse_vehicle(data: dict, path: Path) -> VehicleDef:
         drive_efficiency=prop.number("drive_efficiency", default=PROPULSION_DEFAULTS["drive_efficiency"],
                                      maximum=1.0),
         battery=_battery(top.table("battery", optional=True), BatteryDef()),
+        gripper=_gripper(top, len(rotors_raw)),
     )
     for t in (top, motor, drag, ground, prop):
         t.done()

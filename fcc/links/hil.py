@@ -12,6 +12,14 @@ HIL_SENSOR is a tick, IMU bits or not: the simulator waits for our answer,
 and a sample without accelerometer and gyro (a failed IMU) must still get
 one -- the estimator sees the IMU topic go stale instead of the loop
 stopping. BATTERY_STATUS from the simulator becomes the battery topic.
+
+HIL_ACTUATOR_CONTROLS: the motor outputs in channels 0..n-1 (n = the
+airframe's motor count, the mixer's output length), and the payload gripper
+on channel n, the first after the motors (the convention sim_bridge's
+vehicle files follow, e.g. x8.toml's ``[gripper] channel = 8``): 1.0 while
+the latest GripperCommand on the bus is grab (action 1, MAV_CMD_DO_GRIPPER
+param2), else 0.0 (released, or no command yet). One gripper: the command's
+instance is not looked at. Further channels stay 0.
 """
 from __future__ import annotations
 
@@ -24,7 +32,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 import mavhil  # noqa: E402
-from fcc.topics import SensorBaro, SensorBattery, SensorGps, SensorImu, SensorMag  # noqa: E402
+from fcc.topics import GripperCommand, SensorBaro, SensorBattery, SensorGps, SensorImu, SensorMag  # noqa: E402
 
 BASE_PORT = 4560
 ACCEL_GYRO = 0x3F
@@ -33,6 +41,7 @@ BARO = 0x200 | 0x800 | 0x1000
 MODE_ARMED = 1 | 128
 FLAG_LOCKSTEP = 1
 UINT16_MAX = 65535
+GRIPPER_GRAB = 1             # GRIPPER_ACTIONS: 0 release, 1 grab
 
 
 class _Sink:
@@ -135,6 +144,9 @@ class SimLink:
         controls = self._controls
         n = len(motors)
         controls[:n] = motors
+        if n < len(controls):
+            grip = self.bus.get(GripperCommand)
+            controls[n] = 1.0 if grip is not None and grip.action == GRIPPER_GRAB else 0.0
         self._seq = (self._seq + 1) & 0xFF
         self.sock.sendall(mavhil.HIL_ACTUATOR_CONTROLS.encode(
             self._seq, 1, 1, self.now_us, controls, MODE_ARMED if armed else 0, FLAG_LOCKSTEP))
