@@ -15,6 +15,9 @@ Format (every key optional except as noted; unknown keys are errors)::
     [world]      world objects as in sim_bridge/world.py: [world.platform] (a moving landing
                  deck), [world.camera] (its marker detections), [[world.objects]] (things
                  for the vehicle's gripper); ``python -m sim_bridge --world`` gets it as JSON
+    [experiment] one of seed 004's experiments instead of (or with) a mission:
+                 kind = "accel_steps" | "moving_platform" | "pick_and_place", and that
+                 experiment's fields (sitl/experiments: checked there, before flying)
     [expect]     pass criteria for whoever runs the scenario; free-form, but these keys have
                  a meaning and are type-checked:
                    outcome = "mission_complete" | "rtl" | "land_in_place" | "critical_failure"
@@ -26,6 +29,16 @@ Format (every key optional except as noted; unknown keys are errors)::
                    disarmed = true             disarmed at the end
                    statustext = "low battery"  a STATUSTEXT containing this (any case) reaches the GCS
                    max_sim_s = 180             all of it within this much sim time
+                   fl_ss_error_max             accel_steps: FL's largest steady-state error
+                                               on a held step (m/s^2, truth)
+                   ss_ratio_min                accel_steps: FF-PID's mean steady-state error
+                                               over FL's, at least this
+                   touchdown_from_marker_max_m moving_platform: first deck touchdown this
+                                               close to the marker centre (m)
+                   touchdown_rel_speed_max     moving_platform: horizontal speed relative to
+                                               the deck at touchdown (m/s)
+                   object_from_target_max_m    pick_and_place: the placed object's distance
+                                               from the target (m)
 
 ``load_scenario(path)`` checks everything it can without flying: the
 vehicle loads, env/sensors/battery/world are accepted by their models (objects
@@ -59,6 +72,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS_DIR = REPO_ROOT / "missions" / "scenarios"
 PARAM_ID = re.compile(r"[A-Z][A-Z0-9_]{0,15}")            # MAVLink param_id: at most 16 characters
 OUTCOMES = ("mission_complete", "rtl", "land_in_place", "critical_failure")
+EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place")
 _EXPECT_READ = {
     "outcome": lambda t: t.string("outcome", choices=OUTCOMES),
     "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),
@@ -66,6 +80,11 @@ _EXPECT_READ = {
     "disarmed": lambda t: t.boolean("disarmed"),
     "statustext": lambda t: t.string("statustext"),
     "max_sim_s": lambda t: t.number("max_sim_s"),
+    "fl_ss_error_max": lambda t: t.number("fl_ss_error_max"),
+    "ss_ratio_min": lambda t: t.number("ss_ratio_min"),
+    "touchdown_from_marker_max_m": lambda t: t.number("touchdown_from_marker_max_m"),
+    "touchdown_rel_speed_max": lambda t: t.number("touchdown_rel_speed_max"),
+    "object_from_target_max_m": lambda t: t.number("object_from_target_max_m"),
 }
 
 
@@ -85,6 +104,7 @@ class Scenario:
     params: dict
     expect: dict
     world: dict = field(default_factory=dict)
+    experiment: dict = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -147,7 +167,7 @@ def parse_scenario(data: dict, path: Path) -> Scenario:
         faults=_faults(top, path, vdef.n_motors),
         params=_params(top.table("params", optional=True)),
         expect=_expect(top.table("expect", optional=True)),
-        world=world)
+        world=world, experiment=_experiment(top.table("experiment", optional=True)))
     top.done()
     return scenario
 
@@ -183,6 +203,13 @@ def _params(t: Table) -> dict:
             t.fail(name, "not a parameter id (A-Z, 0-9, _, at most 16 characters, a letter first)")
         if not is_number(value):
             t.fail(name, f"expected a number, got {value!r}")
+    return dict(t.data)
+
+
+def _experiment(t: Table) -> dict:
+    """Only ``kind`` is checked here; sitl.experiments checks the rest of its fields."""
+    if t.data:
+        t.string("kind", choices=EXPERIMENTS)
     return dict(t.data)
 
 

@@ -100,6 +100,25 @@ class Table:
             self.fail(key, f"expected {n} {'positive ' if positive else ''}numbers, got {value!r}")
         return tuple(float(v) for v in value)
 
+    def numbers(self, key: str, *, default=REQUIRED) -> tuple[float, ...]:
+        """A non-empty list of positive finite numbers, any length."""
+        if self._absent(key, default):
+            return default
+        value = self.get(key)
+        if not (isinstance(value, list) and value and all(is_number(v) and v > 0 for v in value)):
+            self.fail(key, f"expected a list of positive numbers, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def strings(self, key: str, choices, *, default=REQUIRED) -> tuple[str, ...]:
+        """A non-empty list of distinct strings, each one of ``choices``."""
+        if self._absent(key, default):
+            return default
+        value = self.get(key)
+        if not (isinstance(value, list) and value and len(set(value)) == len(value)
+                and all(v in choices for v in value)):
+            self.fail(key, f"expected a list of distinct values from {', '.join(choices)}, got {value!r}")
+        return tuple(value)
+
     def table(self, key: str, optional: bool = False) -> "Table":
         """A sub-table; with ``optional`` a missing one reads as empty."""
         value = self.get(key, {} if optional else REQUIRED)

@@ -24,6 +24,7 @@ from gcs_tools import missionfile
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig, SitlProcesses
 from sitl.scenario_run import run_scenario
+from sitl.experiments.report import format_experiment
 from sitl.summary import format_summary
 
 
@@ -162,11 +163,14 @@ def _fly_scenario(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=1, default=str))
     else:
-        print(format_summary(summary))
+        print(format_experiment(summary) if "controllers" in summary or "companion" in summary
+              else format_summary(summary))
+        if summary.get("experiment") == "pick_and_place":
+            print(format_experiment(summary))
         print(f"  scenario {summary['scenario']}: {'PASSED' if summary['passed'] else 'FAILED'}")
         for key, verdict in summary["expect"].items():
             print(f"    {'ok ' if verdict['ok'] else 'BAD'} {key}: {verdict['measured']}")
-        for t, _, text in summary["events"]:
+        for t, _, text in summary.get("events", []):
             print(f"    [{t:7.2f} s] {text}")
     return 0 if summary["passed"] else 1
 

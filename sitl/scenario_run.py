@@ -1,15 +1,19 @@
 """Fly a scenario file (missions/scenarios/*.toml) and judge its expectations.
 
 The scenario sets up the simulator (vehicle, seed, environment, sensors,
-battery, faults) and the FCC's parameters; the scripted ground station
-flies the mission as ``sitl fly`` does (sitl.flight.fly_mission: it ends
-when the mission does or the vehicle disarms -- a failsafe landing) and
-keeps its heartbeat off while a ``gcs_link`` fault is active (that is how a
-lost radio looks to the FCC). The ``[expect]`` table is then checked against
-ground truth and the STATUSTEXTs the ground station received.
+battery, faults, world) and the FCC's parameters. A mission scenario: the
+scripted ground station flies the mission as ``sitl fly`` does
+(sitl.flight.fly_mission: it ends when the mission does or the vehicle
+disarms -- a failsafe landing) and keeps its heartbeat off while a
+``gcs_link`` fault is active (that is how a lost radio looks to the FCC).
+An ``[experiment]`` scenario runs that experiment instead (sitl.experiments;
+pick_and_place is a mission plus its measurements). The ``[expect]`` table
+is then checked against ground truth, the experiment's figures and the
+STATUSTEXTs the ground station received.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -18,8 +22,14 @@ import numpy as np
 from gcs_tools import missionfile
 from sim_bridge.faults import FaultSchedule
 from sim_bridge.scenario import load_scenario
+from sitl import experiments
+from sitl.experiments import pick_place
 from sitl.flight import MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig
+
+UPPER_LIMITS = {"fl_ss_error_max": "fl_ss_error_max", "touchdown_from_marker_max_m": "touchdown_from_marker_m",
+                "touchdown_rel_speed_max": "touchdown_rel_speed_h", "object_from_target_max_m": "object_from_target_m"}
+LOWER_LIMITS = {"ss_ratio_min": "ss_ratio"}
 
 
 def _truth_at(truth, t_s: float):
@@ -61,31 +71,60 @@ def judge(scenario, summary: dict, truth, events) -> dict:
                             "measured": summary.get("sim_time_s")}
     if exp.get("outcome") == "mission_complete":
         out["outcome"] = {"ok": bool(summary.get("reached_in_order")), "measured": summary.get("reached")}
+    out.update(judge_figures(exp, summary.get("figures", {})))
+    return out
+
+
+def judge_figures(exp: dict, figures: dict) -> dict:
+    """The experiment keys of [expect] against the experiment's figures (missing = failed)."""
+    out = {}
+    for limits, within in ((UPPER_LIMITS, lambda v, lim: v <= lim), (LOWER_LIMITS, lambda v, lim: v >= lim)):
+        for key, figure in limits.items():
+            if key in exp:
+                value = figures.get(figure, math.nan)
+                out[key] = {"ok": bool(within(value, exp[key])), "measured": round(value, 4)}
     return out
 
 
 def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool = True,
-                 gcs_heartbeat: bool = True) -> dict:
+                 gcs_heartbeat: bool = True, params: dict | None = None) -> dict:
     """Fly a scenario; ``gcs_heartbeat`` False: a ground station that never
-    sends a HEARTBEAT (the link-loss failsafe must then never arm)."""
+    sends a HEARTBEAT (the link-loss failsafe must then never arm);
+    ``params``: FCC parameters on top of the scenario's (e.g. ACC_CTRL=1)."""
     scenario = load_scenario(path)
-    items = missionfile.read(scenario.mission).items
+    if params:
+        scenario = dataclasses.replace(scenario, params={**scenario.params, **params})
+    plan = experiments.plan_for(scenario)
     cfg = SitlConfig(vehicle=scenario.vehicle, instance=instance, seed=scenario.seed, env=scenario.env,
                      sensors=scenario.sensors, pin=pin, run_dir=run_dir or f"runs/scenario-{scenario.name}",
                      fcc_args=scenario.param_args(),
                      sim_args=["--battery", json.dumps(scenario.battery),
                                "--faults-json", json.dumps([f.as_dict() for f in scenario.faults])])
-    link_down = FaultSchedule(scenario.faults).active_gcs_link_drop if gcs_heartbeat else (lambda t: True)
-    plan = MissionPlan(str(scenario.mission), items)
-    summary = run_flight(cfg, plan, script=fly_mission, link_down=link_down)
-    summary["scenario"] = scenario.name
+    fly_itself = experiments.runner_for(plan)
+    if fly_itself is not None:
+        summary = fly_itself(plan, cfg)
+        return _verdict(scenario, summary, judge_figures(scenario.expect, summary.get("figures", {})))
+    if scenario.world:
+        cfg.sim_args += ["--world", json.dumps(scenario.world)]
+    summary = _fly_mission(scenario, cfg, gcs_heartbeat)
     truth_path = f"{cfg.run_dir}/truth.npz"
     try:
         truth = dict(np.load(truth_path))
     except OSError:
-        summary["expect"] = {}
-        summary["passed"] = False
-        return summary
-    summary["expect"] = judge(scenario, summary, truth, summary.get("events", []))
-    summary["passed"] = bool(summary.get("ok")) and all(v["ok"] for v in summary["expect"].values())
+        return _verdict(scenario, summary, {})
+    if isinstance(plan, pick_place.PickPlacePlan):
+        summary.update(pick_place.measure(plan, cfg.run_dir))
+    return _verdict(scenario, summary, judge(scenario, summary, truth, summary.get("events", [])))
+
+
+def _fly_mission(scenario, cfg: SitlConfig, gcs_heartbeat: bool) -> dict:
+    items = missionfile.read(scenario.mission).items
+    link_down = FaultSchedule(scenario.faults).active_gcs_link_drop if gcs_heartbeat else (lambda t: True)
+    return run_flight(cfg, MissionPlan(str(scenario.mission), items), script=fly_mission, link_down=link_down)
+
+
+def _verdict(scenario, summary: dict, expect: dict) -> dict:
+    summary["scenario"] = scenario.name
+    summary["expect"] = expect
+    summary["passed"] = bool(summary.get("ok")) and all(v["ok"] for v in expect.values())
     return summary

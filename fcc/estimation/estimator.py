@@ -26,8 +26,9 @@ PARAMS = (
           "Crossover (s) of the attitude filter's manoeuvre acceleration: the position "
           "filter's acceleration above it, GPS-velocity differences below it"),
 )
-GPS_ACCEL_MAX_GAP_S = 0.5     # GPS velocities further apart than this give no acceleration
-ACCEL_HIST_LEN = 256          # ticks of a_pos integral kept: > (GPS delay + gap) at 250 Hz
+GPS_ACCEL_MAX_GAP_S = 0.5     # fixes further apart than this give no acceleration
+GPS_ACCEL_BASELINE_S = 0.5    # velocity differences over this long (chosen: 5 fixes at 10 Hz)
+ACCEL_HIST_LEN = 300          # ticks of a_pos integral kept: > GPS delay + baseline + a gap, 250 Hz
 PARAM_GROUPS = (PARAMS, attitude.PARAMS, position.PARAMS, accel_observer.PARAMS)
 DEFAULT_DT = 0.004
 
@@ -46,7 +47,7 @@ class EstimatorModule:
         self._accel_int = [0.0, 0.0, 0.0]
         self._accel_hist = deque(maxlen=ACCEL_HIST_LEN)
         self._gps_accel_until = 0
-        self._last_gps = None
+        self._gps_fixes = deque()
         self.configure(params)
 
     def configure(self, p) -> None:
@@ -125,18 +126,30 @@ class EstimatorModule:
         return pos.ax + c[0], pos.ay + c[1], pos.az + c[2]
 
     def _difference_gps(self, gps) -> None:
-        """A GPS fix: update c from this and the previous 3D fix (see _manoeuvre_accel)."""
-        last, self._last_gps = self._last_gps, (gps if gps.fix_type >= 3 else None)
-        if last is None or self._last_gps is None:
+        """A GPS fix: update c from it and the 3D fix about GPS_ACCEL_BASELINE_S
+        earlier (see _manoeuvre_accel). Over a baseline of several fixes the
+        velocity-difference noise (0.05 m/s per fix) is that many times
+        smaller than between consecutive fixes; each update still weighs only
+        the time since the previous fix, as it carries that much new data."""
+        fixes = self._gps_fixes
+        if gps.fix_type < 3:
+            fixes.clear()
             return
-        gap_s = (gps.t_us - last.t_us) * 1e-6
+        step_s = (gps.t_us - fixes[-1].t_us) * 1e-6 if fixes else 0.0
+        fixes.append(gps)
+        while (gps.t_us - fixes[0].t_us) * 1e-6 > GPS_ACCEL_BASELINE_S + 0.5 * step_s:
+            fixes.popleft()
+        base = fixes[0]
+        gap_s = (gps.t_us - base.t_us) * 1e-6
+        if not 0.0 < step_s <= GPS_ACCEL_MAX_GAP_S or gap_s <= 0.0:
+            return
         i1 = self._accel_integral(gps.t_us - self._gps_delay_us)
-        i0 = self._accel_integral(last.t_us - self._gps_delay_us)
-        if not 0.0 < gap_s <= GPS_ACCEL_MAX_GAP_S or i0 is None or i1 is None:
+        i0 = self._accel_integral(base.t_us - self._gps_delay_us)
+        if i0 is None or i1 is None:
             return
-        k = gap_s / (self.man_tau + gap_s)
+        k = step_s / (self.man_tau + step_s)
         c = self._accel_corr
-        for j, dv in enumerate((gps.vn - last.vn, gps.ve - last.ve, gps.vd - last.vd)):
+        for j, dv in enumerate((gps.vn - base.vn, gps.ve - base.ve, gps.vd - base.vd)):
             c[j] += k * ((dv - (i1[j] - i0[j])) / gap_s - c[j])
         self._gps_accel_until = gps.t_us + int(GPS_ACCEL_MAX_GAP_S * 1e6)
 

@@ -1,0 +1,33 @@
+"""Seed 004's three experiments as scenario kinds (``[experiment] kind = ...``).
+
+- ``accel_steps`` (sitl.experiments.accel_steps): FL vs FF-PID on
+  acceleration steps and ramps, section 4.1, Figs. 3-4 and 8;
+- ``moving_platform`` (sitl.experiments.moving_platform): a companion process
+  lands the vehicle on a moving deck by Eq. 32, section 4.2, Figs. 12-13;
+- ``pick_and_place`` (sitl.experiments.pick_place): the X8 carries an object
+  with its magnetic gripper on a mission, section 4.3, Figs. 16-17.
+
+``plan_for(scenario)`` checks the [experiment] table before anything flies.
+"""
+from __future__ import annotations
+
+from sitl.experiments import accel_steps, moving_platform, pick_place
+
+
+def plan_for(scenario):
+    """The experiment's typed plan, or None for a plain mission scenario."""
+    table = scenario.experiment
+    kind = table.get("kind")
+    if kind == "accel_steps":
+        return accel_steps.plan_from_table(table, scenario.path)
+    if kind == "moving_platform":
+        return moving_platform.plan_from_table(table, scenario.world, scenario.path)
+    if kind == "pick_and_place":
+        return pick_place.plan_from_table(table, scenario.world, scenario.path)
+    return None
+
+
+def runner_for(plan):
+    """``run_experiment(plan, cfg)`` of an experiment that flies itself (None: a mission flies it)."""
+    return {accel_steps.AccelStepPlan: accel_steps.run_experiment,
+            moving_platform.PlatformPlan: moving_platform.run_experiment}.get(type(plan))
