@@ -1,0 +1,36 @@
+"""Seed-004 tuning procedure (section 3.3, steps 1-5) as a library on flight-log arrays.
+
+    sysid       Step 1 (Appendix A): mixer input -> body rate transfer functions
+                (Table 7 forms) by equation error + output error, with MSE.
+    dragfit     Step 4 (Appendix B): C_thr, C_lon, C_lat, C_down by curve
+                fitting Eq. 2-4, with RMSE and residuals (Table 8, Figs. 20-21).
+    complex_rf  Box's complex method with randomisation and forgetting
+                (seed 002, Appendix E), the gain optimiser.
+    design      Steps 2-3 and 5: roll/pitch PID (Eq. 27) and yaw FF-PI
+                (Eq. 28) by ISE optimisation (seed 002, robust over +/-10 %
+                models), observer gains (Eq. 30), FL PI (Eq. 20-22), position
+                PD (Eq. 34), margins and step metrics with python-control.
+    paramfile   the results as FCC parameters (names, units, bounds checked)
+                and the files the FCC / ``gcs params load`` read.
+    truth       the simulator's true vehicle constants in the same terms, and
+                the identified-vs-true table.
+    report      PNGs of the fits and the designed loops (matplotlib, Agg).
+
+Everything takes numpy arrays; reading a flight log and commanding the
+excitation manoeuvres are the caller's business. A whole run::
+
+    from gcs_tools.tune import design, dragfit, paramfile, report, sysid, truth
+
+    pitch = sysid.fit_pitch_roll(t, delta_ele, q)                 # 250 Hz log, rad/s
+    yaw = sysid.fit_yaw(t, delta_rud, r, delay=None)
+    drag = dragfit.fit_drag(t, acc_ned, vel_ned, roll, pitch_angle, yaw_angle, u_thr)
+    pid = design.design_attitude_pid(pitch, kw=K_w_pitch, robust=True)
+    ffpi = design.design_yaw_ffpi(yaw, kw=K_w_yaw, robust=True)
+    params = paramfile.fcc_params(pitch=pid, yaw=ffpi, drag=drag, obs_bw_h=20, obs_bw_v=20,
+                                  fl_h=design.fl_pi_gains(3.0), fl_v=design.fl_pi_gains(4.0),
+                                  pos_h=(0.7, 0.9), pos_v=(1.0, 0.9))
+    paramfile.write_param_file("tuned.params", params)             # gcs params load tuned.params
+    report.plot_tf_fit(pitch, "pitch.png"); report.plot_drag_fit(drag, "drag.png")
+    report.plot_designs({"pitch": pid, "yaw rate": ffpi}, "loops.png")
+    print(truth.markdown_table(truth.identified_vs_true({"pitch": pitch}, {"pitch": K_w_pitch}, drag)))
+"""

@@ -1,0 +1,140 @@
+"""The simulator's true vehicle in the terms of the identification, and the comparison table.
+
+For an identified model to be judged, the same quantities are derived from
+``sim_bridge/vehicles/<name>.toml`` (the physics) and the FCC's airframe
+(mixer geometry, ``fcc/airframes``) and rate gain K_w (``MIX_RATE_*``):
+
+Rate-stabilised axis (linearised about hover, small signals; the mixer's
+thrust linearisation makes a motor's thrust change follow its command
+change through the rotor lag): with b the angular acceleration of delta = 1
+through the mixer column (sum lever_i T_max col_i / I, as
+docs/control_design.md), d = c_rot / I the rate damping of the airframe and
+tau the motor lag,
+
+    omega / delta = b / ((tau s + 1)(s + d) + b K_w)
+                  = (b/tau) / (s^2 + (1/tau + d) s + (d + b K_w)/tau)
+
+-- the Table 7 pitch form with b1 = 0 (no zero). The lag is asymmetric
+(tau_up, tau_down) and a differential command moves half the thrust each
+way; ``lag='mean'`` (default) uses (tau_up + tau_down)/2, 'down' the slow
+one (docs/control_design.md's worst case). The DC gain b/(d + b K_w) does
+not depend on the lag. For yaw the first-order form of Table 7 is the same
+model without the motor lag, b/(s + d + b K_w), its pole the rate-loop
+bandwidth; a first-order fit absorbs the lag and lands in between.
+
+Translational model (Eq. 2-4): C_thr = n T_max / m (u_thr linear in
+thrust), C_lon, C_lat, C_down from the vehicle's [drag] table.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fcc.airframes import load_airframe
+from fcc.control.mixer import allocation
+from sim_bridge.vehicle import load_vehicle
+
+__all__ = ["axis_constants", "true_rate_model", "true_drag", "compare", "rate_model_quantities",
+           "identified_vs_true", "markdown_table"]
+
+AXES = {"roll": 0, "pitch": 1, "yaw": 2}
+RATE_PARAMS = ("MIX_RATE_P", "MIX_RATE_Q", "MIX_RATE_R")
+
+
+def axis_constants(vehicle: str = "quad_x", airframe: str | None = None) -> dict:
+    """Per axis: b (rad/s^2 per unit delta), d (1/s), from the vehicle and the FCC mixer."""
+    veh = load_vehicle(vehicle)
+    af = load_airframe(airframe or vehicle)
+    cols = allocation(af.rotors)
+    t = veh.max_thrust
+    out = {}
+    for name, axis in AXES.items():
+        col = cols[axis]
+        torque = 0.0
+        for r, c in zip(veh.rotors, col):
+            lever = (-r.position[1], r.position[0], veh.moment_constant * r.spin)[axis]
+            torque += lever * t * c
+        out[name] = dict(b=torque / veh.inertia[axis], d=veh.rot_damping / veh.inertia[axis])
+    out["tau_up"], out["tau_down"] = veh.tau_up, veh.tau_down
+    return out
+
+
+def true_rate_model(axis: str, kw: float, vehicle: str = "quad_x", airframe: str | None = None,
+                    lag: str = "mean", order: int | None = None) -> dict:
+    """The true delta -> rate model of one axis ('roll', 'pitch', 'yaw') with the mixer's
+    rate gain ``kw``. ``order`` 2 (default roll/pitch) or 1 (default yaw, no motor lag).
+    Returns num, den (monic), b, d, tau, dc_gain, wn, zeta."""
+    k = axis_constants(vehicle, airframe)
+    b, d = k[axis]["b"], k[axis]["d"]
+    tau = {"mean": 0.5 * (k["tau_up"] + k["tau_down"]), "down": k["tau_down"], "up": k["tau_up"]}[lag]
+    order = order or (1 if axis == "yaw" else 2)
+    if order == 2:
+        num = np.array([b / tau])
+        den = np.array([1.0, 1.0 / tau + d, (d + b * kw) / tau])
+        wn = math.sqrt(den[2])
+        zeta = den[1] / (2 * wn)
+    else:
+        num, den = np.array([b]), np.array([1.0, d + b * kw])
+        wn, zeta = den[1], 1.0
+    return dict(num=num, den=den, b=b, d=d, tau=tau, kw=kw, dc_gain=b / (d + b * kw), wn=wn, zeta=zeta)
+
+
+def true_drag(vehicle: str = "quad_x") -> dict:
+    """The FCC model parameters the simulator's vehicle really has."""
+    veh = load_vehicle(vehicle)
+    return {"MDL_C_THR": veh.n_motors * veh.max_thrust / veh.mass, "MDL_C_LON": veh.drag[0],
+            "MDL_C_LAT": veh.drag[1], "MDL_C_DOWN": veh.drag[2]}
+
+
+def compare(identified: dict, truth: dict) -> list[dict]:
+    """Rows (quantity, identified, true, error %) for the keys both have."""
+    rows = []
+    for key, true in truth.items():
+        if key not in identified:
+            continue
+        ident = float(identified[key])
+        err = 100.0 * (ident - true) / abs(true) if true else math.nan
+        rows.append(dict(quantity=key, identified=ident, true=float(true), error_pct=err))
+    return rows
+
+
+def rate_model_quantities(num, den) -> dict:
+    """Comparable figures of a rate model: DC gain, w_n, zeta (or the pole), coefficients."""
+    num, den = np.atleast_1d(num), np.atleast_1d(den)
+    out = {"dc_gain": num[-1] / den[-1]}
+    if len(den) == 3:
+        wn = math.sqrt(den[2])
+        out.update(wn=wn, zeta=den[1] / (2 * wn), a1=den[1], a0=den[2], b0=num[-1])
+        out["b1"] = num[0] if len(num) == 2 else 0.0
+    else:
+        out.update(pole=den[-1], b0=num[-1])
+    return out
+
+
+def identified_vs_true(rate_fits: dict | None = None, kw: dict | None = None, drag=None,
+                       vehicle: str = "quad_x", airframe: str | None = None, lag: str = "mean") -> list[dict]:
+    """The comparison table of a whole identification: ``rate_fits`` {'roll'|'pitch'|'yaw':
+    sysid.TFFit}, ``kw`` {axis: the MIX_RATE_* gain flown}, ``drag`` a dragfit.DragFit
+    (or a dict of MDL_* values). Rows named '<axis> dc_gain', '<axis> wn', ... and MDL_*."""
+    rows = []
+    for axis, fit in (rate_fits or {}).items():
+        order = len(fit.den) - 1
+        tr = true_rate_model(axis, kw[axis], vehicle, airframe, lag, order=order)
+        ident = rate_model_quantities(fit.num, fit.den)
+        true = rate_model_quantities(tr["num"], tr["den"])
+        keys = ("dc_gain", "wn", "zeta") if order == 2 else ("dc_gain", "pole")
+        rows += [dict(r, quantity=f"{axis} {r['quantity']}")
+                 for r in compare({k: ident[k] for k in keys}, {k: true[k] for k in keys})]
+    if drag is not None:
+        rows += compare(drag.params() if hasattr(drag, "params") else dict(drag), true_drag(vehicle))
+    return rows
+
+
+def markdown_table(rows, digits: int = 4) -> str:
+    """The comparison as a markdown table."""
+    lines = ["| quantity | identified | true | error |", "| --- | --- | --- | --- |"]
+    for r in rows:
+        err = "" if not math.isfinite(r["error_pct"]) else f"{r['error_pct']:+.1f} %"
+        lines.append(f"| {r['quantity']} | {r['identified']:.{digits}g} | {r['true']:.{digits}g} | {err} |")
+    return "\n".join(lines)
