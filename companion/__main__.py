@@ -31,7 +31,10 @@ from sim_bridge.server import VISION_BASE_PORT  # noqa: E402
 MASK_ACCEL = 1 | 2 | 4 | 8 | 16 | 32 | 2048           # POSITION_TARGET_TYPEMASK: acceleration + yaw
 MASK_POSITION = 8 | 16 | 32 | 64 | 128 | 256 | 2048
 LOCAL_POSITION_HZ = 50.0
+TOUCHDOWN_S = 1.0            # descending, on the deck and not sinking this long: landed (our own check)
+TOUCHDOWN_HEIGHT_M = 0.3
 ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+FORCE_DISARM = 21196         # COMPONENT_ARM_DISARM param2: disarm even if the FCC does not see it landed
 
 
 class Camera:
@@ -95,6 +98,7 @@ class Companion:
         self.takeoff_alt = takeoff_alt
         self.rows = []
         self.events = []
+        self._resting_since = None
 
     def run(self, timeout_s: float) -> dict:
         gcs = self.gcs
@@ -115,7 +119,9 @@ class Companion:
         self._event("offboard")
         gcs.wait(self._guide, timeout_s, "landed on the marker")
         self._event("landed")
-        gcs.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+        # the FCC refuses to disarm what it does not see as landed; the companion has seen the deck
+        force = 0 if gcs.landed_state == ON_GROUND else FORCE_DISARM
+        gcs.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, force)
         gcs.wait(lambda: not gcs.armed, 5.0, "disarmed")
         self._event("disarmed")
         return {"ok": True, "events": self.events}
@@ -150,6 +156,8 @@ class Companion:
         p_cur, v_cur = np.array((lp.x, lp.y, lp.z)), np.array((lp.vx, lp.vy, lp.vz))
         self.filter.predict(t)
         p_mark, v_mark, a_mark = self.filter.state(t)
+        if self._on_deck(t, p_mark - p_cur, v_cur - v_mark):
+            return True
         phase = self.law.phase
         a_cmd, v_cmd = self.law.command(t, p_mark - p_cur, v_mark, v_cur, a_mark)
         if self.law.phase != phase:
@@ -159,6 +167,20 @@ class Companion:
         self.rows.append((t, *meas, *(p_mark - p_cur), *v_mark, *p_cur, *v_cur, *v_cmd, *a_cmd,
                           ("track", "descend").index(self.law.phase)))
         return False
+
+    def _on_deck(self, t: float, r, v_rel) -> bool:
+        """Landed by the companion's own judgement: descending, within TOUCHDOWN_HEIGHT_M
+        of the deck and not sinking for TOUCHDOWN_S. The FCC's land detector usually
+        says so first; this also ends a landing with a controller whose throttle does
+        not wind down on the deck (the FF-PID baseline), as a vision computer seeing the
+        deck would."""
+        resting = self.law.phase == "descend" and r[2] < TOUCHDOWN_HEIGHT_M and abs(v_rel[2]) < 0.1
+        if not resting:
+            self._resting_since = None
+            return False
+        if self._resting_since is None:
+            self._resting_since = t
+        return t - self._resting_since >= TOUCHDOWN_S
 
     def write_log(self, path: str) -> None:
         data = np.array(self.rows, dtype=float).reshape(-1, 23)

@@ -25,7 +25,9 @@ not its logic):
   detector sees the landing; back to track if the error exceeds
   abort_radius;
 - touchdown: once the FCC reports the vehicle landed (EXTENDED_SYS_STATE),
-  the companion disarms it.
+  or the companion sees it resting on the deck for a second (a controller
+  whose throttle does not wind down there, the FF-PID baseline, never looks
+  landed to the FCC), the companion disarms it (forced in the second case).
 
 Two additions of ours, both documented choices: once within commit_height
 of the deck the descent is no longer aborted (near the deck the estimate's

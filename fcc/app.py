@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from fcc import commander, guidance, health, land_detector, logger, model  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
-from fcc.control import cascade  # noqa: E402
+from fcc.control import cascade, sysid  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
@@ -43,7 +43,8 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
 PARAM_GROUPS = (model.PARAMS, commander.PARAMS, health.PARAMS, land_detector.PARAMS, navigator.PARAMS,
-                guidance.PARAMS, logger.PARAMS, offboard.PARAMS, mission_protocol.PARAMS, *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+                guidance.PARAMS, logger.PARAMS, offboard.PARAMS, mission_protocol.PARAMS, sysid.PARAMS,
+                *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
 
 
 class FlightControlComputer:
@@ -91,11 +92,12 @@ class FlightControlComputer:
         self.navigator = Navigator(bus, p)
         self.position = cascade.PositionModule(bus, p)
         self.accel = cascade.AccelModule(bus, p)
+        self.sysid = sysid.SysIdModule(bus, p)
         self.attitude = cascade.AttitudeModule(bus, p)
         self.mixer = cascade.MixerModule(bus, p, self.airframe.rotors)
         self.logger = logger.TopicLogger(bus)
         self.modules = (self.estimator, self.health, self.commander, self.navigator, self.position,
-                        self.accel, self.attitude, self.mixer, self.logger)
+                        self.accel, self.sysid, self.attitude, self.mixer, self.logger)
 
     def _build_gcs(self) -> None:
         self.router = Router(self.endpoints, self.bus)
@@ -126,6 +128,7 @@ class FlightControlComputer:
             Task("navigator", self.navigator.update, 10, 50, 20),
             Task("position", self.position.update, 50, 60, 30),
             Task("accel_ctrl", self.accel.update, 125, 50, 40),
+            Task("sysid", self.sysid.update, 250, 20, 45),
             Task("attitude", self.attitude.update, 250, 40, 50),
             Task("mixer", self.mixer.update, 250, 40, 60),
             Task("gcs", self.router.update, 50, 400, 90),
@@ -180,7 +183,7 @@ class FlightControlComputer:
         for ep in self.endpoints:
             ep.close()
         if log_path:
-            self.logger.write(log_path)
+            self.logger.write(log_path, self.params)
         if report_path:
             tmp = report_path + ".tmp"
             with open(tmp, "w") as f:

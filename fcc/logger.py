@@ -5,7 +5,9 @@ LOG_RATE_HZ and appends its fields as one row; at shutdown the log is
 written (atomically) as one ``.npz`` with an array per topic field, named
 ``<Topic>.<field>`` (e.g. ``VehicleLocalPosition.x``), plus ``<Topic>.t_us``.
 ``numpy.load`` opens it; ``pandas.DataFrame({k: v for k, v in log.items()
-if k.startswith('VehicleAttitude.')})`` makes a table.
+if k.startswith('VehicleAttitude.')})`` makes a table. The parameters in
+force at the end are added as 0-d arrays ``param.<NAME>`` (what a tuning
+tool needs to know about the flight: the rate-feedback gains flown, ...).
 """
 from __future__ import annotations
 
@@ -15,14 +17,15 @@ import numpy as np
 
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, HealthStatus,
-                        SensorBattery, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+                        SensorBattery, SysIdStatus, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition,
+                        VehicleStatus)
 
 PARAMS = (
     Param("LOG_RATE_HZ", 25.0, 0.0, 250.0, "Flight-log sample rate (Hz, must divide 250); 0 = off"),
 )
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
-          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery)
+          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus)
 
 
 def _number(value) -> float:
@@ -57,8 +60,8 @@ class TopicLogger:
             fields = self.fields.get(topic) or self.fields.setdefault(topic, _numeric_fields(msg))
             self.rows[topic].append([_number(getattr(msg, f)) for f in fields])
 
-    def write(self, path: str) -> None:
-        arrays = {}
+    def write(self, path: str, params=None) -> None:
+        arrays = {f"param.{name}": np.array(float(params[name])) for name in (params or ())}
         for topic, rows in self.rows.items():
             fields = self.fields.get(topic, ())
             data = np.array(rows, dtype=float).reshape(-1, len(fields))

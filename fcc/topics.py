@@ -170,6 +170,20 @@ class HomeRequest(Msg):
     __slots__ = ("t_us", "x", "y", "z", "serial")
 
 
+class SysIdRequest(Msg):
+    """Start (axis 1-4) or stop (axis 0) an identification excitation
+    (fcc/control/sysid.py, DO_SYSID); 0 amplitude/duration/f0/f1 = the SID_*
+    parameters; ``serial`` increases per request."""
+    __slots__ = ("t_us", "axis", "signal", "amp", "duration", "f0", "f1", "serial")
+
+
+class SysIdStatus(Msg):
+    """The running excitation: axis (1 roll, 2 pitch, 3 yaw, 4 thrust),
+    signal (0 chirp, 1 doublets, 2 3-2-1-1), active, and the value added to
+    that axis's mixer input now."""
+    __slots__ = ("t_us", "axis", "signal", "active", "value")
+
+
 class GripperCommand(Msg):
     """DO_GRIPPER for the payload actuator: ``action`` 0 release, 1 grab;
     ``serial`` increases per command."""

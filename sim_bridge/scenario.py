@@ -4,6 +4,8 @@ Format (every key optional except as noted; unknown keys are errors)::
 
     description = "..."                     one line of text
     vehicle = "quad_x"                      sim_bridge vehicle name or .toml path (default quad_x)
+    airframe = "x8"                         the FCC's airframe (fcc/airframes) when it is not the
+                                            vehicle's name: a vehicle the FCC was not told about
     seed = 0                                seed of every noise source
     mission = "missions/square.waypoints"   .waypoints/.plan; relative to the scenario file, else
                                             to the repository root
@@ -105,6 +107,7 @@ class Scenario:
     expect: dict
     world: dict = field(default_factory=dict)
     experiment: dict = field(default_factory=dict)
+    airframe: str | None = None
 
     @property
     def name(self) -> str:
@@ -147,7 +150,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 def parse_scenario(data: dict, path: Path) -> Scenario:
     """A Scenario from parsed TOML; ValueError names ``path`` and the key."""
     top = Table(data, "", path)
-    vehicle = top.string("vehicle", default="quad_x")
+    vehicle = _vehicle_file(top.string("vehicle", default="quad_x"), path)
     try:
         vdef = load_vehicle(vehicle)
     except ValueError as exc:
@@ -167,7 +170,8 @@ def parse_scenario(data: dict, path: Path) -> Scenario:
         faults=_faults(top, path, vdef.n_motors),
         params=_params(top.table("params", optional=True)),
         expect=_expect(top.table("expect", optional=True)),
-        world=world, experiment=_experiment(top.table("experiment", optional=True)))
+        world=world, experiment=_experiment(top.table("experiment", optional=True)),
+        airframe=top.string("airframe", default=None))
     top.done()
     return scenario
 
@@ -179,11 +183,24 @@ def _check_model(path: Path, where: str, build) -> None:
         raise ValueError(f"{path}: {where} {exc}") from None
 
 
+def _candidates(text: str, path: Path) -> list[Path]:
+    """Where a file named in a scenario may be: as given if absolute, else
+    relative to the scenario file, then to the repository root."""
+    return [Path(text)] if Path(text).is_absolute() else [path.parent / text, REPO_ROOT / text]
+
+
+def _vehicle_file(text: str, path: Path) -> str:
+    """A vehicle name as is; a vehicle .toml path resolved like a mission file."""
+    if not (Path(text).suffix or len(Path(text).parts) > 1):
+        return text
+    return str(next((c for c in _candidates(text, path) if c.is_file()), text))
+
+
 def _mission(top: Table, path: Path) -> Path | None:
     text = top.string("mission", default=None)
     if text is None:
         return None
-    tried = [Path(text)] if Path(text).is_absolute() else [path.parent / text, REPO_ROOT / text]
+    tried = _candidates(text, path)
     for candidate in tried:
         if candidate.is_file():
             return candidate

@@ -55,6 +55,15 @@ can pick up world objects, see sim_bridge/world.py); all four keys required::
     offset_m = 0.20                 # magnet face below the CG along body z (FRD +z), m
     reach_horizontal_m = 0.06       # an object's top within this horizontal distance ...
     reach_vertical_m = 0.05         # ... and this vertical distance of the magnet attaches
+
+A variant of another vehicle names it as ``base`` and gives only what
+differs; tables merge key by key, ``[[rotor]]`` lists replace the base's::
+
+    base = "x8"                     # a vehicle name or a path (relative to this file)
+    name = "x8_payload"
+    mass_kg = 7.1
+    [drag]
+    c_lon = 0.30
 """
 from __future__ import annotations
 
@@ -233,8 +242,29 @@ def load_vehicle(name_or_path: str | Path) -> VehicleDef:
     if not path.is_file():
         known = ", ".join(sorted(f.stem for f in VEHICLES_DIR.glob("*.toml")))
         raise ValueError(f"{path}: no such vehicle file (known vehicles: {known})")
+    return parse_vehicle(_read_with_base(path, ()), path)
+
+
+def _read_with_base(path: Path, seen: tuple) -> dict:
+    """The file's table, merged over its ``base`` vehicle's (recursively)."""
+    if path in seen:
+        raise ValueError(f"{path}: base vehicles form a loop")
+    if not path.is_file():
+        raise ValueError(f"{seen[-1]}: base vehicle {path} not found")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{path}: not valid TOML: {e}") from None
-    return parse_vehicle(data, path)
+    base = data.pop("base", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ValueError(f"{path}: base: expected a vehicle name or path, got {base!r}")
+    base_path = vehicle_path(base)
+    if len(Path(base).parts) > 1 and not base_path.is_absolute():
+        base_path = path.parent / base_path
+    merged = _read_with_base(base_path, (*seen, path))
+    for key, value in data.items():
+        merged[key] = {**merged[key], **value} if isinstance(value, dict) and isinstance(merged.get(key), dict) \
+            else value
+    return merged

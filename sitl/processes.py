@@ -23,7 +23,8 @@ PR_SET_PDEATHSIG = 1
 
 @dataclass
 class SitlConfig:
-    vehicle: str = "quad_x"
+    vehicle: str = "quad_x"      # the simulator's vehicle (name or .toml path)
+    airframe: str | None = None  # the FCC's airframe (fcc/airframes); None: the vehicle's name
     instance: int = 0
     speed: float = 0.0          # 0 = free-running ('max')
     seed: int = 0
@@ -71,7 +72,7 @@ class SitlProcesses:
                    "--speed", "max" if cfg.speed <= 0 else str(cfg.speed), "--seed", str(cfg.seed),
                    "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
                    "--truth-log", self.truth_path, *cfg.sim_args]
-        fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
+        fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.airframe or cfg.vehicle, "--instance", str(cfg.instance),
                    "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report, "--log", self.fcc_log,
                    *cfg.fcc_args]
         if cfg.gcs_on_sim_clock:

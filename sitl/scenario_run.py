@@ -95,7 +95,8 @@ def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool 
     if params:
         scenario = dataclasses.replace(scenario, params={**scenario.params, **params})
     plan = experiments.plan_for(scenario)
-    cfg = SitlConfig(vehicle=scenario.vehicle, instance=instance, seed=scenario.seed, env=scenario.env,
+    cfg = SitlConfig(vehicle=scenario.vehicle, airframe=scenario.airframe, instance=instance, seed=scenario.seed,
+                     env=scenario.env,
                      sensors=scenario.sensors, pin=pin, run_dir=run_dir or f"runs/scenario-{scenario.name}",
                      fcc_args=scenario.param_args(),
                      sim_args=["--battery", json.dumps(scenario.battery),

@@ -304,10 +304,10 @@ def test_bundled_scenarios_load_and_set_up_the_simulator():
             "imu_loss"} <= names
     for path in bundled():
         sc = load_scenario(path)
-        assert sc.mission.is_file() and sc.expect["outcome"]
+        assert sc.experiment.get("kind") or (sc.mission.is_file() and sc.expect["outcome"])
         args = build_parser().parse_args(sc.sim_args())
         sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed,
-                         battery=args.battery, faults=args.faults_json)
+                         battery=args.battery, faults=args.faults_json, world=args.world)
         assert sim.faults.faults == list(sc.faults)
     low = load_scenario("low_battery")
     assert low.param_args() == ["--param", "BAT_LOW_CELL=3.6", "--param", "BAT_CRIT_CELL=3.5"]

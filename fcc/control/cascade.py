@@ -33,7 +33,7 @@ from fcc.guidance import Reference, cross_track
 from fcc.model import G, ned_to_lld
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
-                        NavTarget, OffboardSetpoint, SensorImu, TrajectorySetpoint, VehicleAttitude,
+                        NavTarget, OffboardSetpoint, SensorImu, SysIdStatus, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 DRAG_V_TAU = 0.5      # s, low-pass of the drag-measured air velocity (accelerometer noise / C is large)
@@ -266,9 +266,12 @@ class AttitudeModule:
             return
         self._live = True
         r_cmd = sp.yaw_rate if math.isnan(sp.yaw) else self.ctrl.heading_rate(sp.yaw, att.yaw, sp.yaw_rate)
-        d_ail, d_ele, d_rud = self.ctrl.update(sp.roll, sp.pitch, r_cmd, att.roll, att.pitch,
-                                               att.p, att.q, att.r, dt)
-        self.bus.publish(ActuatorControls(t_us=now_us, roll=d_ail, pitch=d_ele, yaw=d_rud, thrust=sp.thrust))
+        d = list(self.ctrl.update(sp.roll, sp.pitch, r_cmd, att.roll, att.pitch, att.p, att.q, att.r, dt))
+        d.append(sp.thrust)
+        sid = self.bus.get(SysIdStatus)
+        if sid is not None and sid.active:       # identification: excitation added at the mixer input
+            d[sid.axis - 1] += sid.value
+        self.bus.publish(ActuatorControls(t_us=now_us, roll=d[0], pitch=d[1], yaw=d[2], thrust=d[3]))
 
 
 class MixerModule:

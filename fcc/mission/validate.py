@@ -65,6 +65,9 @@ the first failure is the answer:
                              a component id; ArduPilot ignores it and older WPL
                              files write 0); p2 action 0 release or 1 grab
                              (GRIPPER_ACTION_HOLD is refused: nothing to hold)
+   USER_1 (DO_SYSID, ours)   p1 axis: integer 0..4; p2 signal: integer 0..2;
+                             p3 amplitude in [0, 0.5]; p4 duration in [0, 300] s
+                             (fcc/control/sysid.py)
    CONDITION_DELAY           p1 delay >= 0 s
    CONDITION_YAW             p1 angle in [0, 360] deg; p2 rate >= 0 deg/s;
                              p3 direction -1, 0 or 1; p4 relative 0 or 1
@@ -164,6 +167,8 @@ RULES = {
     C.MAV_CMD_DO_SET_HOME: SetHomeRule(DO_FRAMES, (_choice(0, 1), None, None, None)),
     C.MAV_CMD_DO_GRIPPER: Rule(DO_FRAMES, (_in(0, 255, integer=True), _choice(0, 1), None, None), position=False),
     C.MAV_CMD_CONDITION_DELAY: Rule(DO_FRAMES, (NONNEG, None, None, None), position=False),
+    C.MAV_CMD_USER_1: Rule(DO_FRAMES, (_in(0, 4, integer=True), _in(0, 2, integer=True), _in(0.0, 0.5),
+                                       _in(0.0, 300.0)), position=False),
     C.MAV_CMD_CONDITION_YAW: Rule(DO_FRAMES, (_in(0.0, 360.0), NONNEG, _choice(-1, 0, 1), _choice(0, 1)),
                                   position=False),
 }

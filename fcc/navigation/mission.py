@@ -67,7 +67,8 @@ class MissionRunner:
         self.yaw = None
         self._delay_until = None
         self._last_point = None      # where the previous NAV item left the vehicle (leg start)
-        self.actions = []            # ('home', (x, y, z)) / ('gripper', (instance, action)) for the navigator
+        self.actions = []            # ('home', (x, y, z)) / ('gripper', (instance, action)) /
+                                     # ('sysid', (axis, signal, amp, duration)) for the navigator
 
     def set_current(self, seq: int) -> None:
         self.current = min(max(seq, 0), len(self.items))
@@ -132,6 +133,8 @@ class MissionRunner:
             self.actions.append(("home", where))
         elif cmd == C.MAV_CMD_DO_GRIPPER:
             self.actions.append(("gripper", (int(item.param1), int(item.param2))))
+        elif cmd == C.MAV_CMD_USER_1:                   # DO_SYSID (fcc/control/sysid.py)
+            self.actions.append(("sysid", (int(item.param1), int(item.param2), item.param3, item.param4)))
         elif cmd == C.MAV_CMD_CONDITION_YAW:
             turn = math.radians(item.param1) * (-1.0 if item.param3 < 0 else 1.0)
             self.yaw = self.yaw + turn if item.param4 else math.radians(item.param1)

@@ -18,7 +18,7 @@ from fcc.navigation.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
 from fcc.navigation.mission import MissionRunner
 from fcc.params import Param
 from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, MissionStatus, NavRequest,
-                        NavTarget, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+                        NavTarget, SysIdRequest, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 
 PARAMS = (
     Param("NAV_CRUISE", 5.0, 0.5, 20.0, "Horizontal cruise speed (m/s)"),
@@ -163,6 +163,9 @@ class Navigator:
             if kind == "home":
                 self.bus.publish(HomeRequest(t_us=now_us, x=args[0], y=args[1], z=args[2],
                                              serial=self._serials[kind]))
+            elif kind == "sysid":
+                self.bus.publish(SysIdRequest(t_us=now_us, axis=args[0], signal=args[1], amp=args[2],
+                                              duration=args[3], f0=0.0, f1=0.0, serial=self._serials[kind]))
             else:
                 self.bus.publish(GripperCommand(t_us=now_us, instance=args[0], action=args[1],
                                                 serial=self._serials[kind]))

@@ -16,12 +16,14 @@ from fcc import modes  # noqa: E402
 from fcc.commander import SEV_WARNING  # noqa: E402
 from fcc.estimation.position import local_from_global  # noqa: E402
 from fcc.services.telemetry import statustext  # noqa: E402
-from fcc.topics import VehicleLocalPosition, VehicleStatus  # noqa: E402
+from fcc.control import sysid  # noqa: E402
+from fcc.topics import GripperCommand, SysIdRequest, VehicleLocalPosition, VehicleStatus  # noqa: E402
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that forces it (PX4/ArduPilot)
+MAV_CMD_DO_SYSID = mavlink.MAV_CMD_USER_1   # ours: identification excitation (fcc/control/sysid.py)
 
 
 class CommandService:
@@ -40,7 +42,10 @@ class CommandService:
             mavlink.MAV_CMD_DO_CHANGE_SPEED: lambda c, ep: commander.change_speed(c.param2),
             mavlink.MAV_CMD_DO_SET_HOME: self._set_home,
             mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
+            mavlink.MAV_CMD_DO_GRIPPER: self._gripper,
+            MAV_CMD_DO_SYSID: self._sysid,
         }
+        self._serials = {GripperCommand: 0, SysIdRequest: 0}
 
     def add(self, command: int, fn) -> None:
         """Another service handles ``command``: ``fn(msg, ep) -> (accepted, reason)``;
@@ -87,6 +92,32 @@ class CommandService:
         if c.param1 == 0:
             return self.commander.disarm(force)
         return False, f"param1 must be 0 or 1, got {c.param1:g}"
+
+    def _publish(self, topic, **fields) -> None:
+        self._serials[topic] += 1
+        self.bus.publish(topic(t_us=0, serial=self._serials[topic], **fields))
+
+    def _gripper(self, c, ep):
+        """DO_GRIPPER as a command (a companion's), like the mission item."""
+        if c.param2 not in (mavlink.GRIPPER_ACTION_RELEASE, mavlink.GRIPPER_ACTION_GRAB):
+            return False, f"gripper action must be 0 (release) or 1 (grab), got {c.param2:g}"
+        self._publish(GripperCommand, instance=int(c.param1), action=int(c.param2))
+        return True, ""
+
+    def _sysid(self, c, ep):
+        """DO_SYSID (MAV_CMD_USER_1): start or stop an identification excitation, in the air only."""
+        why = sysid.validate_request(c.param1, c.param2, c.param3, c.param4)
+        if why:
+            return False, f"DO_SYSID: {why}"
+        axis, signal = int(c.param1), int(c.param2)
+        status = self.bus.get(VehicleStatus)
+        if axis and (status is None or status.landed_state != sysid.IN_AIR):
+            return False, "DO_SYSID: not in the air"
+        f0, f1 = (0.0, 0.0) if msg_is_int(c) else (c.param5, c.param6)
+        if not (0.0 <= f0 <= 40.0 and 0.0 <= f1 <= 40.0):
+            return False, "DO_SYSID: param5/param6 must be in [0, 40]"
+        self._publish(SysIdRequest, axis=axis, signal=signal, amp=c.param3, duration=c.param4, f0=f0, f1=f1)
+        return True, ""
 
     def _takeoff(self, c, ep):
         alt = c.z if msg_is_int(c) else c.param7
