@@ -72,6 +72,12 @@ def gripper(action: int) -> MissionItem:
     return MissionItem(0, FRAME_MISSION, C.MAV_CMD_DO_GRIPPER, param1=GRIPPER_ID, param2=float(action))
 
 
+def sysid(axis: int, signal: int, amplitude: float, seconds: float) -> MissionItem:
+    """DO_SYSID (MAV_CMD_USER_1, fcc/control/sysid.py): excite one axis at the mixer input."""
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_USER_1, param1=float(axis), param2=float(signal), param3=amplitude,
+                       param4=seconds)
+
+
 def delay(seconds: float) -> MissionItem:
     return MissionItem(0, FRAME_MISSION, C.MAV_CMD_CONDITION_DELAY, param1=seconds)
 
@@ -130,7 +136,27 @@ def pick_and_place(alt: float = 10.0, pick_low: float = 0.25, place_low: float =
     return _numbered([takeoff(alt), change_speed(), *grab, *release, rtl()])
 
 
-MISSIONS = {"square": square, "survey": survey, "jump": jump_mission, "pick_and_place": pick_and_place}
+def identification(alt: float = 20.0, chirp_s: float = 25.0, rate_amp: float = 1 / 64, yaw_amp: float = 0.125,
+                   leg: float = 40.0, speeds=(3.0, 6.0, 9.0)) -> list:
+    """Seed 004 section 3.3 steps 1 and 4 as one flight: a chirp on roll,
+    pitch and yaw rate in a hover (the frequencies are the FCC's SID_F0_HZ /
+    SID_F1_HZ), then legs north-south and east-west at each speed with the
+    heading held (lateral drag needs sideways flight), a climb and a descent
+    (vertical drag), RTL. Amplitudes small enough for the X8's rate loop
+    (DC gain 1/K_w = 50 rad/s per unit: 1/64 is ~0.8 rad/s; binary fractions
+    so that the files hold them exactly)."""
+    hover = (0.0, 0.0)
+    chirps = [item for axis, amp in ((1, rate_amp), (2, rate_amp), (3, yaw_amp))
+              for item in (sysid(axis, 0, amp, chirp_s), loiter(*hover, alt, chirp_s + 2.0))]
+    legs = [item for speed in speeds
+            for item in (change_speed(speed), waypoint(leg, 0.0, alt), waypoint(*hover, alt),
+                         waypoint(0.0, leg, alt), waypoint(*hover, alt))]
+    vertical = [change_speed(), waypoint(*hover, 2 * alt), waypoint(*hover, alt)]
+    return _numbered([takeoff(alt), loiter(*hover, alt, 3.0), *chirps, *legs, *vertical, rtl()])
+
+
+MISSIONS = {"square": square, "survey": survey, "jump": jump_mission, "pick_and_place": pick_and_place,
+            "identification": identification}
 
 
 def paths(name: str, folder: str = FOLDER) -> list:

@@ -331,6 +331,9 @@ def test_bundled_mission_shapes():
     assert jump[int(do_jump.param1)].command == cmd.MAV_CMD_NAV_WAYPOINT and do_jump.param2 == 2.0
     grips = [i.param2 for i in example_missions.pick_and_place() if i.command == cmd.MAV_CMD_DO_GRIPPER]
     assert grips == [cmd.GRIPPER_ACTION_GRAB, cmd.GRIPPER_ACTION_RELEASE]
-    speeds = {i.param2 for m in example_missions.MISSIONS.values() for i in m()
-              if i.command == cmd.MAV_CMD_DO_CHANGE_SPEED}
+    speeds = {i.param2 for name, m in example_missions.MISSIONS.items() for i in m()
+              if i.command == cmd.MAV_CMD_DO_CHANGE_SPEED and name != "identification"}
     assert speeds == {5.0}
+    ident = example_missions.identification()
+    assert [int(i.param1) for i in ident if i.command == cmd.MAV_CMD_USER_1] == [1, 2, 3]   # roll, pitch, yaw
+    assert {i.param2 for i in ident if i.command == cmd.MAV_CMD_DO_CHANGE_SPEED} == {3.0, 6.0, 9.0, 5.0}
