@@ -63,7 +63,9 @@ class TopicLogger:
     def write(self, path: str, params=None) -> None:
         arrays = {f"param.{name}": np.array(float(params[name])) for name in (params or ())}
         for topic, rows in self.rows.items():
-            fields = self.fields.get(topic, ())
+            if not rows:                  # never published this flight (e.g. no identification run)
+                continue
+            fields = self.fields[topic]
             data = np.array(rows, dtype=float).reshape(-1, len(fields))
             for i, field in enumerate(fields):
                 arrays[f"{topic.__name__}.{field}"] = data[:, i]

@@ -66,3 +66,17 @@ def test_do_sysid_excites_the_pitch_mixer_input_and_the_log_has_it(tmp_path):
     assert np.std(q) > 0.1 and np.std(log["ActuatorControls.roll"][window]) < 0.2 * np.std(
         log["ActuatorControls.pitch"][window])                                # pitch moved, roll hardly
     assert float(log["param.MIX_RATE_Q"]) == pytest.approx(0.079)              # the flown gains are in the log
+
+
+def test_flight_log_is_written_when_no_identification_ran(tmp_path):
+    """SysIdStatus is logged but only published by an excitation: its absence must not lose the log."""
+    from fcc.logger import TopicLogger
+    from fcc.topics import Bus, SysIdStatus, VehicleStatus
+    bus = Bus()
+    log = TopicLogger(bus, topics=(VehicleStatus, SysIdStatus))
+    bus.publish(VehicleStatus(**{f: 0 for f in VehicleStatus.__slots__}))
+    log.update(0)
+    log.write(str(tmp_path / "log.npz"), {"MIX_RATE_Q": 0.079})
+    data = np.load(tmp_path / "log.npz")
+    assert "VehicleStatus.armed" in data.files and not any(k.startswith("SysIdStatus") for k in data.files)
+    assert float(data["param.MIX_RATE_Q"]) == 0.079
