@@ -18,14 +18,20 @@
     gcs log plot RUN_DIR [--mission FILE] [-o PNG]
                                  a PNG report: path vs plan, altitude, speed,
                                  cross-track, acceleration command vs response
+    gcs tune LOG [--out FILE] [--report-dir DIR] [--truth VEHICLE] [--json] [--push]
+                                 the seed-004 tuning procedure on an identification
+                                 flight's log: rate models, drag, designed gains, a
+                                 parameter file, PNGs; --push sets them on the vehicle
+                                 as ``params load`` does
 
 Every command that talks to a vehicle takes ``--connect URL`` (pymavlink
 form, default ``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends
 ground-station traffic), ``--instance N`` (shifts that default port by N, as
 ``sitl run --instance N`` does) and ``--timeout S`` (how long to wait for the
-vehicle); ``gcs log`` reads files only. A user's error -- a bad file (with
-its line), no vehicle, a refusal with its MAVLink code -- prints one line
-and exits 1.
+vehicle); ``gcs log`` reads files only, and so does ``gcs tune`` unless
+asked to ``--push``. A user's error -- a bad file (with its line), no
+vehicle, a refusal with its MAVLink code, a log without what tuning needs
+-- prints one line and exits 1.
 """
 from __future__ import annotations
 
@@ -33,11 +39,12 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import sys
 import time
 
 from fcc import modes
-from gcs_tools import missionfile, report
+from gcs_tools import missionfile, report, sysid_client
 from gcs_tools.errors import FileFormatError, GcsError
 from gcs_tools.link import Link, default_url, enum_name, mavlink as C, mavutil
 from gcs_tools.mission_client import MissionClient, command_name
@@ -85,6 +92,8 @@ def _parser() -> argparse.ArgumentParser:
     _leaf(params, "load", _param_load, "set the parameters of a file").add_argument("file")
     _fly_parser(sub)
     _log_parser(sub)
+    _sysid_parser(sub)
+    _tune_parser(sub)
     return parser
 
 
@@ -201,14 +210,19 @@ def _param_save(args) -> None:
 
 
 def _param_load(args) -> None:
-    entries = read_file(args.file)
+    print(_load_file(args, args.file))
+
+
+def _load_file(args, path) -> str:
+    """Set the parameters of a QGC file that differ from the vehicle's (all checked first)."""
+    entries = read_file(path)
     with _connected(args) as link:
         client = ParamClient(link)
         current = {p.name: p for p in client.list()}
-        changes = _changes(args.file, entries, current)
+        changes = _changes(path, entries, current)
         for name, value in changes:
             client.set(name, value)
-    print(f"loaded {args.file}: {len(changes)} changed, {len(entries) - len(changes)} unchanged")
+    return f"loaded {path}: {len(changes)} changed, {len(entries) - len(changes)} unchanged"
 
 
 def _changes(path, entries, current: dict) -> list:
@@ -537,6 +551,116 @@ def _log_summary(args) -> None:
 def _log_plot(args) -> None:
     _, out = report.plot(args.path, args.mission, args.output)
     print(f"wrote {out}")
+
+
+# -- tuning from a flight log --
+
+def _c_thr(text: str):
+    if text in ("hover", "joint"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'hover', 'joint' or a number, got {text!r}") from None
+
+
+def _sysid_parser(sub) -> None:
+    sysid = _leaf(sub, "sysid", _sysid, "fly an identification excitation (DO_SYSID) on a vehicle in the air")
+    sysid.add_argument("axis", choices=tuple(sysid_client.AXES), help="mixer input to excite (stop: end one)")
+    sysid.add_argument("--signal", choices=tuple(sysid_client.SIGNALS), default="chirp")
+    sysid.add_argument("--amp", type=float, default=0.0, help="amplitude, mixer-input units (0: SID_AMP)")
+    sysid.add_argument("--duration", type=float, default=0.0, help="seconds (0: SID_T_S)")
+    sysid.add_argument("--f0", type=float, default=0.0,
+                       help="chirp start Hz, or the doublet/3211 unit time s (0: SID_F0_HZ / SID_UNIT_S)")
+    sysid.add_argument("--f1", type=float, default=0.0, help="chirp end Hz (0: SID_F1_HZ)")
+    sysid.add_argument("--no-wait", action="store_true", help="return once the vehicle accepted it")
+
+
+def _sysid(args) -> None:
+    with _connected(args) as link:
+        sysid_client.run_sysid(link, args.axis, args.signal, args.amp, args.duration, args.f0, args.f1,
+                               wait=not args.no_wait)
+
+
+def _tune_parser(sub) -> None:
+    tune = _leaf(sub, "tune", _tune, "tune the FCC from an identification flight's log (seed 004 sec. 3.3)")
+    tune.description = ("Rate models from the DO_SYSID excitations (Step 1), drag and C_thr (Step 4), "
+                        "attitude PID / yaw FF-PI by ISE optimisation (Steps 2-3), observer, FL and position "
+                        "gains (Step 5) from one fcc_log.npz; writes a parameter file, PNGs and summary.json.")
+    tune.add_argument("log", metavar="LOG", help="fcc_log.npz, or the run folder holding it")
+    tune.add_argument("--out", metavar="FILE",
+                      help="parameter file: .params (QGC), .json (FCC state), .toml (airframe); "
+                           "default LOG_DIR/tuned.params")
+    tune.add_argument("--report-dir", metavar="DIR", help="PNGs and summary.json (default LOG_DIR/tune)")
+    tune.add_argument("--truth", metavar="VEHICLE",
+                      help="simulator vehicle (name or .toml) to compare the identified constants with")
+    tune.add_argument("--airframe", metavar="NAME", help="FCC airframe for --truth (default: the vehicle's name)")
+    tune.add_argument("--json", action="store_true", help="print the summary as JSON")
+    tune.add_argument("--push", action="store_true", help="set the tuned parameters on the vehicle (as params load)")
+    what = tune.add_argument_group("what to tune")
+    what.add_argument("--roll-from-pitch", action="store_true",
+                      help="no roll excitation: give roll the pitch gains (the seed's symmetry)")
+    what.add_argument("--drag-only", action="store_true", help="drag, C_thr and observer only (no excitation needed)")
+    what.add_argument("--no-drag", action="store_true", help="rate models and attitude gains only")
+    des = tune.add_argument_group("design")
+    des.add_argument("--nominal", action="store_true", help="design on the identified model only (not robust)")
+    des.add_argument("--perturb", choices=("gain", "time", "both"), help="robust models: +/- gain, time "
+                     "constants, or both (default both)")
+    des.add_argument("--frac", type=float, metavar="F", help="robust perturbation (default 0.1)")
+    des.add_argument("--pm-min", type=float, metavar="DEG", help="phase margin to keep (default 45)")
+    des.add_argument("--gm-min", type=float, metavar="DB", help="gain margin to keep (default 6)")
+    des.add_argument("--c-thr", type=_c_thr, metavar="hover|joint|VALUE",
+                     help="C_thr from the hover (default), the Eq. 4 least squares, or given")
+    bw = tune.add_argument_group("bandwidths (default: those flown, from the log's parameters)")
+    for flag, name, text in (("--obs-bw-h", "obs_bw_h", "horizontal observer error bandwidth (rad/s, Eq. 30)"),
+                             ("--obs-bw-v", "obs_bw_v", "vertical observer error bandwidth (rad/s)"),
+                             ("--fl-bw-h", "fl_bw_h", "horizontal FL acceleration-loop bandwidth (rad/s, Eq. 22)"),
+                             ("--fl-bw-v", "fl_bw_v", "vertical FL acceleration-loop bandwidth (rad/s)"),
+                             ("--pos-wn-h", "pos_wn_h", "horizontal position-loop w_n (rad/s, Eq. 34)"),
+                             ("--pos-zeta-h", "pos_zeta_h", "horizontal position-loop damping"),
+                             ("--pos-wn-v", "pos_wn_v", "vertical position-loop w_n (rad/s)"),
+                             ("--pos-zeta-v", "pos_zeta_v", "vertical position-loop damping")):
+        bw.add_argument(flag, dest=name, type=float, metavar="X", help=text)
+
+
+def _tune(args) -> None:
+    from gcs_tools.tune import paramfile, pipeline     # scipy, python-control, matplotlib: only here
+    log = pipeline.load_log(args.log)
+    folder = args.log if os.path.isdir(args.log) else os.path.dirname(os.path.abspath(args.log))
+    out = args.out or os.path.join(folder, "tuned.params")
+    report_dir = args.report_dir or os.path.join(folder, "tune")
+    options = pipeline.options_from(
+        roll_from_pitch=args.roll_from_pitch, rates=not args.drag_only, drag=not args.no_drag,
+        robust=not args.nominal, perturb=args.perturb, frac=args.frac, pm_min=args.pm_min, gm_min_db=args.gm_min,
+        c_thr=args.c_thr, **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h",
+                                                           "pos_zeta_h", "pos_wn_v", "pos_zeta_v")})
+    if args.truth:
+        pipeline.check_vehicle(args.truth, args.airframe)      # a typo fails before the fitting
+    result = pipeline.tune_from_log(log, options)
+    if args.truth:
+        pipeline.truth_table(result, args.truth, args.airframe)
+    try:
+        files = pipeline.write_outputs(result, out, report_dir, log)
+        push_file = out
+        if args.push and os.path.splitext(out)[1].lower() in (".json", ".toml"):   # params load reads QGC
+            push_file = os.path.join(report_dir, "tuned.params")
+            paramfile.write_param_file(push_file, result.params)
+    except OSError as exc:
+        raise GcsError(f"cannot write the results: {exc}") from None
+    pushed = _load_file(args, push_file) if args.push and result.params else None
+    if args.json:
+        summary = result.summary()
+        summary["files"] = files
+        if pushed:
+            summary["pushed"] = pushed
+        print(json.dumps(summary, indent=1))
+        return
+    print(result.text())
+    if "params" in files:
+        print(f"wrote {files['params']} ({len(result.params)} parameters)")
+    print(f"wrote {report_dir}: {', '.join(os.path.basename(p) for k, p in files.items() if k != 'params')}")
+    if pushed:
+        print(pushed)
 
 
 if __name__ == "__main__":

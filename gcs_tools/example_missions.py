@@ -141,8 +141,8 @@ def identification(alt: float = 20.0, chirp_s: float = 25.0, rate_amp: float = 1
     """Seed 004 section 3.3 steps 1 and 4 as one flight: a chirp on roll,
     pitch and yaw rate in a hover (the frequencies are the FCC's SID_F0_HZ /
     SID_F1_HZ), then legs north-south and east-west at each speed with the
-    heading held (lateral drag needs sideways flight), a climb and a descent
-    (vertical drag), RTL. Amplitudes small enough for the X8's rate loop
+    heading held (lateral drag needs sideways flight), a climb to 3x the
+    altitude and back (vertical drag: C_down needs v_down spread), RTL. Amplitudes small enough for the X8's rate loop
     (DC gain 1/K_w = 50 rad/s per unit: 1/64 is ~0.8 rad/s; binary fractions
     so that the files hold them exactly)."""
     hover = (0.0, 0.0)
@@ -151,7 +151,7 @@ def identification(alt: float = 20.0, chirp_s: float = 25.0, rate_amp: float = 1
     legs = [item for speed in speeds
             for item in (change_speed(speed), waypoint(leg, 0.0, alt), waypoint(*hover, alt),
                          waypoint(0.0, leg, alt), waypoint(*hover, alt))]
-    vertical = [change_speed(), waypoint(*hover, 2 * alt), waypoint(*hover, alt)]
+    vertical = [change_speed(), waypoint(*hover, 3 * alt), waypoint(*hover, alt)]
     return _numbered([takeoff(alt), loiter(*hover, alt, 3.0), *chirps, *legs, *vertical, rtl()])
 
 

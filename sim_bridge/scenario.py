@@ -18,7 +18,7 @@ Format (every key optional except as noted; unknown keys are errors)::
                  deck), [world.camera] (its marker detections), [[world.objects]] (things
                  for the vehicle's gripper); ``python -m sim_bridge --world`` gets it as JSON
     [experiment] one of seed 004's experiments instead of (or with) a mission:
-                 kind = "accel_steps" | "moving_platform" | "pick_and_place", and that
+                 kind = "accel_steps" | "moving_platform" | "pick_and_place" | "tune", and that
                  experiment's fields (sitl/experiments: checked there, before flying)
     [expect]     pass criteria for whoever runs the scenario; free-form, but these keys have
                  a meaning and are type-checked:
@@ -41,6 +41,12 @@ Format (every key optional except as noted; unknown keys are errors)::
                                                the deck at touchdown (m/s)
                    object_from_target_max_m    pick_and_place: the placed object's distance
                                                from the target (m)
+                   drag_error_max_pct          tune: identified C_lon/C_lat/C_down against the
+                                               simulator's, largest error (%)
+                   c_thr_error_max_pct         tune: identified C_thr's error (%)
+                   hover_rms_max_m             tune: hover horizontal RMS with the tuned gains
+                   cross_track_max_m           tune: the validation mission's max cross-track
+                                               error with the tuned gains
 
 ``load_scenario(path)`` checks everything it can without flying: the
 vehicle loads, env/sensors/battery/world are accepted by their models (objects
@@ -74,7 +80,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS_DIR = REPO_ROOT / "missions" / "scenarios"
 PARAM_ID = re.compile(r"[A-Z][A-Z0-9_]{0,15}")            # MAVLink param_id: at most 16 characters
 OUTCOMES = ("mission_complete", "rtl", "land_in_place", "critical_failure")
-EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place")
+EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place", "tune")
 _EXPECT_READ = {
     "outcome": lambda t: t.string("outcome", choices=OUTCOMES),
     "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),
@@ -87,6 +93,10 @@ _EXPECT_READ = {
     "touchdown_from_marker_max_m": lambda t: t.number("touchdown_from_marker_max_m"),
     "touchdown_rel_speed_max": lambda t: t.number("touchdown_rel_speed_max"),
     "object_from_target_max_m": lambda t: t.number("object_from_target_max_m"),
+    "drag_error_max_pct": lambda t: t.number("drag_error_max_pct"),
+    "c_thr_error_max_pct": lambda t: t.number("c_thr_error_max_pct"),
+    "hover_rms_max_m": lambda t: t.number("hover_rms_max_m"),
+    "cross_track_max_m": lambda t: t.number("cross_track_max_m"),
 }
 
 

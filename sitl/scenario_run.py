@@ -28,7 +28,9 @@ from sitl.flight import MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig
 
 UPPER_LIMITS = {"fl_ss_error_max": "fl_ss_error_max", "touchdown_from_marker_max_m": "touchdown_from_marker_m",
-                "touchdown_rel_speed_max": "touchdown_rel_speed_h", "object_from_target_max_m": "object_from_target_m"}
+                "touchdown_rel_speed_max": "touchdown_rel_speed_h", "object_from_target_max_m": "object_from_target_m",
+                "drag_error_max_pct": "drag_error_max_pct", "c_thr_error_max_pct": "c_thr_error_pct",
+                "hover_rms_max_m": "tuned_hover_rms_horizontal_m", "cross_track_max_m": "tuned_max_cross_track_m"}
 LOWER_LIMITS = {"ss_ratio_min": "ss_ratio"}
 
 

@@ -43,7 +43,8 @@ PARAMS = (
     Param("SID_AMP", 0.05, 0.0, 0.5, "Identification excitation amplitude, mixer-input units"),
     Param("SID_T_S", 20.0, 1.0, 300.0, "Identification excitation duration (s)"),
     Param("SID_F0_HZ", 0.3, 0.01, 20.0, "Chirp start frequency (Hz)"),
-    Param("SID_F1_HZ", 6.0, 0.05, 40.0, "Chirp end frequency (Hz)"),
+    Param("SID_F1_HZ", 10.0, 0.05, 40.0,
+          "Chirp end frequency (Hz): above the quad's second rate pole (~6.5 Hz); ending at 6 Hz cost 6 % of w_n"),
     Param("SID_UNIT_S", 0.3, 0.02, 10.0, "Doublet / 3-2-1-1 unit time (s)"),
 )
 AXES = {1: "roll", 2: "pitch", 3: "yaw", 4: "thrust"}

@@ -5,13 +5,15 @@
 - ``moving_platform`` (sitl.experiments.moving_platform): a companion process
   lands the vehicle on a moving deck by Eq. 32, section 4.2, Figs. 12-13;
 - ``pick_and_place`` (sitl.experiments.pick_place): the X8 carries an object
-  with its magnetic gripper on a mission, section 4.3, Figs. 16-17.
+  with its magnetic gripper on a mission, section 4.3, Figs. 16-17;
+- ``tune`` (sitl.experiments.tune): section 3.3's procedure end to end, an
+  identification flight, ``gcs tune`` on its log, flights with the result.
 
 ``plan_for(scenario)`` checks the [experiment] table before anything flies.
 """
 from __future__ import annotations
 
-from sitl.experiments import accel_steps, moving_platform, pick_place
+from sitl.experiments import accel_steps, moving_platform, pick_place, tune
 
 
 def plan_for(scenario):
@@ -24,10 +26,13 @@ def plan_for(scenario):
         return moving_platform.plan_from_table(table, scenario.world, scenario.path)
     if kind == "pick_and_place":
         return pick_place.plan_from_table(table, scenario.world, scenario.path)
+    if kind == "tune":
+        return tune.plan_from_table(table, scenario.path)
     return None
 
 
 def runner_for(plan):
     """``run_experiment(plan, cfg)`` of an experiment that flies itself (None: a mission flies it)."""
     return {accel_steps.AccelStepPlan: accel_steps.run_experiment,
-            moving_platform.PlatformPlan: moving_platform.run_experiment}.get(type(plan))
+            moving_platform.PlatformPlan: moving_platform.run_experiment,
+            tune.TunePlan: tune.run_experiment}.get(type(plan))
