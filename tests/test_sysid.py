@@ -80,3 +80,29 @@ def test_flight_log_is_written_when_no_identification_ran(tmp_path):
     data = np.load(tmp_path / "log.npz")
     assert "VehicleStatus.armed" in data.files and not any(k.startswith("SysIdStatus") for k in data.files)
     assert float(data["param.MIX_RATE_Q"]) == 0.079
+
+
+def test_gcs_sysid_excites_a_live_vehicle(sitl_factory, capsys):
+    """`gcs sysid` against a running SITL (wall clock, 10x): refused on the ground, then a
+    pitch doublet in a hover, followed to its end."""
+    from conftest import mavlink_client
+    from gcs_tools.cli import main
+    sitl_factory(78, speed=10.0)
+    assert main(["sysid", "pitch", "--duration", "3", "--instance", "78", "--timeout", "30"]) == 1
+    assert "not in the air" in capsys.readouterr().err
+    api = mavlink_client(78)
+    api.wait_heartbeat(timeout=30)
+    for command, params in ((M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)), (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, 8.0))):
+        for _ in range(30):                                  # arming waits for the estimator to converge
+            api.mav.command_long_send(1, 1, command, 0, *params, *[0.0] * (7 - len(params)))
+            ack = api.recv_match(type="COMMAND_ACK", blocking=True, timeout=2)
+            if ack is not None and ack.result == M.MAV_RESULT_ACCEPTED:
+                break
+        else:
+            pytest.fail(f"command {command} not accepted")
+    while (hb := api.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=5)) and hb.landed_state != 2:
+        pass
+    assert main(["sysid", "pitch", "--signal", "doublets", "--amp", "0.03", "--duration", "3",
+                 "--instance", "78", "--timeout", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "SysId: pitch doublets, amplitude 0.03, 3 s" in out and "SysId done: pitch doublets" in out
