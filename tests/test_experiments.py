@@ -152,3 +152,21 @@ def test_x8_picks_up_the_object_and_places_it_on_the_target(tmp_path):
     carry = thr[(t > placed - 18.0) & (t < placed - 8.0)].mean()    # ... and onto the target, with it
     assert carry / free == pytest.approx((6.2 + 0.5) / 6.2, rel=0.02)  # the 0.5 kg is carried
     assert s["passed"]
+
+
+def test_do_gripper_command_reaches_the_gripper_actuator():
+    """A companion's COMMAND_LONG DO_GRIPPER publishes the gripper command the HIL link puts
+    on the actuator channel after the motors; a bad action is refused."""
+    from types import SimpleNamespace
+    from pymavlink.dialects.v20 import common as mavlink
+    from fcc.services.commands import CommandService
+    from fcc.topics import Bus, GripperCommand
+    bus, sent = Bus(), []
+    service = CommandService(commander=None, bus=bus)
+    ep = SimpleNamespace(send=sent.append)
+    msg = lambda action: SimpleNamespace(command=mavlink.MAV_CMD_DO_GRIPPER, param1=1.0, param2=action,  # noqa: E731
+                                         get_srcSystem=lambda: 255, get_srcComponent=lambda: 190)
+    service.handle(msg(1.0), ep)
+    assert sent[-1].result == mavlink.MAV_RESULT_ACCEPTED and bus.get(GripperCommand).action == 1
+    service.handle(msg(2.0), ep)                               # GRIPPER_ACTION_HOLD: nothing to hold
+    assert sent[-2].result == mavlink.MAV_RESULT_DENIED and bus.get(GripperCommand).action == 1
