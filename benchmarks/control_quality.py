@@ -32,7 +32,8 @@ ROWS = {   # scenario -> (label, [(figure key, row label)])
                               [("touchdown_from_marker_m", "touchdown from marker centre (m)"),
                                ("touchdown_rel_speed_h", "relative horizontal speed at touchdown (m/s)")]),
     "pick_and_place": ("pick and place, X8 + 0.5 kg (sec. 4.3)",
-                       [("object_from_target_m", "object from target (m)"),
+                       [("picked_up", "object picked up (1 = yes)"), ("released", "object released (1 = yes)"),
+                        ("object_from_target_m", "object from target (m)"),
                         ("pick_descent_rms_m", "descent onto the object, RMS error (m)"),
                         ("place_descent_rms_m", "descent onto the target, RMS error (m)")]),
 }

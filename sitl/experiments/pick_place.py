@@ -55,7 +55,8 @@ def measure(plan: PickPlacePlan, run_dir: str) -> dict:
     changes = t[np.nonzero(np.diff(held.astype(int)))[0] + 1]
     out = {"experiment": "pick_and_place", "object_final_ned": [float(v) for v in final],
            "object_attached_s": [float(c) for c in changes]}
-    figures = {"object_from_target_m": float(np.hypot(final[0] - plan.target_ned[0], final[1] - plan.target_ned[1]))}
+    figures = {"object_from_target_m": float(np.hypot(final[0] - plan.target_ned[0], final[1] - plan.target_ned[1])),
+               "picked_up": bool(len(changes)), "released": len(changes) >= 2}
     if len(changes) >= 1:
         figures.update(_descent("pick", t, p, truth["object_pos"][0, k, :2], changes[0]))
     if len(changes) >= 2:
