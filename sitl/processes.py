@@ -73,7 +73,8 @@ class SitlProcesses:
                    "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
                    "--truth-log", self.truth_path, *cfg.sim_args]
         fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.airframe or cfg.vehicle, "--instance", str(cfg.instance),
-                   "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report, "--log", self.fcc_log,
+                   "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report,
+                   "--log", self.fcc_log,
                    *cfg.fcc_args]
         if cfg.gcs_on_sim_clock:
             fcc_cmd += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]

@@ -92,7 +92,8 @@ def test_gcs_sysid_excites_a_live_vehicle(sitl_factory, capsys):
     assert "not in the air" in capsys.readouterr().err
     api = mavlink_client(78)
     api.wait_heartbeat(timeout=30)
-    for command, params in ((M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)), (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, 8.0))):
+    arm, takeoff = (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)), (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, 8.0))
+    for command, params in (arm, takeoff):
         for _ in range(30):                                  # arming waits for the estimator to converge
             api.mav.command_long_send(1, 1, command, 0, *params, *[0.0] * (7 - len(params)))
             ack = api.recv_match(type="COMMAND_ACK", blocking=True, timeout=2)

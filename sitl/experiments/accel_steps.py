@@ -69,7 +69,7 @@ class Segment:
 
     def command(self, t: float) -> float:
         """The commanded acceleration t seconds into the segment."""
-        a, h, r = self.amp, self.hold_s, self.ramp_s
+        a, h = self.amp, self.hold_s
         if t < 0 or t >= self.duration:
             return 0.0
         if self.shape == "step":

@@ -169,7 +169,8 @@ def _pick_place_path(path: str, truth: dict, target_ned) -> str:
     side.plot(t, -obj[:, 2], "r-", lw=1.0, label="object height")
     side.fill_between(t, 0, held * max(1.0, -p[:, 2].min()), color="r", alpha=0.1, label="object held")
     final = truth["object_final_pos"][0]
-    side.set_title(f"object placed {np.hypot(final[0] - target_ned[0], final[1] - target_ned[1]):.3f} m from the target")
+    placed = np.hypot(final[0] - target_ned[0], final[1] - target_ned[1])
+    side.set_title(f"object placed {placed:.3f} m from the target")
     side.set_xlabel("t (s)")
     side.set_ylabel("height (m)")
     side.grid(alpha=0.3)
