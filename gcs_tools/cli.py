@@ -601,6 +601,9 @@ def _tune_parser(sub) -> None:
     what.add_argument("--roll-from-pitch", action="store_true",
                       help="no roll excitation: give roll the pitch gains (the seed's symmetry)")
     what.add_argument("--drag-only", action="store_true", help="drag, C_thr and observer only (no excitation needed)")
+    what.add_argument("--yaw-order", type=int, choices=(1, 2),
+                      help="yaw model: 1 = Table 7's b0/(s+a0), 2 = second order (default: the one the data "
+                           "favours)")
     what.add_argument("--no-drag", action="store_true", help="rate models and attitude gains only")
     des = tune.add_argument_group("design")
     des.add_argument("--nominal", action="store_true", help="design on the identified model only (not robust)")
@@ -630,7 +633,8 @@ def _tune(args) -> None:
     out = args.out or os.path.join(folder, "tuned.params")
     report_dir = args.report_dir or os.path.join(folder, "tune")
     options = pipeline.options_from(
-        roll_from_pitch=args.roll_from_pitch, rates=not args.drag_only, drag=not args.no_drag,
+        roll_from_pitch=args.roll_from_pitch, yaw_order=args.yaw_order, rates=not args.drag_only,
+        drag=not args.no_drag,
         robust=not args.nominal, perturb=args.perturb, frac=args.frac, pm_min=args.pm_min, gm_min_db=args.gm_min,
         c_thr=args.c_thr, **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h",
                                                            "pos_zeta_h", "pos_wn_v", "pos_zeta_v")})

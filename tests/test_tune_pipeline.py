@@ -358,3 +358,20 @@ def test_axes_without_excitation_and_roll_from_pitch():
     assert copied.copied == {"roll": "pitch"}
     assert all(copied.params[f"ATT_R_{g}"] == copied.params[f"ATT_P_{g}"] for g in ("KP", "KI", "KD", "FF", "WC"))
     assert "roll   gains copied from pitch" in copied.text()
+
+
+@pytest.mark.parametrize("den, order", [((1.0, 12.87), 1), ((1.0, 20.0, 116.0), 2)])
+def test_yaw_model_order_follows_the_data(den, order):
+    """Table 7's first-order yaw is kept when it explains the data; a rudder -> r with a
+    motor lag comparable to the rate loop (second order) gets the second-order model."""
+    from gcs_tools.tune import sysid
+    from gcs_tools.tune.pipeline import TuneOptions, TuneResult, _fit_yaw
+    rng = np.random.default_rng(1)
+    t = np.arange(0.0, 20.0, 0.004)
+    u = sysid.chirp(t, 0.3, 8.0, 20.0, 0.1)
+    num = (den[-1] * 1.6,)
+    y = sysid.simulate_tf(num, den, 0.004, u) + rng.normal(0.0, 0.002, len(t))
+    res = TuneResult(options=TuneOptions(), flown={}, flown_from_log=False, log_rate_hz=250.0, duration_s=20.0)
+    fit = _fit_yaw(t, u, y, TuneOptions(), res, dict(offset=True, delay=None, max_delay=0.05))
+    assert len(fit.den) - 1 == order and fit.dc_gain == pytest.approx(1.6, rel=0.02)
+    assert bool(res.notes) == (order == 2)

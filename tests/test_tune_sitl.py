@@ -19,7 +19,7 @@ def test_identify_retune_and_fly_an_unknown_x8(tmp_path):
     for name in ("MDL_C_LON", "MDL_C_LAT", "MDL_C_DOWN"):                     # drag within 10 %
         assert abs(truth[name]["error_pct"]) < 10.0, truth[name]
     assert abs(truth["MDL_C_THR"]["error_pct"]) < 2.0                         # C_thr = n T_max / m: the mass
-    for axis in ("roll", "pitch"):                                            # the rate-stabilised models
+    for axis in ("roll", "pitch", "yaw"):                                     # the rate-stabilised models
         assert abs(truth[f"{axis} dc_gain"]["error_pct"]) < 5.0 and abs(truth[f"{axis} wn"]["error_pct"]) < 5.0
     with open(s["tune"]["params_file"]) as f:
         tuned = json.load(f)

@@ -93,6 +93,9 @@ REQUIRED_TOPICS = {
 }
 
 
+YAW_ORDER2_GAIN = 2.0         # a second-order yaw model must halve the MSE to replace Table 7's first order
+
+
 class TuneError(GcsError):
     """The log cannot give what was asked (missing topics, no excitation, a fit that failed)."""
 
@@ -102,6 +105,7 @@ class TuneOptions:
     """What ``tune_from_log`` does; None = keep the value flown (``param.*`` in the log)."""
 
     roll_from_pitch: bool = False     # no roll excitation: roll takes the pitch gains (seed's symmetry)
+    yaw_order: int | None = None      # 1: Table 7's b0/(s + a0); 2: b0/(s^2 + a1 s + a0); None: the better
     rates: bool = True                # False: drag (and observer) only, no excitation needed
     drag: bool = True
     # step 1
@@ -500,9 +504,9 @@ def _identify(log, segs, o: TuneOptions, res: TuneResult) -> None:
         if seg.duration < MIN_SEGMENT_S:
             res.notes.append(f"{axis}: the excitation ran only {seg.duration:.1f} s (>= {MIN_SEGMENT_S:g} s "
                              "advised)")
-        fit_fn = sysid.fit_yaw if axis == "yaw" else sysid.fit_pitch_roll
+        kw = dict(offset=True, delay=None if o.fit_delay else 0.0, max_delay=o.max_delay_s)
         try:
-            fit = fit_fn(t, u, y, offset=True, delay=None if o.fit_delay else 0.0, max_delay=o.max_delay_s)
+            fit = _fit_yaw(t, u, y, o, res, kw) if axis == "yaw" else sysid.fit_pitch_roll(t, u, y, **kw)
         except ValueError as exc:
             res.notes.append(f"{axis}: identification failed: {exc}")
             continue
@@ -512,6 +516,22 @@ def _identify(log, segs, o: TuneOptions, res: TuneResult) -> None:
             res.notes.append(f"{axis}: poor fit ({fit.fit_percent:.0f} %): more excitation amplitude, or a "
                              "calmer flight")
         res.rates[axis], res.segments[axis] = fit, seg
+
+
+def _fit_yaw(t, u, y, o: TuneOptions, res: TuneResult, kw: dict):
+    """Table 7's first-order yaw model, or a second-order one (no zero) when asked, or
+    -- by default -- when it explains the data YAW_ORDER2_GAIN times better (lower
+    MSE): a motor lag comparable to the yaw rate loop's time constant (the X8's 0.05 s
+    against ~0.18 s) makes rudder -> r second order, and a first-order fit then puts
+    the lag into a delay and misses the DC gain (18 % seen)."""
+    first = sysid.fit_yaw(t, u, y, **kw) if o.yaw_order in (None, 1) else None
+    second = sysid.fit_tf(t, u, y, 0, 2, **kw) if o.yaw_order in (None, 2) else None
+    if first is None or (second is not None and second.mse * YAW_ORDER2_GAIN < first.mse):
+        if first is not None:
+            res.notes.append(f"yaw: second-order model used (MSE {second.mse:.3g} against {first.mse:.3g} for "
+                             "Table 7's first order: the motor lag shows)")
+        return second
+    return first
 
 
 def _fit_drag(log, exclude, o: TuneOptions, res: TuneResult) -> None:
