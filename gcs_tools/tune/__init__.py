@@ -15,9 +15,11 @@
     truth       the simulator's true vehicle constants in the same terms, and
                 the identified-vs-true table.
     report      PNGs of the fits and the designed loops (matplotlib, Agg).
+    pipeline    all of it on an FCC flight log (fcc_log.npz): the DO_SYSID
+                windows, the airborne drag data, the design, the outputs --
+                what ``gcs tune LOG`` runs (``tune_from_log``, ``write_outputs``).
 
-Everything takes numpy arrays; reading a flight log and commanding the
-excitation manoeuvres are the caller's business. A whole run::
+The modules above ``pipeline`` take numpy arrays. By hand, a whole run::
 
     from gcs_tools.tune import design, dragfit, paramfile, report, sysid, truth
 
