@@ -163,9 +163,9 @@ def _fly_scenario(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=1, default=str))
     else:
-        print(format_experiment(summary) if "controllers" in summary or "companion" in summary
-              else format_summary(summary))
-        if summary.get("experiment") == "pick_and_place":
+        if "vehicle" in summary:                 # a mission was flown (pick_and_place too)
+            print(format_summary(summary))
+        if "experiment" in summary:
             print(format_experiment(summary))
         print(f"  scenario {summary['scenario']}: {'PASSED' if summary['passed'] else 'FAILED'}")
         for key, verdict in summary["expect"].items():

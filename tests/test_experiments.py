@@ -170,3 +170,19 @@ def test_do_gripper_command_reaches_the_gripper_actuator():
     assert sent[-1].result == mavlink.MAV_RESULT_ACCEPTED and bus.get(GripperCommand).action == 1
     service.handle(msg(2.0), ep)                               # GRIPPER_ACTION_HOLD: nothing to hold
     assert sent[-2].result == mavlink.MAV_RESULT_DENIED and bus.get(GripperCommand).action == 1
+
+
+def test_sitl_fly_prints_an_experiment_that_flew_no_mission(monkeypatch, capsys):
+    """`sitl fly --scenario tune_x8` (and the other self-flying experiments) print their
+    figures and verdicts, not a mission summary they do not have."""
+    from sitl import cli
+    summary = {"experiment": "tune", "ok": True, "scenario": "tune_x8", "passed": True, "pngs": ["r/drag.png"],
+               "figures": {"drag_error_max_pct": 4.7},
+               "tune": {"truth": [{"quantity": "MDL_C_LON", "identified": 0.294, "true": 0.3, "error_pct": -2.1}],
+                        "params_file": "r/params.json"},
+               "expect": {"drag_error_max_pct": {"ok": True, "measured": 4.7}}}
+    monkeypatch.setattr(cli, "run_scenario", lambda *a, **k: summary)
+    assert cli.main(["fly", "--scenario", "tune_x8"]) == 0
+    out = capsys.readouterr().out
+    assert "| MDL_C_LON | 0.294 | 0.3 | -2.1 % |" in out and "scenario tune_x8: PASSED" in out
+    assert "figure: r/drag.png" in out and "SITL flight" not in out

@@ -1,6 +1,8 @@
 """Text output of the experiments (``sitl fly --scenario``, benchmarks/control_quality.py)."""
 from __future__ import annotations
 
+from gcs_tools.tune.truth import markdown_table
+
 
 def accel_table(controllers: dict) -> list[str]:
     """Per axis and controller: rise time, overshoot, steady-state error, RMS tracking error."""
@@ -37,6 +39,10 @@ def format_experiment(summary: dict) -> str:
                 lines.append(f"  {name}: {r['error']}")
     if "observer" in summary:
         lines += observer_table(summary["observer"])
+    if "tune" in summary:
+        lines += ["  identified vs the simulator's vehicle:"] + [
+            f"    {line}" for line in markdown_table(summary["tune"]["truth"]).splitlines()]
+        lines.append(f"  tuned parameter file: {summary['tune']['params_file']}")
     for key, value in summary.get("figures", {}).items():
         lines.append(f"  {key}: {value:.4f}" if isinstance(value, float) else f"  {key}: {value}")
     for png in summary.get("pngs", []):
