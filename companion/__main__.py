@@ -25,11 +25,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from companion.landing import LandingGains, LandingLaw  # noqa: E402
 from companion.marker_filter import MarkerFilter  # noqa: E402
 from fcc import modes  # noqa: E402
-from gcs_tools.simgcs import GcsTimeout, SimClockGcs  # noqa: E402
+from gcs_tools.simgcs import MASK_ACCEL, MASK_POSITION, GcsTimeout, SimClockGcs  # noqa: E402
 from sim_bridge.server import VISION_BASE_PORT  # noqa: E402
 
-MASK_ACCEL = 1 | 2 | 4 | 8 | 16 | 32 | 2048           # POSITION_TARGET_TYPEMASK: acceleration + yaw
-MASK_POSITION = 8 | 16 | 32 | 64 | 128 | 256 | 2048
 LOCAL_POSITION_HZ = 50.0
 TOUCHDOWN_S = 1.0            # descending, on the deck and not sinking this long: landed (our own check)
 TOUCHDOWN_HEIGHT_M = 0.3
@@ -81,11 +79,6 @@ class VehicleTrack:
     def position_at(self, t: float) -> np.ndarray:
         p = np.asarray(self.p)
         return np.array([np.interp(t, self.t, p[:, i]) for i in range(3)])
-
-
-def _setpoint(gcs: SimClockGcs, mask: int, pos=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)) -> None:
-    gcs.send(mavlink.MAVLink_set_position_target_local_ned_message(
-        int(gcs.sim_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *pos, 0.0, 0.0, 0.0, *acc, 0.0, 0.0))
 
 
 class Companion:
@@ -142,7 +135,7 @@ class Companion:
 
     def _hold(self, here) -> bool:
         self._observe()
-        _setpoint(self.gcs, MASK_POSITION, pos=here)
+        self.gcs.setpoint(MASK_POSITION, pos=here)
         return True
 
     def _guide(self) -> bool:
@@ -162,7 +155,7 @@ class Companion:
         a_cmd, v_cmd = self.law.command(t, p_mark - p_cur, v_mark, v_cur, a_mark)
         if self.law.phase != phase:
             self._event(self.law.phase)
-        _setpoint(gcs, MASK_ACCEL, acc=a_cmd)
+        gcs.setpoint(MASK_ACCEL, acc=a_cmd)
         meas = (seen[-1].x, seen[-1].y, seen[-1].z) if seen else (math.nan,) * 3
         self.rows.append((t, *meas, *(p_mark - p_cur), *v_mark, *p_cur, *v_cur, *v_cmd, *a_cmd,
                           ("track", "descend").index(self.law.phase)))

@@ -27,6 +27,9 @@ from fcc import modes  # noqa: E402
 
 API_PORT = 14540
 WALL_GUARD_S = 60.0
+# POSITION_TARGET_TYPEMASK (a set bit = ignore): what an offboard setpoint commands, yaw always
+MASK_ACCEL = 1 | 2 | 4 | 8 | 16 | 32 | 2048           # acceleration only
+MASK_POSITION = 8 | 16 | 32 | 64 | 128 | 256 | 2048   # position only
 
 
 class GcsTimeout(RuntimeError):
@@ -74,6 +77,11 @@ class SimClockGcs:
 
     def send(self, msg) -> None:
         self.mav.send(msg)
+
+    def setpoint(self, mask: int, pos=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0), yaw: float = 0.0) -> None:
+        """An offboard SET_POSITION_TARGET_LOCAL_NED (local NED) stamped with the sim time."""
+        self.send(mavlink.MAVLink_set_position_target_local_ned_message(
+            int(self.sim_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *pos, 0.0, 0.0, 0.0, *acc, yaw, 0.0))
 
     def command(self, command: int, *params: float, target=(1, 1)) -> None:
         p = list(params) + [0.0] * (7 - len(params))

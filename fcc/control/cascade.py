@@ -266,11 +266,10 @@ class AttitudeModule:
             return
         self._live = True
         r_cmd = sp.yaw_rate if math.isnan(sp.yaw) else self.ctrl.heading_rate(sp.yaw, att.yaw, sp.yaw_rate)
-        d = list(self.ctrl.update(sp.roll, sp.pitch, r_cmd, att.roll, att.pitch, att.p, att.q, att.r, dt))
-        d.append(sp.thrust)
+        d = (*self.ctrl.update(sp.roll, sp.pitch, r_cmd, att.roll, att.pitch, att.p, att.q, att.r, dt), sp.thrust)
         sid = self.bus.get(SysIdStatus)
         if sid is not None and sid.active:       # identification: excitation added at the mixer input
-            d[sid.axis - 1] += sid.value
+            d = tuple(v + sid.value if i == sid.axis - 1 else v for i, v in enumerate(d))
         self.bus.publish(ActuatorControls(t_us=now_us, roll=d[0], pitch=d[1], yaw=d[2], thrust=d[3]))
 
 

@@ -40,7 +40,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fcc import modes
-from gcs_tools.simgcs import SimClockGcs
+from gcs_tools.simgcs import MASK_ACCEL, MASK_POSITION, SimClockGcs
 from sim_bridge.table import Table
 from sitl.experiments.plots import accel_steps_figure, observer_figure
 from sitl.experiments.signals import AXES, in_windows, true_accel_lld
@@ -51,8 +51,6 @@ CONTROLLERS = {"FL": 0, "FF-PID": 1}       # ACC_CTRL values
 SYNC_HZ = 50.0                  # the command stream's rate: GCS-lockstep barriers per sim second
 LOG_HZ = 50
 SS_WINDOW_S = 0.5               # the last 0.5 s of a hold counts as steady state
-MASK_ACCEL = 1 | 2 | 4 | 8 | 16 | 32 | 2048           # POSITION_TARGET_TYPEMASK: accel + yaw only
-MASK_POSITION = 8 | 16 | 32 | 64 | 128 | 256 | 2048   # position + yaw only
 
 
 @dataclass(frozen=True)
@@ -128,12 +126,6 @@ def plan_from_table(table: dict, source) -> AccelStepPlan:
     return plan
 
 
-def _setpoint(gcs: SimClockGcs, mask: int, pos=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)) -> None:
-    gcs.send(mavlink.MAVLink_set_position_target_local_ned_message(
-        int(gcs.sim_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask,
-        *pos, 0.0, 0.0, 0.0, *acc, 0.0, 0.0))
-
-
 def stream(gcs: SimClockGcs, seconds: float, send) -> None:
     """Call ``send(t)`` at every barrier for ``seconds`` of sim time (t from 0)."""
     start = gcs.sim_s
@@ -156,7 +148,7 @@ def fly_accel_steps(gcs: SimClockGcs, plan: AccelStepPlan, rec: FlightRecord) ->
     gcs.wait(lambda: gcs.mode == modes.LOITER and gcs.landed_state == 2, 90.0, "take-off complete")
     lp = gcs.latest["LOCAL_POSITION_NED"]
     home = (lp.x, lp.y, lp.z)
-    hold = lambda t: _setpoint(gcs, MASK_POSITION, pos=home)   # noqa: E731
+    hold = lambda t: gcs.setpoint(MASK_POSITION, pos=home)   # noqa: E731
     stream(gcs, 1.0, hold)
     main, sub = modes.OFFBOARD
     result = gcs.command_ok(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
@@ -171,7 +163,7 @@ def fly_accel_steps(gcs: SimClockGcs, plan: AccelStepPlan, rec: FlightRecord) ->
         def accel(t, seg=seg):
             acc = [0.0, 0.0, 0.0]
             acc[k(seg.axis)] = seg.command(t)
-            _setpoint(gcs, MASK_ACCEL, acc=acc)
+            gcs.setpoint(MASK_ACCEL, acc=acc)
         stream(gcs, seg.duration, accel)
     stream(gcs, plan.settle_s, hold)
     rec.mark("experiment_end", gcs)

@@ -20,7 +20,6 @@ hover and mission figures of both validation sets.
 """
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -129,4 +128,4 @@ def _figures(truth: list, validation: dict) -> dict:
             fig[f"{label}_{key}"] = runs["hover"].get(key)
         for key in ("max_cross_track_m", "land_error_m"):
             fig[f"{label}_{key}"] = runs["mission"].get(key)
-    return json.loads(json.dumps(fig))
+    return fig
