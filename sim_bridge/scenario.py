@@ -56,7 +56,8 @@ names are MAVLink parameter ids. A ValueError names the file and the key.
 
 Who applies what: :meth:`Scenario.sim_args` sets up ``python -m
 sim_bridge`` (vehicle, seed, env, sensors, battery, faults, world); the launcher
-adds instance, speed and logs, passes :meth:`Scenario.param_args` to the
+(sitl/scenario_run.py) sets the first four through its SitlConfig and passes
+:meth:`Scenario.extra_sim_args` for the rest, adds instance, speed and logs, passes :meth:`Scenario.param_args` to the
 FCC, uploads and flies the mission, cuts its ground-station link while
 ``FaultSchedule(scenario.faults).active_gcs_link_drop(t)``, and judges
 ``expect``.
@@ -126,8 +127,11 @@ class Scenario:
     def sim_args(self) -> list[str]:
         """Arguments of ``python -m sim_bridge`` for this scenario."""
         return ["--vehicle", self.vehicle, "--seed", str(self.seed), "--env", json.dumps(self.env),
-                "--sensors", json.dumps(self.sensors), "--battery", json.dumps(self.battery),
-                "--faults-json", json.dumps([f.as_dict() for f in self.faults]),
+                "--sensors", json.dumps(self.sensors), *self.extra_sim_args()]
+
+    def extra_sim_args(self) -> list[str]:
+        """The part of :meth:`sim_args` the launcher's SitlConfig has no field for."""
+        return ["--battery", json.dumps(self.battery), "--faults-json", json.dumps([f.as_dict() for f in self.faults]),
                 *(["--world", json.dumps(self.world)] if self.world else [])]
 
     def param_args(self) -> list[str]:

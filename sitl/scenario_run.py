@@ -14,7 +14,6 @@ STATUSTEXTs the ground station received.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
 import numpy as np
@@ -100,15 +99,11 @@ def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool 
     cfg = SitlConfig(vehicle=scenario.vehicle, airframe=scenario.airframe, instance=instance, seed=scenario.seed,
                      env=scenario.env,
                      sensors=scenario.sensors, pin=pin, run_dir=run_dir or f"runs/scenario-{scenario.name}",
-                     fcc_args=scenario.param_args(),
-                     sim_args=["--battery", json.dumps(scenario.battery),
-                               "--faults-json", json.dumps([f.as_dict() for f in scenario.faults])])
+                     fcc_args=scenario.param_args(), sim_args=scenario.extra_sim_args())
     fly_itself = experiments.runner_for(plan)
     if fly_itself is not None:
         summary = fly_itself(plan, cfg)
         return _verdict(scenario, summary, judge_figures(scenario.expect, summary.get("figures", {})))
-    if scenario.world:
-        cfg.sim_args += ["--world", json.dumps(scenario.world)]
     summary = _fly_mission(scenario, cfg, gcs_heartbeat)
     truth_path = f"{cfg.run_dir}/truth.npz"
     try:

@@ -33,8 +33,8 @@ COMPANION_WALL_TIMEOUT_S = 600.0
 
 @dataclass
 class PlatformPlan:
-    """The scenario's [experiment] table (kind = "moving_platform") and its [world]."""
-    world: dict
+    """The scenario's [experiment] table (kind = "moving_platform"); the scenario's
+    [world] (its platform) reaches the simulator with the scenario's other settings."""
     takeoff_alt: float = 8.0
     timeout_s: float = 120.0
     gains: dict = field(default_factory=dict)     # LandingGains fields
@@ -48,7 +48,7 @@ def plan_from_table(table: dict, world: dict, source) -> PlatformPlan:
     g = t.table("gains", optional=True)
     gains = {f.name: g.number(f.name, positive=False, default=f.default) for f in fields(LandingGains)}
     g.done()
-    plan = PlatformPlan(world=world, takeoff_alt=t.number("takeoff_alt", default=8.0),
+    plan = PlatformPlan(takeoff_alt=t.number("takeoff_alt", default=8.0),
                         timeout_s=t.number("timeout_s", default=120.0), gains=gains)
     t.done()
     return plan
@@ -56,7 +56,7 @@ def plan_from_table(table: dict, world: dict, source) -> PlatformPlan:
 
 def run_experiment(plan: PlatformPlan, cfg: SitlConfig) -> dict:
     """Fly it; the touchdown figures and the PNGs of Figs. 12-13."""
-    out = fly_moving_platform(cfg, plan.world, plan.gains, plan.takeoff_alt, plan.timeout_s)
+    out = fly_moving_platform(cfg, plan.gains, plan.takeoff_alt, plan.timeout_s)
     out["experiment"] = "moving_platform"
     out["figures"] = {k: out[k] for k in ("touchdown_from_marker_m", "touchdown_rel_speed_h", "touchdown_v_down")
                       if k in out}
@@ -68,11 +68,10 @@ def run_experiment(plan: PlatformPlan, cfg: SitlConfig) -> dict:
     return out
 
 
-def fly_moving_platform(cfg: SitlConfig, world: dict, gains: dict, takeoff_alt: float,
+def fly_moving_platform(cfg: SitlConfig, gains: dict, takeoff_alt: float,
                         timeout_s: float = 120.0) -> dict:
     """Run sim + FCC + companion until the companion ends; the figures and the companion's result."""
     cfg.gcs_on_sim_clock, cfg.gcs_sync_hz, cfg.speed = True, COMPANION_SYNC_HZ, 0.0
-    cfg.sim_args = [*cfg.sim_args, "--world", json.dumps(world)]
     procs = SitlProcesses(cfg)
     companion_log = os.path.join(cfg.run_dir, "companion.npz")
     wall0 = time.monotonic()
