@@ -100,8 +100,7 @@ class Companion:
                        1e6 / LOCAL_POSITION_HZ)
         gcs.arm(60.0)
         self._event("armed")
-        gcs.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, self.takeoff_alt)
-        gcs.wait(lambda: gcs.mode == modes.LOITER and gcs.landed_state == 2, 60.0, "take-off complete")
+        gcs.take_off(self.takeoff_alt, 60.0)
         lp = gcs.latest["LOCAL_POSITION_NED"]
         here = (lp.x, lp.y, lp.z)
         gcs.wait(lambda: self._hold(here) and self.filter.ready, 60.0, "marker in sight")

@@ -109,6 +109,14 @@ class SimClockGcs:
                 raise GcsTimeout(f"could not arm within {timeout_s:g} s sim time")
             self.hold(1.0)
 
+    def take_off(self, altitude: float, timeout_s: float) -> None:
+        """NAV_TAKEOFF to ``altitude`` m; returns hovering at it (LOITER, in the air)."""
+        result = self.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, altitude)
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            raise RuntimeError(f"take-off refused (MAV_RESULT {result})")
+        self.wait(lambda: self.mode == modes.LOITER and self.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR,
+                  timeout_s, "take-off complete")
+
     # -- waiting --
 
     def wait(self, condition, timeout_s: float, what: str = "condition") -> None:

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcc import modes
 from gcs_tools.simgcs import GcsTimeout, SimClockGcs
 from sitl.processes import SitlConfig, SitlProcesses
 from sitl.summary import summarise
@@ -46,11 +45,8 @@ def fly_hover(gcs: SimClockGcs, plan: HoverPlan, rec: FlightRecord) -> None:
     gcs.wait_heartbeat()
     gcs.arm(plan.arm_timeout_s)
     rec.mark("armed", gcs)
-    result = gcs.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, plan.takeoff_alt)
-    if result != mavlink.MAV_RESULT_ACCEPTED:
-        raise RuntimeError(f"take-off refused (MAV_RESULT {result})")
     rec.mark("takeoff", gcs)
-    gcs.wait(lambda: gcs.mode == modes.LOITER and gcs.landed_state == 2, plan.climb_timeout_s, "take-off complete")
+    gcs.take_off(plan.takeoff_alt, plan.climb_timeout_s)
     rec.mark("hover_start", gcs)
     gcs.hold(plan.hover_s)
     rec.mark("hover_end", gcs)

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcc import modes
 from fcc.control.sysid import excitation
 from fcc.services.commands import MAV_CMD_DO_SYSID
 from sitl.flight import FlightRecord, run_flight
@@ -38,8 +37,7 @@ def excite_pitch(gcs, plan, rec: FlightRecord):
     assert gcs.command_ok(MAV_CMD_DO_SYSID, 2, 0, 0.05, 6.0) == M.MAV_RESULT_DENIED     # on the ground
     assert gcs.command_ok(MAV_CMD_DO_SYSID, 7, 0, 0.05, 6.0) == M.MAV_RESULT_DENIED     # no axis 7
     gcs.arm(60)
-    gcs.command_ok(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, 15.0)
-    gcs.wait(lambda: gcs.landed_state == M.MAV_LANDED_STATE_IN_AIR and gcs.mode == modes.LOITER, 60, "hover")
+    gcs.take_off(15.0, 60)
     gcs.hold(3.0)
     rec.mark("sysid", gcs)
     assert gcs.command_ok(MAV_CMD_DO_SYSID, 2, 0, 0.05, 6.0, 0.5, 3.0) == M.MAV_RESULT_ACCEPTED

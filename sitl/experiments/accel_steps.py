@@ -144,8 +144,7 @@ def fly_accel_steps(gcs: SimClockGcs, plan: AccelStepPlan, rec: FlightRecord) ->
     gcs.wait_heartbeat()
     gcs.arm(plan.arm_timeout_s)
     rec.mark("armed", gcs)
-    gcs.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, plan.altitude)
-    gcs.wait(lambda: gcs.mode == modes.LOITER and gcs.landed_state == 2, 90.0, "take-off complete")
+    gcs.take_off(plan.altitude, 90.0)
     lp = gcs.latest["LOCAL_POSITION_NED"]
     home = (lp.x, lp.y, lp.z)
     hold = lambda t: gcs.setpoint(MASK_POSITION, pos=home)   # noqa: E731
