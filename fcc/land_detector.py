@@ -6,7 +6,6 @@ or the reference asks for a descent (faster than DESCEND_FRAC * LND_VZ_MAX)
 that is not happening -- PX4's "hit ground". The second keeps a controller
 without an integrator on thrust (the FF-PID baseline, whose throttle stays
 near hover on the ground) from hovering on its landing gear for ever; the
-
 vehicle counts as *landed* once ground contact has lasted LND_TRIGGER_S.
 It is *in the air* again as soon as the throttle rises above a fraction of
 hover. Flight logic time (FCC clock) only.

@@ -129,9 +129,10 @@ class SysIdModule:
         if req.axis == 0:
             return
         amp, duration, f0, f1, unit = self.defaults
-        chirp = req.signal == 0
+        # param5 is the chirp's start frequency, or the unit time of the step signals
+        f0, unit = (req.f0 or f0, unit) if req.signal == 0 else (f0, req.f0 or unit)
         self._run = Run(req.axis, req.signal, req.amp or amp, now_us, max(req.duration or duration, MIN_DURATION_S),
-                        (req.f0 or f0) if chirp else f0, req.f1 or f1, unit if chirp else (req.f0 or unit))
+                        f0, req.f1 or f1, unit)
         r = self._run
         self.bus.emit(SEV_INFO, f"SysId: {AXES[r.axis]} {SIGNALS[r.signal]}, amplitude {r.amp:g}, {r.duration:g} s")
 

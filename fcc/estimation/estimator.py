@@ -42,7 +42,6 @@ class EstimatorModule:
         self._last_t = None
         self._last_imu = None
         self._seen = {SensorMag: None, SensorBaro: None, SensorGps: None}
-        self._accel_lp = [0.0, 0.0, 0.0]
         self._accel_corr = [0.0, 0.0, 0.0]
         self._accel_int = [0.0, 0.0, 0.0]
         self._accel_hist = deque(maxlen=ACCEL_HIST_LEN)
@@ -98,8 +97,8 @@ class EstimatorModule:
         NED acceleration a_pos plus a slow correction c, ``a_pos + c``.
 
         With GPS, c low-passes (time constant EKF_MAN_TAU) the difference
-        between the acceleration of two consecutive GPS velocities and the
-        mean of a_pos over the same (delayed) interval: the low-frequency
+        between the acceleration of two GPS velocities GPS_ACCEL_BASELINE_S
+        apart and the mean of a_pos over the same (delayed) interval: the low-frequency
         part of the result is the GPS acceleration, which does not depend on
         the attitude. Without fresh GPS, c relaxes to -LP(a_pos): a
         high-passed a_pos.
