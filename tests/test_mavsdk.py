@@ -78,7 +78,9 @@ class Client:
 
     def wait_landed_and_disarmed(self, timeout_s: float = 60.0) -> None:
         wait_until(lambda: not self.telemetry.armed(), timeout_s, "disarm after landing")
-        assert self.telemetry.landed_state() == LandedState.ON_GROUND
+        # EXTENDED_SYS_STATE streams at 1 Hz of wall time; at --speed max the 1 s (sim) between
+        # landing and disarm can fall between two of them, so MAVSDK may learn it a little later
+        wait_until(lambda: self.telemetry.landed_state() == LandedState.ON_GROUND, 3.0, "landed state on ground")
 
 
 @pytest.fixture
