@@ -229,8 +229,17 @@ def first(answers, kind: str, name: str):
 
 
 def seen(*wanted):
-    """``done`` for collect_answers: every (type, param_id) in ``wanted`` arrived."""
-    return lambda got: all(first(got, kind, name) is not None for kind, name in wanted)
+    """``done`` for collect_answers: every (type, param_id) in ``wanted`` arrived.
+    It looks at each answer once: a flood brings thousands, and rescanning them
+    all per message made the test, not the FCC, the slow part."""
+    missing, looked = set(wanted), [0]
+
+    def done(got):
+        for msg in got[looked[0]:]:
+            missing.discard((msg.get_type(), getattr(msg, "param_id", "")))
+        looked[0] = len(got)
+        return not missing
+    return done
 
 
 def read_request(conn, name: str):
@@ -241,10 +250,10 @@ def read(conn, name: str):
     return first(collect_answers(conn, read_request(conn, name), seen(("PARAM_VALUE", name))), "PARAM_VALUE", name)
 
 
-def set_param(conn, name: str, value: float, ptype: int = REAL32, done=None) -> list:
+def set_param(conn, name: str, value: float, ptype: int = REAL32, done=None, timeout_s=3.0) -> list:
     """PARAM_SET until the echo arrives (or ``done``); returns everything answered."""
     return collect_answers(conn, lambda: conn.mav.param_set_send(1, 1, name.encode(), value, ptype),
-                           done or seen(("PARAM_VALUE", name)))
+                           done or seen(("PARAM_VALUE", name)), timeout_s)
 
 
 def download(conn, timeout_s=5.0) -> tuple[dict, list]:
@@ -310,7 +319,8 @@ def test_garbage_and_floods_over_udp_leave_the_fcc_running(sitl_factory):
     for i in range(2000):
         conn.mav.param_request_read_send(1, 1, b"FL_H_KP", -1 if i % 2 else i)
     conn.write(os.urandom(4000))
-    set_param(conn, "FL_H_FF", 0.25)   # its echo comes after the FCC got through all of the above
+    # its echo comes after the FCC answered all of the above: 2000 replies to read, so more than 3 s
+    set_param(conn, "FL_H_FF", 0.25, timeout_s=20.0)
     assert read(conn, "FL_H_KP").param_value == TABLE["FL_H_KP"].default
     assert procs.alive()
 
