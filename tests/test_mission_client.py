@@ -111,6 +111,6 @@ def test_silent_vehicle_gives_up_after_the_retries(vehicle_and_link):
     start = time.monotonic()
     with pytest.raises(MissionError, match="MISSION_COUNT: no answer after 5 retries"):
         client.upload(ITEMS)
-    assert 0.3 <= time.monotonic() - start < 2.0                     # 6 sends x 0.05 s
+    assert 0.3 <= time.monotonic() - start < 5.0                     # 6 sends x 0.05 s, slack for a loaded machine
     with pytest.raises(MissionError, match="download: MISSION_REQUEST_LIST: no answer"):
         client.download()

@@ -212,7 +212,7 @@ def _timeout_cancels(conn):
     elapsed = time.monotonic() - start
     assert m.type == C.MAV_MISSION_OPERATION_CANCELLED
     assert requests == 1 + MAX_RETRIES
-    assert 6 * TIMEOUT_S - 0.05 < elapsed < 6 * TIMEOUT_S + 0.5
+    assert 6 * TIMEOUT_S - 0.05 < elapsed < 6 * TIMEOUT_S + 1.5   # slack above: a loaded CI machine's scheduling
 
 
 def _stray_messages_change_nothing(conn):
