@@ -112,15 +112,12 @@ def cmd_fault(args) -> int:
 def cmd_run(args) -> int:
     cfg = _config(args, "run")
     cfg.speed = args.speed
-    procs = SitlProcesses(cfg)
     try:
-        procs.start()
-        _announce(args, cfg)
-        procs.wait()
+        with SitlProcesses(cfg) as procs:
+            _announce(args, cfg)
+            procs.wait()
     except KeyboardInterrupt:
         pass
-    finally:
-        procs.stop()
     return 0
 
 

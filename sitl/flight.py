@@ -98,15 +98,14 @@ def run_flight(cfg: SitlConfig, plan, script=fly_hover, link_down=None) -> dict:
         gcs.link_down = link_down
     procs = SitlProcesses(cfg)
     try:
-        procs.start()
-        script(gcs, plan, rec)
+        with procs:
+            script(gcs, plan, rec)
     except (GcsTimeout, RuntimeError) as exc:
         rec.error = str(exc)
     finally:
         rec.wall_s = time.monotonic() - rec.wall0
         rec.events = gcs.statustexts
         gcs.close()
-        procs.stop()
     summary = summarise(procs, plan, rec)
     if rec.error:
         summary["error"] = rec.error

@@ -110,6 +110,13 @@ class SitlProcesses:
             time.sleep(0.02)
         raise RuntimeError(f"{log_name}: no '{text}' within {timeout_s} s")
 
+    def __enter__(self) -> "SitlProcesses":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
     def alive(self) -> bool:
         return all(p is not None and p.poll() is None for p in (self.sim, self.fcc))
 

@@ -56,41 +56,35 @@ def plan_from_table(table: dict, world: dict, source) -> PlatformPlan:
 
 def run_experiment(plan: PlatformPlan, cfg: SitlConfig) -> dict:
     """Fly it; the touchdown figures and the PNGs of Figs. 12-13."""
-    out = fly_moving_platform(cfg, plan.gains, plan.takeoff_alt, plan.timeout_s)
+    out, truth = fly_moving_platform(cfg, plan.gains, plan.takeoff_alt, plan.timeout_s)
     out["experiment"] = "moving_platform"
     out["figures"] = {k: out[k] for k in ("touchdown_from_marker_m", "touchdown_rel_speed_h", "touchdown_v_down")
                       if k in out}
-    truth_path, log_path = os.path.join(cfg.run_dir, "truth.npz"), os.path.join(cfg.run_dir, "companion.npz")
+    log_path = os.path.join(cfg.run_dir, "companion.npz")
     out["pngs"] = []
-    if os.path.exists(truth_path) and os.path.exists(log_path):
-        out["pngs"] = platform_figures(cfg.run_dir, dict(np.load(truth_path)),
-                                       dict(np.load(log_path, allow_pickle=True)))
+    if truth is not None and os.path.exists(log_path):
+        out["pngs"] = platform_figures(cfg.run_dir, truth, dict(np.load(log_path, allow_pickle=True)))
     return out
 
 
 def fly_moving_platform(cfg: SitlConfig, gains: dict, takeoff_alt: float,
-                        timeout_s: float = 120.0) -> dict:
-    """Run sim + FCC + companion until the companion ends; the figures and the companion's result."""
+                        timeout_s: float = 120.0) -> tuple[dict, dict | None]:
+    """Run sim + FCC + companion until the companion ends: the figures and the
+    companion's result, and the ground truth (None if the simulator wrote none)."""
     cfg.gcs_on_sim_clock, cfg.gcs_sync_hz, cfg.speed = True, COMPANION_SYNC_HZ, 0.0
-    procs = SitlProcesses(cfg)
     companion_log = os.path.join(cfg.run_dir, "companion.npz")
     wall0 = time.monotonic()
-    result = {"ok": False, "error": "companion did not start"}
-    try:
-        procs.start()
+    with SitlProcesses(cfg) as procs:
         result = _run_companion(cfg, gains, takeoff_alt, timeout_s, companion_log)
-    finally:
-        wall = time.monotonic() - wall0
-        procs.stop()
-    out = {"companion": result, "ok": bool(result.get("ok")), "wall_time_s": round(wall, 2)}
+    out = {"companion": result, "ok": bool(result.get("ok")), "wall_time_s": round(time.monotonic() - wall0, 2)}
     if result.get("error"):
         out["error"] = result["error"]
         out["fcc_log_tail"] = procs.log_tail("fcc.log")
-    if os.path.exists(procs.truth_path):
-        truth = dict(np.load(procs.truth_path))
+    truth = dict(np.load(procs.truth_path)) if os.path.exists(procs.truth_path) else None
+    if truth is not None:
         out.update(touchdown_figures(truth))
         out["sim_time_s"] = float(truth["t"][-1])
-    return out
+    return out, truth
 
 
 def _run_companion(cfg, gains, takeoff_alt, timeout_s, log_path) -> dict:
