@@ -137,16 +137,16 @@ def pick_and_place(alt: float = 10.0, pick_low: float = 0.25, place_low: float =
 
 
 def identification(alt: float = 20.0, chirp_s: float = 25.0, rate_amp: float = 1 / 64, yaw_amp: float = 0.125,
-                   leg: float = 40.0, speeds=(3.0, 6.0, 9.0)) -> list:
+                   thrust_amp: float = 1 / 32, leg: float = 40.0, speeds=(3.0, 6.0, 9.0)) -> list:
     """Seed 004 section 3.3 steps 1 and 4 as one flight: a chirp on roll,
-    pitch and yaw rate in a hover (the frequencies are the FCC's SID_F0_HZ /
-    SID_F1_HZ), then legs north-south and east-west at each speed with the
+    pitch, yaw rate and throttle in a hover (the frequencies are the FCC's
+    SID_F0_HZ / SID_F1_HZ; the throttle's 1/32 is ~0.5 m/s^2 on the X8), then legs north-south and east-west at each speed with the
     heading held (lateral drag needs sideways flight), a climb to 3x the
     altitude and back (vertical drag: C_down needs v_down spread), RTL. Amplitudes small enough for the X8's rate loop
     (DC gain 1/K_w = 50 rad/s per unit: 1/64 is ~0.8 rad/s; binary fractions
     so that the files hold them exactly)."""
     hover = (0.0, 0.0)
-    chirps = [item for axis, amp in ((1, rate_amp), (2, rate_amp), (3, yaw_amp))
+    chirps = [item for axis, amp in ((1, rate_amp), (2, rate_amp), (3, yaw_amp), (4, thrust_amp))
               for item in (sysid(axis, 0, amp, chirp_s), loiter(*hover, alt, chirp_s + 2.0))]
     legs = [item for speed in speeds
             for item in (change_speed(speed), waypoint(leg, 0.0, alt), waypoint(*hover, alt),

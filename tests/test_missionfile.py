@@ -335,5 +335,5 @@ def test_bundled_mission_shapes():
               if i.command == cmd.MAV_CMD_DO_CHANGE_SPEED and name != "identification"}
     assert speeds == {5.0}
     ident = example_missions.identification()
-    assert [int(i.param1) for i in ident if i.command == cmd.MAV_CMD_USER_1] == [1, 2, 3]   # roll, pitch, yaw
+    assert [int(i.param1) for i in ident if i.command == cmd.MAV_CMD_USER_1] == [1, 2, 3, 4]   # roll, pitch, yaw, thrust
     assert {i.param2 for i in ident if i.command == cmd.MAV_CMD_DO_CHANGE_SPEED} == {3.0, 6.0, 9.0, 5.0}

@@ -10,8 +10,9 @@ offset on pitch -- closed loop, with sensor noise on rates and angles and the
 excitation added at the mixer input. The translational motion is Eq. 2-4
 with the vehicle's true C_thr and drag: a hover, then attitude and throttle
 manoeuvres, then the roll, pitch (chirp + 3-2-1-1), yaw and thrust
-excitations. The flown drag constants are deliberately off, so the tuned
-file has to change them.
+excitations. The thrust follows the throttle through the vehicle's mean
+motor lag (one linear first-order lag). The flown drag constants are
+deliberately off, so the tuned file has to change them.
 """
 from __future__ import annotations
 
@@ -42,8 +43,8 @@ SCHEDULE = ((46.0, 1, 0, 0.05, 12.0, 0.3, 6.0),
             (60.0, 2, 0, 0.05, 12.0, 0.3, 6.0),
             (72.2, 2, 2, 0.05, 5.0, 0.1, 0.0),           # 0.2 s after the chirp: joined to it
             (80.0, 3, 0, 0.15, 12.0, 0.3, 6.0),
-            (94.0, 4, 1, 0.05, 6.0, 0.5, 0.0))
-T_END = 106.0
+            (94.0, 4, 0, 0.05, 12.0, 0.3, 10.0))
+T_END = 110.0
 K_V, K_Z = 0.1, 1.0                  # velocity hold outside the manoeuvres: rad per m/s, 1/s
 
 
@@ -71,6 +72,7 @@ def synthetic_log(seed=0, rate_noise=0.02, angle_noise=0.002, acc_noise=0.3, vel
     trim = np.array([0.0, PITCH_TRIM, 0.0])
     c_true = truth.true_drag(VEHICLE)
     c_thr, c_d = c_true["MDL_C_THR"], (c_true["MDL_C_LON"], c_true["MDL_C_LAT"], c_true["MDL_C_DOWN"])
+    lag = math.exp(-DT / truth.true_thrust_model(VEHICLE)["tau"])
     t = np.arange(0.0, t_end, DT)
     n = len(t)
 
@@ -105,6 +107,7 @@ def synthetic_log(seed=0, rate_noise=0.02, angle_noise=0.002, acc_noise=0.3, vel
     ads, bds, cds = ([pl[j] for pl in plants] for j in range(3))
     a_k, w_k = np.zeros(3), np.zeros(3)
     vn = ve = vd = 0.0
+    u_motor = None
     for k in range(n):
         ang[k], rates[k], vel[k] = a_k, w_k, (vn, ve, vd)
         if state[k] == 1:
@@ -117,7 +120,9 @@ def synthetic_log(seed=0, rate_noise=0.02, angle_noise=0.002, acc_noise=0.3, vel
         cr = math.cos(a_k[0])
         u_thr = (G / c_thr + thr_extra[k] + hold[k] * K_Z * vd / c_thr) / (cr * math.cos(a_k[1])) + exc[k, 3]
         u[k] = (delta[0] + exc[k, 0], delta[1] + exc[k, 1], delta[2] + exc[k, 2], u_thr)
-        tl, tt, td = thrust_accel(c_thr, u_thr, a_k[0], a_k[1])
+        u_motor = u_thr if u_motor is None else u_motor       # the motors at t_k: u[k] acts from here on
+        tl, tt, td = thrust_accel(c_thr, u_motor, a_k[0], a_k[1])
+        u_motor = u_thr + (u_motor - u_thr) * lag              # over the held tick, exactly
         al, at, ad = tl - c_d[0] * v_lon, tt - c_d[1] * v_lat, td + G - c_d[2] * vd
         an, ae = c * al - s_ * at, s_ * al + c * at
         acc[k] = an, ae, ad
@@ -227,6 +232,18 @@ def test_rate_models_recovered(run):
     assert abs(s["rates"]["roll"]["offset"]) < 1e-3
 
 
+def test_thrust_model_recovered_and_used(run):
+    """u_thr -> a_down, first order: the gain is C_thr, the pole the motor lag; the
+    vertical FL loop's margins then include that lag (without it its gain margin is infinite)."""
+    s, _, _ = run
+    thrust, true = s["thrust"], truth.true_thrust_model(VEHICLE)
+    assert thrust["input"] == "ActuatorControls.thrust" and thrust["output"] == "VehicleLocalPosition.az"
+    assert rel(thrust["c_thr"], true["C_thr"]) < 0.03 and rel(thrust["tau_s"], true["tau"]) < 0.10, thrust["tf"]
+    assert thrust["mse"] == pytest.approx(0.3 ** 2, rel=0.1)                    # the accelerometer noise
+    fl_v = s["loops"]["fl_v"]
+    assert 20.0 < fl_v["gm_db"] < 60.0 and 60.0 < fl_v["pm_deg"] < 90.0
+
+
 def test_drag_recovered(run):
     s, _, _ = run
     d, true = s["drag"], truth.true_drag(VEHICLE)
@@ -278,16 +295,19 @@ def test_truth_table(run):
     assert s["truth"]["vehicle"] == VEHICLE
     rows = {r["quantity"]: r for r in s["truth"]["rows"]}
     assert list(rows) == ["roll dc_gain", "roll wn", "roll zeta", "pitch dc_gain", "pitch wn", "pitch zeta",
-                          "yaw dc_gain", "yaw pole", "MDL_C_THR", "MDL_C_LON", "MDL_C_LAT", "MDL_C_DOWN"]
+                          "yaw dc_gain", "yaw pole", "thrust C_thr", "thrust tau", "MDL_C_THR", "MDL_C_LON",
+                          "MDL_C_LAT", "MDL_C_DOWN"]
     for name, r in rows.items():
-        assert abs(r["error_pct"]) < (5.0 if name == "MDL_C_DOWN" else 3.0), r
+        # the motor lag is 5 samples: 0.3 m/s^2 of accelerometer noise leaves it the least sure (-2..-8 % over seeds)
+        assert abs(r["error_pct"]) < {"MDL_C_DOWN": 5.0, "thrust tau": 10.0}.get(name, 3.0), r
         assert r["error_pct"] == pytest.approx(100 * (r["identified"] / r["true"] - 1))
 
 
 def test_report_files(run):
     s, folder, _ = run
     files = s["files"]
-    assert set(files) == {"params", "rate_roll", "rate_pitch", "rate_yaw", "drag", "designs", "timeline"}
+    assert set(files) == {"params", "rate_roll", "rate_pitch", "rate_yaw", "rate_thrust", "drag", "designs",
+                          "timeline"}
     for key, path in files.items():
         if key != "params":
             data = open(path, "rb").read()
@@ -299,7 +319,7 @@ def test_report_files(run):
 def test_printed_summary(run):
     s, folder, out = run
     lines = out.splitlines()
-    assert lines[0] == "log: 106.0 s at 250 Hz, parameters flown from the log"
+    assert lines[0] == "log: 110.0 s at 250 Hz, parameters flown from the log"
     assert lines[2].startswith("pitch  (") and "[60.0-77.2 s, chirp+3-2-1-1, amplitude 0.05]" in lines[2]
     assert any(line.startswith("drag   C_thr 18.85 (hover)") for line in lines)
     assert any(line.startswith("gains  yaw   K_FF 0.33") for line in lines)

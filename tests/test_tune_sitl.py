@@ -21,6 +21,8 @@ def test_identify_retune_and_fly_an_unknown_x8(tmp_path):
     assert abs(truth["MDL_C_THR"]["error_pct"]) < 2.0                         # C_thr = n T_max / m: the mass
     for axis in ("roll", "pitch", "yaw"):                                     # the rate-stabilised models
         assert abs(truth[f"{axis} dc_gain"]["error_pct"]) < 5.0 and abs(truth[f"{axis} wn"]["error_pct"]) < 5.0
+    # throttle -> a_down: the small-signal C_thr and the motors' lag (a mean of their 0.04/0.06 s)
+    assert abs(truth["thrust C_thr"]["error_pct"]) < 10.0 and abs(truth["thrust tau"]["error_pct"]) < 15.0
     with open(s["tune"]["params_file"]) as f:
         tuned = json.load(f)
     tuned = tuned.get("params", tuned)
@@ -31,5 +33,5 @@ def test_identify_retune_and_fly_an_unknown_x8(tmp_path):
     assert tuned_runs["hover"]["hover_rms_horizontal_m"] <= 0.10 and tuned_runs["hover"]["hover_rms_altitude_m"] <= 0.15
     assert tuned_runs["mission"]["max_cross_track_m"] <= 0.5 and tuned_runs["mission"]["land_error_m"] <= 0.5
     assert {p.rsplit("/", 1)[-1] for p in s["pngs"]} >= {"rate_roll.png", "rate_pitch.png", "rate_yaw.png",
-                                                         "drag.png", "designs.png"}
+                                                         "rate_thrust.png", "drag.png", "designs.png"}
     assert s["passed"]

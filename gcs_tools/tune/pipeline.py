@@ -24,6 +24,17 @@ there with the building blocks of this package:
    biases it, which is why the excitation should dominate the controller's
    share of the input.
 
+   Throttle (a thrust excitation, axis 4): ``ActuatorControls.thrust`` ->
+   ``VehicleLocalPosition.az`` (the measured NED acceleration, down), first
+   order with a delay, ``a_down/u_thr = -C_thr/(tau s + 1)``: the plant of
+   the FL vertical loop (the FL inverts C_thr, the motors' lag tau remains).
+   Our addition: Table 7 has no throttle row. Linearised Eq. 4 about hover
+   with a motor lag is -C_thr s/((tau s + 1)(s + C_down)) -- the vertical
+   drag's zero and pole at s ~ 0 and C_down (0.16 1/s on the X8), far below
+   the chirp's 0.3 Hz, cancel there, so the first order is what the data
+   can show. Its gain is the small-signal C_thr, its pole 1/tau; the FL
+   vertical loop's margins (``loops.fl_v``) are computed with it.
+
 2. Drag (Step 4, Appendix B): ``dragfit.fit_drag`` on the samples in the air
    (``VehicleStatus.landed_state`` 2, ``airborne_margin_s`` clear of take-off
    and landing) outside the roll/pitch/yaw identification windows, with
@@ -32,7 +43,11 @@ there with the building blocks of this package:
    (``c_thr='hover'``, the paper), falling back to the joint Eq. 4 fit when
    the log has no hover. Thrust excitations (axis 4) are kept in the drag
    data (``drag_thrust_excitation``): climbing and sinking is what the C_down
-   line needs.
+   line needs. With a thrust model from step 1, u_thr first passes through
+   its motor lag and delay at unit gain (``drag_motor_lag``; our addition:
+   Eq. 4 takes the thrust as proportional to u_thr at every instant, and the
+   lag's error is correlated with v_down, so it biased C_down: on the SITL
+   X8, -5.5 % without, -1.8 % with, the residual RMSE 0.106 -> 0.046 m/s^2).
 
 3. Design (Steps 2-3, 5): ``design.design_attitude_pid`` (robust over the
    +/-10 % models by default, seed 002) and ``design_yaw_ffpi``, with K_w =
@@ -76,6 +91,8 @@ __all__ = ["TuneError", "TuneOptions", "Segment", "TuneResult", "load_log", "flo
 AXES = {1: "roll", 2: "pitch", 3: "yaw", 4: "thrust"}
 SIGNALS = {0: "chirp", 1: "doublets", 2: "3-2-1-1"}
 RATE_FIELD = {"roll": "p", "pitch": "q", "yaw": "r"}
+OUTPUT = {"roll": ("VehicleAttitude", "p"), "pitch": ("VehicleAttitude", "q"), "yaw": ("VehicleAttitude", "r"),
+          "thrust": ("VehicleLocalPosition", "az")}         # what step 1 fits each mixer input to
 KW_PARAM = {"roll": "MIX_RATE_P", "pitch": "MIX_RATE_Q", "yaw": "MIX_RATE_R"}
 ATT_PREFIX = {"roll": "ATT_R", "pitch": "ATT_P"}
 IN_AIR = 2                            # MAV_LANDED_STATE_IN_AIR
@@ -118,6 +135,7 @@ class TuneOptions:
     c_thr: object = "hover"           # 'hover', 'joint' or a number
     drag_intercept: bool = True
     drag_thrust_excitation: bool = True
+    drag_motor_lag: bool = True       # u_thr through the identified motor lag (step 1's thrust model)
     airborne_margin_s: float = 1.0
     # steps 2-3
     robust: bool = True
@@ -167,6 +185,7 @@ class TuneResult:
     duration_s: float
     segments: dict = field(default_factory=dict)        # axis -> Segment used
     rates: dict = field(default_factory=dict)           # axis -> sysid.TFFit
+    thrust: object = None                                # sysid.TFFit: u_thr -> a_down (first order)
     drag: object = None                                  # dragfit.DragFit
     drag_samples: int = 0
     designs: dict = field(default_factory=dict)         # 'roll'/'pitch'/'yaw' -> design.PIDDesign
@@ -186,15 +205,10 @@ class TuneResult:
         """Everything, JSON-ready (inf/nan as null)."""
         rates = {}
         for axis, fit in self.rates.items():
-            seg = self.segments[axis]
             wn, zeta = fit.wn_zeta
-            rates[axis] = dict(tf=fit.text(), num=list(fit.num), den=list(fit.den), delay_s=fit.delay,
-                               offset=fit.offset, mse=fit.mse, rmse=fit.rmse, fit_percent=fit.fit_percent,
-                               dc_gain=fit.dc_gain, wn=wn, zeta=zeta, kw=self.flown[KW_PARAM[axis]],
-                               input=f"ActuatorControls.{axis}", output=f"VehicleAttitude.{RATE_FIELD[axis]}",
-                               samples=len(fit.t), segment=dict(start_s=seg.start, end_s=seg.end,
-                                                                window_s=list(seg.window), signals=list(seg.signals),
-                                                                amplitude=seg.amplitude, runs=seg.runs))
+            rates[axis] = dict(self._fit_entry(axis, fit), wn=wn, zeta=zeta, kw=self.flown[KW_PARAM[axis]])
+        thrust = None if self.thrust is None else dict(self._fit_entry("thrust", self.thrust),
+                                                       c_thr=-self.thrust.dc_gain, tau_s=thrust_tau(self.thrust))
         drag = None
         if self.drag is not None:
             d = self.drag
@@ -209,12 +223,21 @@ class TuneResult:
                          models={k: v for k, v in dsg.reports.items() if not k.startswith("_")})
             designs[axis] = entry
         out = dict(log_rate_hz=self.log_rate_hz, duration_s=self.duration_s, params_from_log=self.flown_from_log,
-                   rates=rates, copied=self.copied, drag=drag, designs=designs, loops=self.loops,
+                   rates=rates, thrust=thrust, copied=self.copied, drag=drag, designs=designs, loops=self.loops,
                    params=self.params, changes={n: dict(flown=a, new=b) for n, (a, b) in self.changes().items()},
                    notes=self.notes)
         if self.truth is not None:
             out["truth"] = dict(vehicle=self.truth_vehicle, rows=self.truth)
         return _jsonable(out)
+
+    def _fit_entry(self, axis: str, fit) -> dict:
+        seg = self.segments[axis]
+        topic, name = OUTPUT[axis]
+        return dict(tf=fit.text(), num=list(fit.num), den=list(fit.den), delay_s=fit.delay, offset=fit.offset,
+                    mse=fit.mse, rmse=fit.rmse, fit_percent=fit.fit_percent, dc_gain=fit.dc_gain,
+                    input=f"ActuatorControls.{axis}", output=f"{topic}.{name}", samples=len(fit.t),
+                    segment=dict(start_s=seg.start, end_s=seg.end, window_s=list(seg.window),
+                                 signals=list(seg.signals), amplitude=seg.amplitude, runs=seg.runs))
 
     def text(self) -> str:
         """The human summary ``gcs tune`` prints."""
@@ -228,6 +251,10 @@ class TuneResult:
                              f"{seg.amplitude:.3g}]")
             elif axis in self.copied:
                 lines.append(f"{axis:<6} gains copied from {self.copied[axis]}")
+        if self.thrust is not None:
+            fit = self.thrust
+            lines.append(f"thrust {fit.text()}  a_down per u_thr: C_thr {-fit.dc_gain:.4g}, motor lag "
+                         f"{thrust_tau(fit) * 1e3:.1f} ms, MSE {fit.mse:.4g} (m/s^2)^2, fit {fit.fit_percent:.1f} %")
         if self.drag is not None:
             d = self.drag
             lines.append(f"drag   C_thr {d.c_thr:.4g} ({d.c_thr_method})  "
@@ -401,13 +428,15 @@ def find_segments(log, options: TuneOptions | None = None) -> tuple[dict, list]:
 
 def rate_data(log, axis: str, window) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, u, y) of one axis in ``window`` (s): u = ActuatorControls.<axis> at its time
-    stamps, y = the VehicleAttitude body rate interpolated there."""
+    stamps, y = its ``OUTPUT`` (a VehicleAttitude body rate, or for thrust the
+    vertical acceleration) interpolated there."""
+    topic, name = OUTPUT[axis]
     tu, iu = _topic_time(log, "ActuatorControls")
-    ty, iy = _topic_time(log, "VehicleAttitude")
+    ty, iy = _topic_time(log, topic)
     sel = (tu >= window[0]) & (tu <= window[1])
     t = tu[sel]
     u = _field(log, "ActuatorControls", axis, iu)[sel]
-    y = np.interp(t, ty, _field(log, "VehicleAttitude", RATE_FIELD[axis], iy), left=np.nan, right=np.nan)
+    y = np.interp(t, ty, _field(log, topic, name, iy), left=np.nan, right=np.nan)
     ok = np.isfinite(u) & np.isfinite(y)
     return t[ok], u[ok], y[ok]
 
@@ -495,27 +524,45 @@ def _identify(log, segs, o: TuneOptions, res: TuneResult) -> None:
             res.notes.append(f"{axis}: no excitation in the log, not identified"
                              + (" (gains copied from pitch)" if axis == "roll" and o.roll_from_pitch else ""))
             continue
-        seg = segs[axis][0]
-        t, u, y = rate_data(log, axis, seg.window)
-        if len(t) < 50:
-            res.notes.append(f"{axis}: only {len(t)} samples in {seg.window[0]:.1f}-{seg.window[1]:.1f} s, "
-                             "not identified")
-            continue
-        if seg.duration < MIN_SEGMENT_S:
-            res.notes.append(f"{axis}: the excitation ran only {seg.duration:.1f} s (>= {MIN_SEGMENT_S:g} s "
-                             "advised)")
-        kw = dict(offset=True, delay=None if o.fit_delay else 0.0, max_delay=o.max_delay_s)
-        try:
-            fit = _fit_yaw(t, u, y, o, res, kw) if axis == "yaw" else sysid.fit_pitch_roll(t, u, y, **kw)
-        except ValueError as exc:
-            res.notes.append(f"{axis}: identification failed: {exc}")
-            continue
-        if not fit.success:
-            res.notes.append(f"{axis}: the output-error fit did not converge ({fit.message})")
-        if fit.fit_percent < 50.0:
-            res.notes.append(f"{axis}: poor fit ({fit.fit_percent:.0f} %): more excitation amplitude, or a "
-                             "calmer flight")
-        res.rates[axis], res.segments[axis] = fit, seg
+        fit = _fit_axis(log, axis, segs[axis][0], o, res)
+        if fit is not None:
+            res.rates[axis] = fit
+    if "thrust" in segs:
+        res.thrust = _fit_axis(log, "thrust", segs["thrust"][0], o, res)
+    else:
+        res.notes.append("thrust: no excitation in the log, the motor lag not identified")
+
+
+def _fit_axis(log, axis: str, seg: Segment, o: TuneOptions, res: TuneResult):
+    """The step 1 model of one mixer input on its span (None, with a note, when it cannot be fitted)."""
+    t, u, y = rate_data(log, axis, seg.window)
+    if len(t) < 50:
+        res.notes.append(f"{axis}: only {len(t)} samples in {seg.window[0]:.1f}-{seg.window[1]:.1f} s, "
+                         "not identified")
+        return None
+    if seg.duration < MIN_SEGMENT_S:
+        res.notes.append(f"{axis}: the excitation ran only {seg.duration:.1f} s (>= {MIN_SEGMENT_S:g} s advised)")
+    kw = dict(offset=True, delay=None if o.fit_delay else 0.0, max_delay=o.max_delay_s)
+    try:
+        if axis == "yaw":
+            fit = _fit_yaw(t, u, y, o, res, kw)
+        else:
+            fit = sysid.fit_tf(t, u, y, 0, 1, **kw) if axis == "thrust" else sysid.fit_pitch_roll(t, u, y, **kw)
+    except ValueError as exc:
+        res.notes.append(f"{axis}: identification failed: {exc}")
+        return None
+    if not fit.success:
+        res.notes.append(f"{axis}: the output-error fit did not converge ({fit.message})")
+    if fit.fit_percent < 50.0:
+        res.notes.append(f"{axis}: poor fit ({fit.fit_percent:.0f} %): more excitation amplitude, or a "
+                         "calmer flight")
+    res.segments[axis] = seg
+    return fit
+
+
+def thrust_tau(fit) -> float:
+    """The motor lag tau (s) of the first-order throttle model -C_thr/(tau s + 1)."""
+    return 1.0 / float(fit.den[-1])
 
 
 def _fit_yaw(t, u, y, o: TuneOptions, res: TuneResult, kw: dict):
@@ -536,6 +583,10 @@ def _fit_yaw(t, u, y, o: TuneOptions, res: TuneResult, kw: dict):
 
 def _fit_drag(log, exclude, o: TuneOptions, res: TuneResult) -> None:
     d = drag_data(log, exclude, o.airborne_margin_s)
+    if res.thrust is not None and o.drag_motor_lag and len(d["t"]) > 1:
+        lag = res.thrust
+        d["u_thr"] = sysid.simulate_tf(lag.den[-1:], lag.den, float(np.median(np.diff(d["t"]))), d["u_thr"],
+                                       lag.delay)
     res.timeline["drag"] = (d["t"], d["mask"])
     n = int(d["mask"].sum())
     res.drag_samples = n
@@ -622,24 +673,35 @@ def _design_model(fit, o: TuneOptions):
     return (fit.num, fit.den), (delay if delay >= MIN_DELAY_S else 0.0)
 
 
-def _loop_reports(res: TuneResult, kw: dict) -> None:
-    """Margins of the outer loops (FL around the attitude closed loop, position around FL)."""
+def _with_delay(model, delay: float):
+    """(num, den) of ``model`` times a second-order Pade of ``delay`` (s)."""
     import control as ct
-    inner = None
+    num, den = model
+    if not delay:
+        return np.asarray(num, float), np.asarray(den, float)
+    pn, pd = ct.pade(delay, 2)
+    return np.convolve(num, pn), np.convolve(den, pd)
+
+
+def _loop_reports(res: TuneResult, kw: dict) -> None:
+    """Margins of the outer loops: FL around the attitude closed loop (horizontal) or the
+    identified motor lag (vertical, unit gain: the FL divides by C_thr), position around FL."""
+    import control as ct
+    inner = {"h": None, "v": None}
     att = res.designs.get("pitch") or res.designs.get("roll")
     if att is not None:
         axis = "pitch" if "pitch" in res.designs else "roll"
-        (num, den), delay = _design_model(res.rates[axis], res.options)
-        if delay:
-            pn, pd = ct.pade(delay, 2)
-            num, den = np.convolve(num, pn), np.convolve(den, pd)
+        num, den = _with_delay(*_design_model(res.rates[axis], res.options))
         m = design._Loops(num, den, res.flown[KW_PARAM[axis]], "pid", att.ff, att.wc)
-        inner = ct.tf(*m.loops(att.x)[1])
+        inner["h"] = ct.tf(*m.loops(att.x)[1])
+    if res.thrust is not None:
+        (num, den), delay = _design_model(res.thrust, res.options)
+        inner["v"] = ct.tf(*_with_delay((den[-1:], den), delay))
     for ax in ("h", "v"):
         g = kw.get(f"fl_{ax}")
         fl_cl = None
         if g is not None:
-            rep = design.fl_loop_report(*g, inner if ax == "h" else None)
+            rep = design.fl_loop_report(*g, inner[ax])
             res.loops[f"fl_{ax}"] = dict(kp=g[0], ki=g[1], ff=g[2], **rep)
             fl_cl = design.fl_closed_loop(*g)
         p = kw.get(f"pos_{ax}")
@@ -674,7 +736,8 @@ def truth_table(res: TuneResult, vehicle: str, airframe: str | None = None, lag:
     airframe = check_vehicle(vehicle, airframe)
     kw = {axis: res.flown[KW_PARAM[axis]] for axis in res.rates}
     try:
-        rows = truth.identified_vs_true(res.rates, kw, res.drag, vehicle=vehicle, airframe=airframe, lag=lag)
+        rows = truth.identified_vs_true(res.rates, kw, res.drag, vehicle=vehicle, airframe=airframe, lag=lag,
+                                        thrust=res.thrust)
     except (ValueError, AirframeError, OSError) as exc:
         raise TuneError(f"--truth {vehicle}: {exc}") from None
     res.truth, res.truth_vehicle = rows, str(vehicle)
@@ -707,10 +770,9 @@ def plot_timeline(res: TuneResult, log: dict, path):
         for s in res.timeline.get("segments", ()):
             if s.axis == name:
                 used = res.segments.get(name) is s
+                tag = "" if used else " (not fitted)"
                 if name == "thrust":
-                    tag = " (in the drag fit)" if res.options.drag_thrust_excitation else " (left out)"
-                else:
-                    tag = "" if used else " (not fitted)"
+                    tag += " (in the drag fit)" if res.options.drag_thrust_excitation else " (not in the drag fit)"
                 ax.axvspan(s.window[0] - t0, s.window[1] - t0, color=colours[name], alpha=0.25 if used else 0.08)
                 ax.text(s.start - t0, ax.get_ylim()[1], f" {'+'.join(s.signals)}{tag}", fontsize=7, va="top")
     ax = axes[4]
@@ -751,6 +813,12 @@ def write_outputs(res: TuneResult, out, report_dir, log: dict | None = None, fmt
             fit, os.path.join(report_dir, f"rate_{axis}.png"),
             f"{axis} ({'+'.join(seg.signals)}, {seg.start:.1f}-{seg.end:.1f} s)",
             f"ActuatorControls.{axis}", f"{RATE_FIELD[axis]} (rad/s)"))
+    if res.thrust is not None:
+        seg = res.segments["thrust"]
+        files["rate_thrust"] = str(report.plot_tf_fit(
+            res.thrust, os.path.join(report_dir, "rate_thrust.png"),
+            f"thrust ({'+'.join(seg.signals)}, {seg.start:.1f}-{seg.end:.1f} s)", "ActuatorControls.thrust",
+            "a_down (m/s^2)", "(m/s^2)^2"))
     if res.drag is not None:
         files["drag"] = str(report.plot_drag_fit(res.drag, os.path.join(report_dir, "drag.png")))
     if res.designs:

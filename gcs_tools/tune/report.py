@@ -23,7 +23,8 @@ __all__ = ["plot_tf_fit", "plot_drag_fit", "plot_designs"]
 MAX_POINTS = 20000          # scatter points drawn per axis (a random subset beyond)
 
 
-def plot_tf_fit(fit, path, title: str = "", input_label: str = "input", output_label: str = "rate (rad/s)"):
+def plot_tf_fit(fit, path, title: str = "", input_label: str = "input", output_label: str = "rate (rad/s)",
+                mse_unit: str = "(rad/s)^2"):
     """Data and model output, residual, input of a sysid.TFFit; saved to ``path``."""
     fig, (ax_y, ax_e, ax_u) = plt.subplots(3, 1, figsize=(10, 7), sharex=True,
                                            gridspec_kw=dict(height_ratios=(3, 1.2, 1.5)))
@@ -32,7 +33,7 @@ def plot_tf_fit(fit, path, title: str = "", input_label: str = "input", output_l
     ax_y.plot(t, fit.y_fit, color="C3", lw=1.2, label="model")
     ax_y.set_ylabel(output_label)
     ax_y.legend(loc="upper right")
-    ax_y.set_title(f"{title + ': ' if title else ''}{fit.text()}\nMSE {fit.mse:.4g} (rad/s)^2, "
+    ax_y.set_title(f"{title + ': ' if title else ''}{fit.text()}\nMSE {fit.mse:.4g} {mse_unit}, "
                    f"fit {fit.fit_percent:.1f} %", fontsize=10)
     ax_e.plot(t, fit.residuals, color="C0", lw=0.6)
     ax_e.axhline(0.0, color="k", lw=0.5)

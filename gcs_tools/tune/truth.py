@@ -24,6 +24,11 @@ bandwidth; a first-order fit absorbs the lag and lands in between.
 
 Translational model (Eq. 2-4): C_thr = n T_max / m (u_thr linear in
 thrust), C_lon, C_lat, C_down from the vehicle's [drag] table.
+
+Throttle (step 1's thrust model, a_down/u_thr = -C_thr/(tau s + 1)): C_thr
+as above and tau the mean of tau_up and tau_down. A collective command moves
+every rotor the same way, so a sine runs half its time on each lag: the
+motors are not one linear lag, and the fitted tau lands between the two.
 """
 from __future__ import annotations
 
@@ -35,8 +40,8 @@ from fcc.airframes import load_airframe
 from fcc.control.mixer import allocation
 from sim_bridge.vehicle import load_vehicle
 
-__all__ = ["axis_constants", "true_rate_model", "true_drag", "compare", "rate_model_quantities",
-           "identified_vs_true", "markdown_table"]
+__all__ = ["axis_constants", "true_rate_model", "true_drag", "true_thrust_model", "compare",
+           "rate_model_quantities", "identified_vs_true", "markdown_table"]
 
 AXES = {"roll": 0, "pitch": 1, "yaw": 2}
 RATE_PARAMS = ("MIX_RATE_P", "MIX_RATE_Q", "MIX_RATE_R")
@@ -87,6 +92,12 @@ def true_drag(vehicle: str = "quad_x") -> dict:
             "MDL_C_LAT": veh.drag[1], "MDL_C_DOWN": veh.drag[2]}
 
 
+def true_thrust_model(vehicle: str = "quad_x") -> dict:
+    """The throttle model's quantities the simulator's vehicle has: C_thr (minus its DC gain), tau (mean lag)."""
+    veh = load_vehicle(vehicle)
+    return {"C_thr": true_drag(vehicle)["MDL_C_THR"], "tau": 0.5 * (veh.tau_up + veh.tau_down)}
+
+
 def compare(identified: dict, truth: dict) -> list[dict]:
     """Rows (quantity, identified, true, error %) for the keys both have."""
     rows = []
@@ -113,10 +124,12 @@ def rate_model_quantities(num, den) -> dict:
 
 
 def identified_vs_true(rate_fits: dict | None = None, kw: dict | None = None, drag=None,
-                       vehicle: str = "quad_x", airframe: str | None = None, lag: str = "mean") -> list[dict]:
+                       vehicle: str = "quad_x", airframe: str | None = None, lag: str = "mean",
+                       thrust=None) -> list[dict]:
     """The comparison table of a whole identification: ``rate_fits`` {'roll'|'pitch'|'yaw':
     sysid.TFFit}, ``kw`` {axis: the MIX_RATE_* gain flown}, ``drag`` a dragfit.DragFit
-    (or a dict of MDL_* values). Rows named '<axis> dc_gain', '<axis> wn', ... and MDL_*."""
+    (or a dict of MDL_* values), ``thrust`` the first-order throttle TFFit. Rows named
+    '<axis> dc_gain', '<axis> wn', ..., 'thrust C_thr', 'thrust tau' and MDL_*."""
     rows = []
     for axis, fit in (rate_fits or {}).items():
         order = len(fit.den) - 1
@@ -126,6 +139,9 @@ def identified_vs_true(rate_fits: dict | None = None, kw: dict | None = None, dr
         keys = ("dc_gain", "wn", "zeta") if order == 2 else ("dc_gain", "pole")
         rows += [dict(r, quantity=f"{axis} {r['quantity']}")
                  for r in compare({k: ident[k] for k in keys}, {k: true[k] for k in keys})]
+    if thrust is not None:
+        ident = {"C_thr": -float(thrust.dc_gain), "tau": 1.0 / float(thrust.den[-1])}
+        rows += [dict(r, quantity=f"thrust {r['quantity']}") for r in compare(ident, true_thrust_model(vehicle))]
     if drag is not None:
         rows += compare(drag.params() if hasattr(drag, "params") else dict(drag), true_drag(vehicle))
     return rows

@@ -5,9 +5,9 @@ different ``airframe``, e.g. missions/vehicles/x8_unknown.toml flown with the
 x8 airframe):
 
 1. the identification mission (missions/identification.waypoints: DO_SYSID
-   chirps on roll, pitch and yaw, drag legs, a climb) with LOG_RATE_HZ 250;
+   chirps on roll, pitch, yaw and throttle, drag legs, a climb) with LOG_RATE_HZ 250;
 2. the seed-004 procedure on its flight log (gcs_tools/tune/pipeline.py,
-   what ``gcs tune`` runs): rate models, C_thr/C_lon/C_lat/C_down, robust
+   what ``gcs tune`` runs): rate and throttle models, C_thr/C_lon/C_lat/C_down, robust
    attitude and yaw gains, observer; the parameter file (.json, the FCC's own
    parameter file) and the PNG report; the identified numbers against the
    simulator's vehicle file (truth);
@@ -15,7 +15,7 @@ x8 airframe):
    default parameters and again with the tuned ones, the tuned file placed
    as the FCC's parameter file (``<state>/params.json``, loaded at boot).
 
-Figures: the largest drag-constant error (%), the C_thr error (%), and the
+Figures: the largest drag-constant error (%), the C_thr and motor-lag errors (%), and the
 hover and mission figures of both validation sets.
 """
 from __future__ import annotations
@@ -122,7 +122,7 @@ def _brief(summary: dict) -> dict:
 def _figures(truth: list, validation: dict) -> dict:
     errors = {row["quantity"]: abs(float(row["error_pct"])) for row in truth}
     fig = {"drag_error_max_pct": max(errors[n] for n in DRAG_NAMES if n in errors),
-           "c_thr_error_pct": errors.get("MDL_C_THR")}
+           "c_thr_error_pct": errors.get("MDL_C_THR"), "motor_lag_error_pct": errors.get("thrust tau")}
     for label, runs in validation.items():
         for key in ("hover_rms_horizontal_m", "hover_rms_altitude_m"):
             fig[f"{label}_{key}"] = runs["hover"].get(key)
