@@ -612,6 +612,9 @@ def _tune_parser(sub) -> None:
     des.add_argument("--frac", type=float, metavar="F", help="robust perturbation (default 0.1)")
     des.add_argument("--pm-min", type=float, metavar="DEG", help="phase margin to keep (default 45)")
     des.add_argument("--gm-min", type=float, metavar="DB", help="gain margin to keep (default 6)")
+    des.add_argument("--yaw-ki-min", type=float, metavar="K",
+                     help="lowest yaw-rate K_I (default 0: a reference step has no use for it, a torque "
+                          "offset has)")
     des.add_argument("--c-thr", type=_c_thr, metavar="hover|joint|VALUE",
                      help="C_thr from the hover (default), the Eq. 4 least squares, or given")
     bw = tune.add_argument_group("bandwidths (default: those flown, from the log's parameters)")
@@ -636,7 +639,7 @@ def _tune(args) -> None:
         roll_from_pitch=args.roll_from_pitch, yaw_order=args.yaw_order, rates=not args.drag_only,
         drag=not args.no_drag,
         robust=not args.nominal, perturb=args.perturb, frac=args.frac, pm_min=args.pm_min, gm_min_db=args.gm_min,
-        c_thr=args.c_thr, **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h",
+        c_thr=args.c_thr, yaw_ki_min=args.yaw_ki_min, **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h",
                                                            "pos_zeta_h", "pos_wn_v", "pos_zeta_v")})
     if args.truth:
         pipeline.check_vehicle(args.truth, args.airframe)      # a typo fails before the fitting

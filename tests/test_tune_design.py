@@ -171,6 +171,19 @@ def test_designed_yaw_ffpi(designs):
         assert m["motor input"]["pm_deg"] >= 45.0 and m["motor input"]["gm_db"] >= 6.0
 
 
+def test_yaw_ki_floor_keeps_an_integral_and_the_margins(designs):
+    """The reference-step ISE drives the yaw K_I to its bound; ``ki_min`` keeps one (for
+    torque offsets) and the design still meets the rules, at a higher ISE."""
+    g, kw, h = plant("quad_x", 2)
+    free = designs["yaw"]
+    floor = max(10.0 * free.ki, 0.05)
+    kept = design.design_yaw_ffpi(h, kw, ki_min=floor)
+    assert kept.ki >= floor - 1e-12
+    check_margins((kw + pid_tf(kept.kp, kept.ki, kept.ff)) * g)
+    check_margins(pid_tf(kept.kp, kept.ki, kept.ff) * h)
+    assert kept.cost >= free.cost
+
+
 def test_designs_on_the_papers_table7_models():
     """From the identified models alone (no K_w: only the angle / rate loop is broken),
     with one FCC sample of delay (Pade): Table 7 pitch and yaw."""

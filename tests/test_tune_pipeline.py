@@ -329,6 +329,20 @@ def test_printed_summary(run):
     assert lines[-1].startswith(f"wrote {folder / 'tune'}: rate_roll.png, rate_pitch.png")
 
 
+def test_yaw_ki_floor_from_the_command_line(log, tmp_path):
+    """The flown log's yaw design takes K_I to ~0 (a reference step has no use for it);
+    --yaw-ki-min keeps one in the written file."""
+    folder = tmp_path / "flight"
+    folder.mkdir()
+    save(log, folder / "fcc_log.npz")
+    rc, out, err = gcs("tune", str(folder), "--nominal", "--no-drag", "--yaw-ki-min", "0.2")
+    assert rc == 0, err
+    params = paramfile.read_param_file(folder / "tuned.params")
+    assert params["YAW_R_KI"] >= 0.2 - 1e-6
+    rc, out, err = gcs("tune", str(folder), "--nominal", "--no-drag", "--yaw-ki-min", "1e6")
+    one_line_error(rc, err, "yaw K_I minimum 1e+06 outside YAW_R_KI's range")
+
+
 def test_drag_only_without_excitation_and_push(tmp_path):
     """A flight without identification excitations: an error naming the way out; with
     --drag-only the drag and observer are tuned (no design), and --push goes the way of

@@ -46,7 +46,7 @@ so the feed-forward alone gives the commanded rate (docs/control_design.md's
 K_FF = K_w); (K_P, K_I) by the same constrained ISE optimisation of
 r/r_cmd = H (K_FF + C_PI) / (1 + H C_PI). With the feed-forward exact, the
 reference-step ISE has no use for the integral: K_I tends to its lower
-bound (0 by default -- give ``bounds`` with a minimum K_I to keep one for
+bound (0 by default -- give ``ki_min`` (or ``bounds``) to keep one for
 torque offsets, which a reference step does not see).
 
 Step 5: Luenberger gains from the observer bandwidth (Eq. 30: e_dot = -(C + L) e,
@@ -359,7 +359,7 @@ def _default_box(h, kind):
 
 
 def _design(kind, h, kw, *, robust, frac, perturb, ff, wc, horizon_s, dt, pm_min, gm_min_db, bounds, x0,
-            method, seed, max_evals, delay, restarts):
+            method, seed, max_evals, delay, restarts, ki_min=0.0):
     num, den = tf_poly(h)
     if delay:
         pn, pd = _pade(delay)
@@ -369,6 +369,10 @@ def _design(kind, h, kw, *, robust, frac, perturb, ff, wc, horizon_s, dt, pm_min
     kff = 1.0 / (num[-1] / den[-1]) if kind == "ffpi" else None
     if bounds is not None:
         lo, hi = (np.asarray(b, float) for b in bounds)
+    if ki_min > 0:                           # a floor above the box fixes K_I there
+        lo, hi = lo.copy(), hi.copy()
+        lo[1] = max(lo[1], ki_min)
+        hi[1] = max(hi[1], lo[1])
     x_start = np.clip(np.asarray(x0, float) if x0 is not None else x_start, lo, hi)
     loops = [(label, _Loops(n, d, kw, kind, ff, wc, kff)) for label, n, d in models]
     gm_min = 10 ** (gm_min_db / 20)
@@ -462,13 +466,13 @@ def design_yaw_ffpi(h, kw: float | None = None, *, robust: bool = False, frac: f
                     perturb: str = "both", ff: float = 0.1, horizon_s: float | None = None, dt: float = FCC_DT,
                     pm_min: float = 45.0, gm_min_db: float = 6.0, bounds=None, x0=None,
                     method: str = "complex_rf", seed=0, max_evals: int = 1000, delay: float = 0.0,
-                    restarts: int = 3) -> PIDDesign:
+                    restarts: int = 3, ki_min: float = 0.0) -> PIDDesign:
     """Yaw-rate FF-PI (Eq. 28): K_FF = 1/H(0), (K_P, K_I) by the constrained ISE
-    optimisation of r/r_cmd. Default box K_P <= 4/g0, K_I <= 4 w_b/g0. Options as
-    :func:`design_attitude_pid`."""
+    optimisation of r/r_cmd. Default box K_P <= 4/g0, 0 (or ``ki_min``) <= K_I <=
+    4 w_b/g0. Options as :func:`design_attitude_pid`."""
     return _design("ffpi", h, kw, robust=robust, frac=frac, perturb=perturb, ff=ff, wc=1.0, horizon_s=horizon_s,
                    dt=dt, pm_min=pm_min, gm_min_db=gm_min_db, bounds=bounds, x0=x0, method=method, seed=seed,
-                   max_evals=max_evals, delay=delay, restarts=restarts)
+                   max_evals=max_evals, delay=delay, restarts=restarts, ki_min=ki_min)
 
 
 def evaluate_design(d: PIDDesign, h, kw: float | None = None, horizon_s: float | None = None,

@@ -144,6 +144,7 @@ class TuneOptions:
     pm_min: float = 45.0
     gm_min_db: float = 6.0
     extra_delay_s: float = 0.5 * design.FCC_DT
+    yaw_ki_min: float = 0.0           # the reference-step ISE drives the yaw K_I to this bound
     method: str = "complex_rf"
     seed: int = 0
     # step 5
@@ -486,6 +487,9 @@ def tune_from_log(log: dict, options: TuneOptions | None = None) -> TuneResult:
         _require(log, "drag")
     if not o.rates and not o.drag:
         raise TuneError("nothing to do: neither rates nor drag asked for")
+    ki = paramfile.fcc_param_table()["YAW_R_KI"]
+    if not ki.min <= o.yaw_ki_min <= ki.max:
+        raise TuneError(f"yaw K_I minimum {o.yaw_ki_min:g} outside YAW_R_KI's range [{ki.min:g}, {ki.max:g}]")
     flown, from_log = flown_params(log)
     t_all, _ = _topic_time(log, "ActuatorControls") if "ActuatorControls.t_us" in log else (np.zeros(0), None)
     if len(t_all) < 10:
@@ -616,7 +620,8 @@ def _design(res: TuneResult, o: TuneOptions) -> None:
         model, delay = _design_model(fit, o)
         try:
             if axis == "yaw":
-                res.designs[axis] = design.design_yaw_ffpi(model, kw, ff=f["YAW_R_FF"], delay=delay, **common)
+                res.designs[axis] = design.design_yaw_ffpi(model, kw, ff=f["YAW_R_FF"], delay=delay,
+                                                           ki_min=o.yaw_ki_min, **common)
             else:
                 pre = ATT_PREFIX[axis]
                 res.designs[axis] = design.design_attitude_pid(model, kw, ff=f[f"{pre}_FF"], wc=f[f"{pre}_WC"],
