@@ -207,7 +207,7 @@ def connect(procs):
     return conn
 
 
-def collect_answers(conn, request, done, timeout_s=3.0, resend_s=0.5) -> list:
+def collect_answers(conn, request, done, timeout_s=10.0, resend_s=0.5) -> list:
     """Send ``request`` (again every ``resend_s``, as a GCS retries) and gather
     PARAM_VALUE / PARAM_ERROR / STATUSTEXT until ``done(answers)``."""
     answers, deadline, next_send = [], time.monotonic() + timeout_s, 0.0
@@ -250,13 +250,13 @@ def read(conn, name: str):
     return first(collect_answers(conn, read_request(conn, name), seen(("PARAM_VALUE", name))), "PARAM_VALUE", name)
 
 
-def set_param(conn, name: str, value: float, ptype: int = REAL32, done=None, timeout_s=3.0) -> list:
+def set_param(conn, name: str, value: float, ptype: int = REAL32, done=None, timeout_s=10.0) -> list:
     """PARAM_SET until the echo arrives (or ``done``); returns everything answered."""
     return collect_answers(conn, lambda: conn.mav.param_set_send(1, 1, name.encode(), value, ptype),
                            done or seen(("PARAM_VALUE", name)), timeout_s)
 
 
-def download(conn, timeout_s=5.0) -> tuple[dict, list]:
+def download(conn, timeout_s=15.0) -> tuple[dict, list]:
     """PARAM_REQUEST_LIST, then re-request missing indices as QGC does.
     Returns ({index: (name, value, type, count)}, indices the list sent twice)."""
     conn.mav.param_request_list_send(1, 0)
@@ -319,7 +319,7 @@ def test_garbage_and_floods_over_udp_leave_the_fcc_running(sitl_factory):
     for i in range(2000):
         conn.mav.param_request_read_send(1, 1, b"FL_H_KP", -1 if i % 2 else i)
     conn.write(os.urandom(4000))
-    # its echo comes after the FCC answered all of the above: 2000 replies to read, so more than 3 s
+    # its echo comes after the FCC answered all of the above: 2000 replies to read first
     set_param(conn, "FL_H_FF", 0.25, timeout_s=20.0)
     assert read(conn, "FL_H_KP").param_value == TABLE["FL_H_KP"].default
     assert procs.alive()

@@ -1,5 +1,6 @@
 """Identification excitation (fcc/control/sysid.py): signals, the DO_SYSID command, the flight log."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -99,8 +100,9 @@ def test_gcs_sysid_excites_a_live_vehicle(sitl_factory, capsys):
                 break
         else:
             pytest.fail(f"command {command} not accepted")
-    while (hb := api.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=5)) and hb.landed_state != 2:
-        pass
+    deadline = time.monotonic() + 30.0
+    while not ((hb := api.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=1)) and hb.landed_state == 2):
+        assert time.monotonic() < deadline, "never in the air after the take-off"
     assert main(["sysid", "pitch", "--signal", "doublets", "--amp", "0.03", "--duration", "3",
                  "--instance", "78", "--timeout", "30"]) == 0
     out = capsys.readouterr().out
