@@ -756,7 +756,6 @@ def plot_timeline(res: TuneResult, log: dict, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     tu, iu = _topic_time(log, "ActuatorControls")
-    ty, iy = _topic_time(log, "VehicleAttitude")
     t0 = tu[0]
     axes_names = ("roll", "pitch", "yaw", "thrust")
     fig, axes = plt.subplots(5, 1, figsize=(12, 10), sharex=True)
@@ -765,11 +764,12 @@ def plot_timeline(res: TuneResult, log: dict, path):
         if f"ActuatorControls.{name}" in log:
             ax.plot(tu - t0, _field(log, "ActuatorControls", name, iu), lw=0.6, color="0.3",
                     label=f"ActuatorControls.{name}")
-        if name in RATE_FIELD and f"VehicleAttitude.{RATE_FIELD[name]}" in log:
+        topic, out = OUTPUT[name]
+        if f"{topic}.{out}" in log and f"{topic}.t_us" in log:
+            ty, iy = _topic_time(log, topic)
             a2 = ax.twinx()
-            a2.plot(ty - t0, _field(log, "VehicleAttitude", RATE_FIELD[name], iy), lw=0.5,
-                    color=colours[name], alpha=0.7)
-            a2.set_ylabel(f"{RATE_FIELD[name]} (rad/s)", color=colours[name], fontsize=8)
+            a2.plot(ty - t0, _field(log, topic, out, iy), lw=0.5, color=colours[name], alpha=0.7)
+            a2.set_ylabel(f"{out} ({'m/s^2' if name == 'thrust' else 'rad/s'})", color=colours[name], fontsize=8)
         ax.set_ylabel(name, fontsize=9)
         ax.grid(alpha=0.3)
         for s in res.timeline.get("segments", ()):
