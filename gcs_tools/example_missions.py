@@ -120,14 +120,17 @@ def jump_mission(alt: float = 10.0, repeat: int = 2) -> list:
     return _numbered([takeoff(alt), change_speed(), *triangle, jump(first, repeat), land(*corners[-1])])
 
 
-def pick_and_place(alt: float = 10.0, pick_low: float = 0.25, place_low: float = 0.375, pick=(15.0, 0.0),
+def pick_and_place(alt: float = 10.0, pick_low: float = 0.0625, place_low: float = 0.1875, pick=(15.0, 0.0),
                    distance: float = 20.0, settle_s: float = 3.0, grip_s: float = 1.0) -> list:
     """Seed 004 section 4.3: fly to the pick point, magnet on (DO_GRIPPER
     grab), descend to ``pick_low`` and settle (the object attaches as the
     magnet comes within reach), climb, fly ``distance`` m east, descend to
-    ``place_low``, settle, release, climb, RTL. pick_low 0.25 m puts the X8's
-    magnet (0.20 m below its CG, sim_bridge/vehicles/x8.toml) on the top of
-    a 0.05 m object; place_low leaves the object a short fall."""
+    ``place_low``, settle, release, climb, RTL. Altitudes are relative to
+    home, where the X8 stood on its feet -- the magnet face, 0.20 m below its
+    CG (sim_bridge/vehicles/x8.toml) -- so pick_low 0.0625 m puts the magnet
+    just above the top of a 0.05 m object (within its reach); place_low
+    0.1875 m leaves the object a 0.14 m fall (binary fractions, exact in the
+    files)."""
     place = (pick[0], pick[1] + distance)
     grab = [waypoint(*pick, alt), gripper(C.GRIPPER_ACTION_GRAB), loiter(*pick, pick_low, settle_s),
             waypoint(*pick, alt)]

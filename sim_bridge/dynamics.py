@@ -58,7 +58,11 @@ step that ends at or below the surface under it is clamped to that surface
 (no tunnelling) and recorded in ``touchdowns`` with its vertical speed.
 Our simplifications: no side collisions -- a deck that drives under a
 vehicle lower than its top lifts it onto the deck -- and surfaces have no
-vertical velocity.
+vertical velocity. ``clearance`` (``set_clearance``) puts the contact point
+below the CG: the resting CG is that far above the surface. It is 0 (the CG
+point) unless the vehicle has a gripper: then the magnet face, ``offset_m``
+below the CG, is where it stands, and a held payload's base while it hangs
+there (sim_bridge/world.py).
 """
 from __future__ import annotations
 
@@ -123,7 +127,7 @@ class Multirotor:
     def __init__(self, vdef: VehicleDef, terrain=None):
         self.vehicle = vdef
         self.terrain = terrain
-        self._top_z = 0.0 if terrain is None else min(0.0, terrain.top_z)
+        self.set_clearance(max(vdef.gripper.offset_m, 0.0) if vdef.gripper else 0.0)
         ixx, iyy, izz = vdef.inertia
         c = vdef.rot_damping
         # Euler's equation per axis: domega_x = tau_x/Ixx - c/Ixx*p - (Izz-Iyy)/Ixx*q*r, etc.
@@ -147,6 +151,14 @@ class Multirotor:
             raise ValueError(f"mass must be > 0, got {mass!r}")
         self.mass = float(mass)
         self._m_inv = 1.0 / self.mass
+
+    def set_clearance(self, height: float) -> None:
+        """The CG's height (m) above a surface it rests on: 0 for the CG point, a payload's hang
+        below the CG while one is held. A vehicle resting on a surface that is raised falls onto it."""
+        if not height >= 0:
+            raise ValueError(f"clearance must be >= 0, got {height!r}")
+        self.clearance = float(height)
+        self._top_z = (0.0 if self.terrain is None else min(0.0, self.terrain.top_z)) - self.clearance
 
     def set_thrust_factors(self, factors) -> None:
         """Scale each rotor's thrust (and with it its torques) by a factor, e.g. 0 for a dead motor."""
@@ -202,8 +214,9 @@ class Multirotor:
     # -- model -----------------------------------------------------------------------
 
     def _surface(self, n: float, e: float) -> Surface:
-        """The surface under the point (n, e) now."""
-        return GROUND if self.terrain is None else self.terrain.under(self.t, n, e)
+        """The surface under the point (n, e) now, as the z the resting CG takes (less ``clearance``)."""
+        surface = GROUND if self.terrain is None else self.terrain.under(self.t, n, e)
+        return surface._replace(z=surface.z - self.clearance) if self.clearance else surface
 
     def _support(self, dt, thrust, wind) -> Surface | None:
         """The surface a resting vehicle stays on this step; None if it lifts off or the surface dropped away.

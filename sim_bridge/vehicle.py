@@ -52,7 +52,8 @@ can pick up world objects, see sim_bridge/world.py); all four keys required::
     [gripper]
     channel = 8                     # HIL_ACTUATOR_CONTROLS index, n_motors..15 (the FCC puts it at
                                     # n_motors, the first after the motors); > 0.5 = magnet on
-    offset_m = 0.20                 # magnet face below the CG along body z (FRD +z), m
+    offset_m = 0.20                 # magnet face below the CG along body z (FRD +z), m; the
+                                    # vehicle's lowest point (it rests with its CG this high)
     reach_horizontal_m = 0.06       # an object's top within this horizontal distance ...
     reach_vertical_m = 0.05         # ... and this vertical distance of the magnet attaches
 

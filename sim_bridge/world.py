@@ -68,9 +68,14 @@ hanging straight down, and the vehicle's mass grows by its mass (inertia
 and CG position are kept: our simplification). When the magnet goes off,
 the object falls ballistically from there with the vehicle's CG velocity,
 no drag, to the ground (z = 0; decks are not considered) and rests there:
-no bounce, no slide. Objects are not obstacles (nothing collides with
-them). An object released below the ground (magnet under a resting vehicle)
-rests at once where it is.
+no bounce, no slide. The magnet face is the vehicle's lowest point (on the
+X8 it is at the gear's feet: the vehicle's contact clearance,
+sim_bridge/dynamics.py, is offset_m), and a held object's base is while it
+is held (clearance offset_m + height_m): a vehicle that sinks with its
+payload stands on it instead of pushing it into the ground (the clearance
+is taken vertical: tilt is not considered). Otherwise
+objects are not obstacles (nothing collides with them). An object released
+below the ground rests at once where it is.
 """
 from __future__ import annotations
 
@@ -348,6 +353,10 @@ class Gripper:
         self.value = 0.0                        # the channel's last command
         self._vehicle_mass = vehicle_mass
 
+    def _clearance(self) -> float:
+        held = self.gdef.offset_m + (self.held.cfg.height_m if self.held is not None else 0.0)
+        return max(held, 0.0)
+
     def magnet(self, body) -> tuple[float, float, float]:
         """The magnet point: CG + R(q) (0, 0, offset)."""
         (pn, pe, pd), (qw, qx, qy, qz), h = body.p, body.q, self.gdef.offset_m
@@ -366,12 +375,14 @@ class Gripper:
                 held.drop(t, body.v)
                 held.attached, self.held = False, None
                 body.set_mass(self._vehicle_mass)
+                body.set_clearance(self._clearance())
         elif on:
             held = next((o for o in self.objects if o.in_reach(t, magnet, self.gdef)), None)
             if held is not None:
                 held.hold(magnet)
                 held.attached, self.held = True, held
                 body.set_mass(self._vehicle_mass + held.cfg.mass_kg)
+                body.set_clearance(self._clearance())
 
 
 class World:
@@ -391,9 +402,9 @@ class World:
             self.gripper.step(t, body, controls)
 
     def _touchdown(self, body) -> None:
-        """A touchdown happened this step; keep it if it ended on the deck (z < 0)."""
+        """A touchdown happened this step; keep it if it ended on the deck (contact point above z = 0)."""
         self._touchdowns_seen = len(body.touchdowns)
-        if not (body.on_ground and body.p[2] < 0.0):
+        if not (body.on_ground and body.p[2] + body.clearance < 0.0):
             return
         td = body.touchdowns[-1]
         st = self.platform.state(td.time_s)

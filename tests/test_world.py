@@ -290,6 +290,23 @@ def test_release_drops_the_object_ballistically_to_the_ground():
     assert landing[0] - magnet[0] == pytest.approx(1.0 * math.sqrt(2 * 4.75 / G), rel=0.02)   # carried along
 
 
+def test_a_vehicle_carrying_an_object_stands_on_it_and_drops_when_released():
+    """The magnet face (the X8's feet, 0.20 m below the CG) is the vehicle's lowest point, and
+    the held box's base while held: sinking with it, the vehicle rests on the box (CG 0.25 m
+    up), not with the box in the ground; released, the box stays and the vehicle drops onto
+    its feet."""
+    sim, box, hover = gripper_sim()
+    assert sim.body.on_ground and sim.body.p[2] == pytest.approx(-0.20)         # at rest from the start
+    try_grab(sim, (2.0, 1.0, -0.30), True, hover)
+    weak = [0.5 * hover] * 8
+    run(sim, 1.0, weak + [1.0] + [0.0] * 7)
+    assert box.attached and sim.body.on_ground
+    assert sim.body.p[2] == pytest.approx(-0.25) and box.position(sim.body.t)[2] == pytest.approx(0.0)
+    run(sim, 1.0, weak + [0.0] * 8)
+    assert not box.attached and sim.body.on_ground and sim.body.p[2] == pytest.approx(-0.20)
+    assert box.position(sim.body.t) == pytest.approx((2.0, 1.0, 0.0), abs=1e-6)
+
+
 # -- truth log, configuration, FCC side, server -----------------------------------------------
 
 def test_truth_log_has_the_world(tmp_path):
