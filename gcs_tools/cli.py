@@ -639,8 +639,9 @@ def _tune(args) -> None:
         roll_from_pitch=args.roll_from_pitch, yaw_order=args.yaw_order, rates=not args.drag_only,
         drag=not args.no_drag,
         robust=not args.nominal, perturb=args.perturb, frac=args.frac, pm_min=args.pm_min, gm_min_db=args.gm_min,
-        c_thr=args.c_thr, yaw_ki_min=args.yaw_ki_min, **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h",
-                                                           "pos_zeta_h", "pos_wn_v", "pos_zeta_v")})
+        c_thr=args.c_thr, yaw_ki_min=args.yaw_ki_min,
+        **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h", "pos_zeta_h",
+                                         "pos_wn_v", "pos_zeta_v")})
     if args.truth:
         pipeline.check_vehicle(args.truth, args.airframe)      # a typo fails before the fitting
     result = pipeline.tune_from_log(log, options)

@@ -39,9 +39,11 @@ from dataclasses import dataclass
 from fcc.params import Param
 from fcc.topics import SysIdRequest, SysIdStatus, VehicleStatus
 
+AMP_MAX = 0.5                   # mixer-input units: a request's and SID_AMP's bound
+DURATION_MAX_S = 300.0
 PARAMS = (
-    Param("SID_AMP", 0.05, 0.0, 0.5, "Identification excitation amplitude, mixer-input units"),
-    Param("SID_T_S", 20.0, 1.0, 300.0, "Identification excitation duration (s)"),
+    Param("SID_AMP", 0.05, 0.0, AMP_MAX, "Identification excitation amplitude, mixer-input units"),
+    Param("SID_T_S", 20.0, 1.0, DURATION_MAX_S, "Identification excitation duration (s)"),
     Param("SID_F0_HZ", 0.3, 0.01, 20.0, "Chirp start frequency (Hz)"),
     Param("SID_F1_HZ", 10.0, 0.05, 40.0,
           "Chirp end frequency (Hz): above the quad's second rate pole (~6.5 Hz); ending at 6 Hz cost 6 % of w_n"),
@@ -148,6 +150,6 @@ def validate_request(axis, signal, amp, duration) -> str | None:
         return f"axis {axis!r} is not 0-4"
     if signal not in SIGNALS:
         return f"signal {signal!r} is not 0 (chirp), 1 (doublets) or 2 (3-2-1-1)"
-    if not (0.0 <= amp <= 0.5 and 0.0 <= duration <= 300.0):
-        return "amplitude must be in [0, 0.5] and duration in [0, 300] s"
+    if not (0.0 <= amp <= AMP_MAX and 0.0 <= duration <= DURATION_MAX_S):
+        return f"amplitude must be in [0, {AMP_MAX:g}] and duration in [0, {DURATION_MAX_S:g}] s"
     return None

@@ -84,6 +84,7 @@ from dataclasses import dataclass
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from fcc.control import sysid  # noqa: E402
 from fcc.mission.items import (FRAME_LOCAL_NED, FRAME_MISSION, GLOBAL_FRAMES, RELATIVE_FRAMES,  # noqa: E402
                                MissionItem)
 
@@ -167,8 +168,8 @@ RULES = {
     C.MAV_CMD_DO_SET_HOME: SetHomeRule(DO_FRAMES, (_choice(0, 1), None, None, None)),
     C.MAV_CMD_DO_GRIPPER: Rule(DO_FRAMES, (_in(0, 255, integer=True), _choice(0, 1), None, None), position=False),
     C.MAV_CMD_CONDITION_DELAY: Rule(DO_FRAMES, (NONNEG, None, None, None), position=False),
-    C.MAV_CMD_USER_1: Rule(DO_FRAMES, (_in(0, 4, integer=True), _in(0, 2, integer=True), _in(0.0, 0.5),
-                                       _in(0.0, 300.0)), position=False),
+    C.MAV_CMD_USER_1: Rule(DO_FRAMES, (_in(0, max(sysid.AXES), integer=True), _in(0, max(sysid.SIGNALS), integer=True),
+                                       _in(0.0, sysid.AMP_MAX), _in(0.0, sysid.DURATION_MAX_S)), position=False),
     C.MAV_CMD_CONDITION_YAW: Rule(DO_FRAMES, (_in(0.0, 360.0), NONNEG, _choice(-1, 0, 1), _choice(0, 1)),
                                   position=False),
 }

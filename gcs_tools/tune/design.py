@@ -70,7 +70,7 @@ from gcs_tools.tune.sysid import discretize_zoh
 __all__ = ["tf_poly", "pid_poly", "pid_tf", "fast_margins", "loop_margins", "step_metrics",
            "open_loop_from_rate_stabilised", "perturbed_models", "PIDDesign", "design_attitude_pid",
            "design_yaw_ffpi", "observer_gain", "fl_pi_gains", "fl_closed_loop", "fl_loop_report",
-           "position_pd", "position_loop_report", "evaluate_design", "FCC_DT"]
+           "position_pd", "position_loop_report", "evaluate_design", "with_delay", "FCC_DT"]
 
 FCC_DT = 0.004          # the FCC's 250 Hz attitude loop
 S = ct.tf("s")
@@ -134,8 +134,13 @@ def pid_tf(kp, ki=0.0, ff=0.0, kd=0.0, wc=1.0):
     return ct.tf(*pid_poly(kp, ki, ff, kd, wc))
 
 
-def _pade(delay, order=2):
-    return ct.pade(delay, order) if delay > 0 else (np.ones(1), np.ones(1))
+def with_delay(model, delay: float, order: int = 2):
+    """(num, den) of ``model`` ((num, den), TF or TFFit) times an ``order`` Pade of ``delay`` s."""
+    num, den = tf_poly(model)
+    if not delay > 0:
+        return num, den
+    pn, pd = ct.pade(delay, order)
+    return _pmul(num, pn), _pmul(den, pd)
 
 
 def fast_margins(num, den):
@@ -360,10 +365,7 @@ def _default_box(h, kind):
 
 def _design(kind, h, kw, *, robust, frac, perturb, ff, wc, horizon_s, dt, pm_min, gm_min_db, bounds, x0,
             method, seed, max_evals, delay, restarts, ki_min=0.0):
-    num, den = tf_poly(h)
-    if delay:
-        pn, pd = _pade(delay)
-        num, den = _pmul(num, pn), _pmul(den, pd)
+    num, den = with_delay(h, delay)
     models = perturbed_models((num, den), kw, frac, perturb) if robust else [("nominal", num, den)]
     lo, hi, x_start, g0 = _default_box((num, den), kind)
     kff = 1.0 / (num[-1] / den[-1]) if kind == "ffpi" else None

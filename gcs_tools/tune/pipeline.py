@@ -81,6 +81,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from fcc.control.sysid import AXES, SIGNALS
 from gcs_tools.errors import GcsError
 from gcs_tools.tune import design, dragfit, paramfile, sysid
 
@@ -88,8 +89,6 @@ __all__ = ["TuneError", "TuneOptions", "Segment", "TuneResult", "load_log", "flo
            "rate_data", "drag_data", "tune_from_log", "check_vehicle", "truth_table", "write_outputs",
            "plot_timeline", "options_from", "REQUIRED_TOPICS"]
 
-AXES = {1: "roll", 2: "pitch", 3: "yaw", 4: "thrust"}
-SIGNALS = {0: "chirp", 1: "doublets", 2: "3-2-1-1"}
 RATE_FIELD = {"roll": "p", "pitch": "q", "yaw": "r"}
 OUTPUT = {"roll": ("VehicleAttitude", "p"), "pitch": ("VehicleAttitude", "q"), "yaw": ("VehicleAttitude", "r"),
           "thrust": ("VehicleLocalPosition", "az")}         # what step 1 fits each mixer input to
@@ -209,7 +208,7 @@ class TuneResult:
             wn, zeta = fit.wn_zeta
             rates[axis] = dict(self._fit_entry(axis, fit), wn=wn, zeta=zeta, kw=self.flown[KW_PARAM[axis]])
         thrust = None if self.thrust is None else dict(self._fit_entry("thrust", self.thrust),
-                                                       c_thr=-self.thrust.dc_gain, tau_s=thrust_tau(self.thrust))
+                                                       c_thr=-self.thrust.dc_gain, tau_s=self.thrust.time_constant)
         drag = None
         if self.drag is not None:
             d = self.drag
@@ -255,7 +254,7 @@ class TuneResult:
         if self.thrust is not None:
             fit = self.thrust
             lines.append(f"thrust {fit.text()}  a_down per u_thr: C_thr {-fit.dc_gain:.4g}, motor lag "
-                         f"{thrust_tau(fit) * 1e3:.1f} ms, MSE {fit.mse:.4g} (m/s^2)^2, fit {fit.fit_percent:.1f} %")
+                         f"{fit.time_constant * 1e3:.1f} ms, MSE {fit.mse:.4g} (m/s^2)^2, fit {fit.fit_percent:.1f} %")
         if self.drag is not None:
             d = self.drag
             lines.append(f"drag   C_thr {d.c_thr:.4g} ({d.c_thr_method})  "
@@ -550,8 +549,10 @@ def _fit_axis(log, axis: str, seg: Segment, o: TuneOptions, res: TuneResult):
     try:
         if axis == "yaw":
             fit = _fit_yaw(t, u, y, o, res, kw)
+        elif axis == "thrust":
+            fit = sysid.fit_tf(t, u, y, 0, 1, **kw)
         else:
-            fit = sysid.fit_tf(t, u, y, 0, 1, **kw) if axis == "thrust" else sysid.fit_pitch_roll(t, u, y, **kw)
+            fit = sysid.fit_pitch_roll(t, u, y, **kw)
     except ValueError as exc:
         res.notes.append(f"{axis}: identification failed: {exc}")
         return None
@@ -562,11 +563,6 @@ def _fit_axis(log, axis: str, seg: Segment, o: TuneOptions, res: TuneResult):
                          "calmer flight")
     res.segments[axis] = seg
     return fit
-
-
-def thrust_tau(fit) -> float:
-    """The motor lag tau (s) of the first-order throttle model -C_thr/(tau s + 1)."""
-    return 1.0 / float(fit.den[-1])
 
 
 def _fit_yaw(t, u, y, o: TuneOptions, res: TuneResult, kw: dict):
@@ -678,16 +674,6 @@ def _design_model(fit, o: TuneOptions):
     return (fit.num, fit.den), (delay if delay >= MIN_DELAY_S else 0.0)
 
 
-def _with_delay(model, delay: float):
-    """(num, den) of ``model`` times a second-order Pade of ``delay`` (s)."""
-    import control as ct
-    num, den = model
-    if not delay:
-        return np.asarray(num, float), np.asarray(den, float)
-    pn, pd = ct.pade(delay, 2)
-    return np.convolve(num, pn), np.convolve(den, pd)
-
-
 def _loop_reports(res: TuneResult, kw: dict) -> None:
     """Margins of the outer loops: FL around the attitude closed loop (horizontal) or the
     identified motor lag (vertical, unit gain: the FL divides by C_thr), position around FL."""
@@ -696,12 +682,12 @@ def _loop_reports(res: TuneResult, kw: dict) -> None:
     att = res.designs.get("pitch") or res.designs.get("roll")
     if att is not None:
         axis = "pitch" if "pitch" in res.designs else "roll"
-        num, den = _with_delay(*_design_model(res.rates[axis], res.options))
+        num, den = design.with_delay(*_design_model(res.rates[axis], res.options))
         m = design._Loops(num, den, res.flown[KW_PARAM[axis]], "pid", att.ff, att.wc)
         inner["h"] = ct.tf(*m.loops(att.x)[1])
     if res.thrust is not None:
         (num, den), delay = _design_model(res.thrust, res.options)
-        inner["v"] = ct.tf(*_with_delay((den[-1:], den), delay))
+        inner["v"] = ct.tf(*design.with_delay((den[-1:], den), delay))
     for ax in ("h", "v"):
         g = kw.get(f"fl_{ax}")
         fl_cl = None

@@ -213,6 +213,13 @@ class TFFit:
         return float(self.num[-1] / self.den[-1])
 
     @property
+    def time_constant(self) -> float:
+        """1/a0 (s) of a first-order model b0/(s + a0), e.g. the motor lag of the thrust model."""
+        if len(self.den) != 2:
+            raise ValueError("only a first-order model has one time constant")
+        return 1.0 / float(self.den[-1])
+
+    @property
     def wn_zeta(self) -> tuple[float, float]:
         """Natural frequency (rad/s) and damping of a second-order denominator
         (for first order: the pole magnitude and 1)."""

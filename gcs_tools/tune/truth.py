@@ -140,7 +140,7 @@ def identified_vs_true(rate_fits: dict | None = None, kw: dict | None = None, dr
         rows += [dict(r, quantity=f"{axis} {r['quantity']}")
                  for r in compare({k: ident[k] for k in keys}, {k: true[k] for k in keys})]
     if thrust is not None:
-        ident = {"C_thr": -float(thrust.dc_gain), "tau": 1.0 / float(thrust.den[-1])}
+        ident = {"C_thr": -float(thrust.dc_gain), "tau": thrust.time_constant}
         rows += [dict(r, quantity=f"thrust {r['quantity']}") for r in compare(ident, true_thrust_model(vehicle))]
     if drag is not None:
         rows += compare(drag.params() if hasattr(drag, "params") else dict(drag), true_drag(vehicle))
