@@ -20,9 +20,8 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from sitl.experiments.accel_steps import CONTROLLERS  # noqa: E402  (name -> ACC_CTRL)
 from sitl.scenario_run import run_scenario  # noqa: E402
-
-CONTROLLERS = {"FL": 0, "FF-PID": 1}
 ROWS = {   # scenario -> (label, [(figure key, row label)])
     "moving_platform": ("moving platform, 2 m/s straight (Eq. 32)",
                         [("touchdown_from_marker_m", "touchdown from marker centre (m)"),

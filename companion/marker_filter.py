@@ -33,7 +33,7 @@ import numpy as np
 
 
 class MarkerFilter:
-    """Three independent constant-velocity Kalman filters (N, E, D)."""
+    """Three independent Kalman filters: constant acceleration on N and E, a position random walk on D."""
 
     def __init__(self, q: float = 0.02, q_down: float = 0.01, sigma0: float = 0.02, sigma_range: float = 0.01):
         self.q, self.q_down = q, q_down

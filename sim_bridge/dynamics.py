@@ -153,8 +153,8 @@ class Multirotor:
         self._m_inv = 1.0 / self.mass
 
     def set_clearance(self, height: float) -> None:
-        """The CG's height (m) above a surface it rests on: 0 for the CG point, a payload's hang
-        below the CG while one is held. A vehicle resting on a surface that is raised falls onto it."""
+        """The CG's height (m) above a surface it rests on (see the module docstring: 0, a gripper's
+        magnet face, a held payload's base). Lowered while resting, the vehicle falls onto the surface."""
         if not height >= 0:
             raise ValueError(f"clearance must be >= 0, got {height!r}")
         self.clearance = float(height)

@@ -82,6 +82,14 @@ SCENARIOS_DIR = REPO_ROOT / "missions" / "scenarios"
 PARAM_ID = re.compile(r"[A-Z][A-Z0-9_]{0,15}")            # MAVLink param_id: at most 16 characters
 OUTCOMES = ("mission_complete", "rtl", "land_in_place", "critical_failure")
 EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place", "tune")
+# [expect] keys judged against an experiment's figures (sitl/scenario_run.py): key -> (figure, bound)
+FIGURE_LIMITS = {"fl_ss_error_max": ("fl_ss_error_max", "max"),
+                 "touchdown_from_marker_max_m": ("touchdown_from_marker_m", "max"),
+                 "touchdown_rel_speed_max": ("touchdown_rel_speed_h", "max"),
+                 "object_from_target_max_m": ("object_from_target_m", "max"),
+                 "drag_error_max_pct": ("drag_error_max_pct", "max"), "c_thr_error_max_pct": ("c_thr_error_pct", "max"),
+                 "hover_rms_max_m": ("tuned_hover_rms_horizontal_m", "max"),
+                 "cross_track_max_m": ("tuned_max_cross_track_m", "max"), "ss_ratio_min": ("ss_ratio", "min")}
 _EXPECT_READ = {
     "outcome": lambda t: t.string("outcome", choices=OUTCOMES),
     "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),
@@ -89,15 +97,7 @@ _EXPECT_READ = {
     "disarmed": lambda t: t.boolean("disarmed"),
     "statustext": lambda t: t.string("statustext"),
     "max_sim_s": lambda t: t.number("max_sim_s"),
-    "fl_ss_error_max": lambda t: t.number("fl_ss_error_max"),
-    "ss_ratio_min": lambda t: t.number("ss_ratio_min"),
-    "touchdown_from_marker_max_m": lambda t: t.number("touchdown_from_marker_max_m"),
-    "touchdown_rel_speed_max": lambda t: t.number("touchdown_rel_speed_max"),
-    "object_from_target_max_m": lambda t: t.number("object_from_target_max_m"),
-    "drag_error_max_pct": lambda t: t.number("drag_error_max_pct"),
-    "c_thr_error_max_pct": lambda t: t.number("c_thr_error_max_pct"),
-    "hover_rms_max_m": lambda t: t.number("hover_rms_max_m"),
-    "cross_track_max_m": lambda t: t.number("cross_track_max_m"),
+    **{key: (lambda t, key=key: t.number(key)) for key in FIGURE_LIMITS},
 }
 
 

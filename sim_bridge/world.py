@@ -354,8 +354,9 @@ class Gripper:
         self._vehicle_mass = vehicle_mass
 
     def _clearance(self) -> float:
-        held = self.gdef.offset_m + (self.held.cfg.height_m if self.held is not None else 0.0)
-        return max(held, 0.0)
+        """The vehicle's lowest point below its CG: the magnet face, or the held object's base."""
+        hang = self.gdef.offset_m + (self.held.cfg.height_m if self.held is not None else 0.0)
+        return max(hang, 0.0)
 
     def magnet(self, body) -> tuple[float, float, float]:
         """The magnet point: CG + R(q) (0, 0, offset)."""

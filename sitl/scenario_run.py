@@ -20,17 +20,12 @@ import numpy as np
 
 from gcs_tools import missionfile
 from sim_bridge.faults import FaultSchedule
-from sim_bridge.scenario import load_scenario
+from sim_bridge.scenario import FIGURE_LIMITS, load_scenario
 from sitl import experiments
 from sitl.experiments import pick_place
 from sitl.flight import MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig
 
-UPPER_LIMITS = {"fl_ss_error_max": "fl_ss_error_max", "touchdown_from_marker_max_m": "touchdown_from_marker_m",
-                "touchdown_rel_speed_max": "touchdown_rel_speed_h", "object_from_target_max_m": "object_from_target_m",
-                "drag_error_max_pct": "drag_error_max_pct", "c_thr_error_max_pct": "c_thr_error_pct",
-                "hover_rms_max_m": "tuned_hover_rms_horizontal_m", "cross_track_max_m": "tuned_max_cross_track_m"}
-LOWER_LIMITS = {"ss_ratio_min": "ss_ratio"}
 
 
 def _truth_at(truth, t_s: float):
@@ -79,11 +74,11 @@ def judge(scenario, summary: dict, truth, events) -> dict:
 def judge_figures(exp: dict, figures: dict) -> dict:
     """The experiment keys of [expect] against the experiment's figures (missing = failed)."""
     out = {}
-    for limits, within in ((UPPER_LIMITS, lambda v, lim: v <= lim), (LOWER_LIMITS, lambda v, lim: v >= lim)):
-        for key, figure in limits.items():
-            if key in exp:
-                value = figures.get(figure, math.nan)
-                out[key] = {"ok": bool(within(value, exp[key])), "measured": round(value, 4)}
+    for key, (figure, bound) in FIGURE_LIMITS.items():
+        if key in exp:
+            value = figures.get(figure, math.nan)
+            ok = value <= exp[key] if bound == "max" else value >= exp[key]
+            out[key] = {"ok": bool(ok), "measured": round(value, 4)}
     return out
 
 
@@ -111,7 +106,7 @@ def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool 
     except OSError:
         return _verdict(scenario, summary, {})
     if isinstance(plan, pick_place.PickPlacePlan):
-        summary.update(pick_place.measure(plan, cfg.run_dir))
+        summary.update(pick_place.measure(plan, truth, cfg.run_dir))
     return _verdict(scenario, summary, judge(scenario, summary, truth, summary.get("events", [])))
 
 

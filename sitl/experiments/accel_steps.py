@@ -201,13 +201,13 @@ def analyse(truth: dict, plan: AccelStepPlan, phases: dict) -> dict:
         col = acc[:, AXES.index(seg.axis)]
         rel = t - t0
         inside = (rel >= 0) & (rel < seg.duration)
-        cmd = np.array([seg.command(x) for x in rel[inside]])
+        err = np.array([seg.command(x) for x in rel[inside]]) - col[inside]
         axis = out.setdefault(seg.axis, {"segments": [], "_err": []})
-        axis["_err"].append(cmd - col[inside])
+        axis["_err"].append(err)
         axis["segments"].append({
             "shape": seg.shape, "amp": seg.amp,
             "edges": [edge_metrics(rel, col, *e) for e in seg.edges()],
-            "rms": float(np.sqrt(np.mean((cmd - col[inside]) ** 2)))})
+            "rms": float(np.sqrt(np.mean(err ** 2)))})
     for axis in out.values():
         err = np.concatenate(axis.pop("_err"))
         axis["rms"] = float(np.sqrt(np.mean(err ** 2)))

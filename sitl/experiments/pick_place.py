@@ -45,9 +45,8 @@ def plan_from_table(table: dict, world: dict, source) -> PickPlacePlan:
     return plan
 
 
-def measure(plan: PickPlacePlan, run_dir: str) -> dict:
-    """The figures and PNGs from a finished run's logs."""
-    truth = dict(np.load(os.path.join(run_dir, "truth.npz")))
+def measure(plan: PickPlacePlan, truth: dict, run_dir: str) -> dict:
+    """The figures and PNGs from a finished run's ground truth and the FCC log in ``run_dir``."""
     k = list(truth["object_names"]).index(plan.object_name)
     final = truth["object_final_pos"][k]
     held = truth["object_attached"][:, k]

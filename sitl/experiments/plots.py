@@ -21,6 +21,7 @@ def accel_steps_figure(path: str, plan, runs: dict) -> None:
     """Fig. 8: command and true response per axis, the segments of each axis
     end to end; ``runs`` maps a controller name to (truth, phases)."""
     fig, axes = plt.subplots(len(plan.axes), 1, figsize=(12, 3.2 * len(plan.axes)), squeeze=False)
+    responses = {name: (true_accel_lld(truth), phases) for name, (truth, phases) in runs.items()}
     for row, axis in zip(axes[:, 0], plan.axes):
         segs = [(i, s) for i, s in enumerate(plan.segments) if s.axis == axis]
         offset = 0.0
@@ -28,10 +29,9 @@ def accel_steps_figure(path: str, plan, runs: dict) -> None:
             rel = np.arange(-MARGIN_S, seg.duration + MARGIN_S, 0.01)
             row.plot(offset + rel, [seg.command(t) for t in rel], "k-", lw=1.2,
                      label="command" if i == segs[0][0] else None)
-            for name, (truth, phases) in runs.items():
+            for name, ((t, acc), phases) in responses.items():
                 if f"seg{i}" not in phases:
                     continue
-                t, acc = true_accel_lld(truth)
                 rel_t = t - phases[f"seg{i}"]
                 inside = (rel_t >= -MARGIN_S) & (rel_t < seg.duration + MARGIN_S)
                 row.plot(offset + rel_t[inside], acc[inside, AXES.index(axis)], color=COLOURS.get(name),
