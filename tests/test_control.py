@@ -418,3 +418,15 @@ def test_airframe_errors(tmp_path):
     bad.write_text('mav_type = 2\nrotors = [[0.1, 0.1, 2]]\n')
     with pytest.raises(AirframeError, match="yaw_dir"):
         load_airframe(str(bad))
+
+
+@pytest.mark.parametrize("airframe", ["quad_x", "x8"])
+def test_mixer_full_roll_pitch_without_yaw_is_finite(airframe):
+    """Regression (issue 11): after the roll/pitch shift a motor sat a rounding
+    error below idle, its yaw term was 0, and the yaw headroom divided by it
+    (ZeroDivisionError: the mixer published nothing for as long as the demand
+    stayed saturated)."""
+    mix = mixer.Mixer(load_airframe(airframe).rotors, params(airframe))
+    for thrust, roll, pitch in ((0.5, 0.8, 0.8), (0.05, 1.0, 1.0), (1.0, -1.0, 1.0), (0.3, 0.7, -0.9)):
+        u = mix.update(thrust, roll, pitch, 0.0, 0, 0, 0)
+        assert all(mix.idle <= v <= 1.0 for v in u)

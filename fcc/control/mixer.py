@@ -21,13 +21,25 @@ airframe whose thrust column is not uniform is refused).
 Saturation (like PX4's airmode-off desaturation): roll/pitch first -- the
 collective is shifted down or up so every motor fits [t_idle, 1], and only
 if the roll/pitch spread alone exceeds the range is it scaled; yaw then gets
-the headroom left (scaled, never shifting the collective).
+the headroom left (scaled, never shifting the collective). The headroom of a
+motor is measured after clamping it into [t_idle, 1], so a rounding error of
+the shift (a motor 1e-17 below idle) leaves it 0, never negative; the yaw
+scale is found as ``k = room / |v|`` only where ``|v| k > room``, so the
+division is by a number larger than the headroom, never by zero.
+
+Totality (fcc/finite.py): torque demands beyond MAX_DEMAND (the most-loaded
+motor's full range many times over) are scaled down to it, roll and pitch
+together so their direction is kept, before anything is added, so no
+finite input overflows; a NaN or inf input, or a rate large enough to
+overflow tau, is refused with NonFiniteInput. Every returned command is
+finite and in [MIX_IDLE, 1].
 
 Thrust linearisation: the FCC's t (C_thr model, assumption b) is linear in
 thrust; the prop's thrust goes as the command squared. PX4 THR_MDL_FAC:
-t = (1 - f) u + f u^2, inverted:
+t = (1 - f) u + f u^2, inverted in the form that needs no case for f = 0
+and stays exact for tiny f (the textbook root divides by f):
 
-    u = -(1 - f)/(2 f) + sqrt(((1 - f)/(2 f))^2 + t/f)      (u = sqrt(t) for f = 1)
+    u = 2 t / ((1 - f) + sqrt((1 - f)^2 + 4 f t))       (u = t for f = 0, sqrt(t) for f = 1)
 
 MIX_IDLE is the lowest command while armed (t_idle = its thrust); outputs
 when disarmed are the caller's business.
@@ -39,7 +51,10 @@ import math
 import numpy as np
 
 from fcc.control.pid import clamp
+from fcc.finite import NonFiniteInput
 from fcc.params import Param
+
+MAX_DEMAND = 10.0    # |normalised torque| beyond which a demand only saturates harder
 
 PARAMS = (
     Param("MIX_RATE_P", 0.047, 0.0, 2.0,
@@ -85,9 +100,7 @@ class Mixer:
         self.k_p, self.k_q, self.k_r = p["MIX_RATE_P"], p["MIX_RATE_Q"], p["MIX_RATE_R"]
         f, idle = p["MIX_THR_MDL"], p["MIX_IDLE"]
         self._f = f
-        if f > 0.0:
-            self._a = (1.0 - f) / (2.0 * f)
-            self._b, self._c = self._a * self._a, 1.0 / f
+        self._g, self._4f = 1.0 - f, 4.0 * f
         self.idle = idle
         self.t_idle = self.thrust_curve(idle)
 
@@ -98,9 +111,28 @@ class Mixer:
         """Relative thrust of motor command u (the model the mixer inverts)."""
         return (1.0 - self._f) * u + self._f * u * u
 
+    def command(self, t: float) -> float:
+        """Motor command for relative thrust t in [0, 1] (the inverse of thrust_curve)."""
+        g = self._g
+        den = g + math.sqrt(g * g + self._4f * t)
+        return 2.0 * t / den if den > 0.0 else 0.0
+
     def update(self, thrust, d_ail, d_ele, d_rud, p, q, r):
         tr, tp, ty = d_ail - self.k_p * p, d_ele - self.k_q * q, d_rud - self.k_r * r
+        if not (math.isfinite(tr) and math.isfinite(tp) and math.isfinite(ty) and math.isfinite(thrust)):
+            raise NonFiniteInput(f"mixer: thrust {thrust!r}, torque ({tr!r}, {tp!r}, {ty!r})")
         lo = self.t_idle
+        t = self._roll_pitch(thrust, tr, tp, lo)
+        ty = clamp(ty, -MAX_DEMAND, MAX_DEMAND)
+        ty *= self._yaw_scale(t, ty, lo)
+        command, idle = self.command, self.idle
+        return [clamp(command(clamp(ti + ty * y, lo, 1.0)), idle, 1.0) for ti, y in zip(t, self._yaw)]
+
+    def _roll_pitch(self, thrust, tr, tp, lo):
+        """Per-motor thrust of collective + roll/pitch, desaturated and clamped into [lo, 1]."""
+        big = max(abs(tr), abs(tp))
+        if big > MAX_DEMAND:
+            tr, tp = tr * (MAX_DEMAND / big), tp * (MAX_DEMAND / big)
         rp = [tr * a + tp * b for a, b in self._rp]
         mn, mx = min(rp), max(rp)
         if mx - mn > 1.0 - lo:                       # roll/pitch alone do not fit: scale
@@ -108,17 +140,14 @@ class Mixer:
             rp = [v * k for v in rp]
             mn, mx = mn * k, mx * k
         c = clamp(thrust, lo - mn, 1.0 - mx)        # shift collective to fit roll/pitch
-        t = [c + v for v in rp]
-        k = 1.0                                      # yaw: scale into the headroom left
+        return [clamp(c + v, lo, 1.0) for v in rp]
+
+    def _yaw_scale(self, t, ty, lo) -> float:
+        """The largest k <= 1 with every t_i + k ty y_i in [lo, 1] (t_i already in range)."""
+        k = 1.0
         for ti, y in zip(t, self._yaw):
             v = ty * y
-            if ti + v > 1.0:
-                k = min(k, (1.0 - ti) / v)
-            elif ti + v < lo:
-                k = min(k, (lo - ti) / v)
-        ty *= k
-        t = [ti + ty * y for ti, y in zip(t, self._yaw)]
-        if not self._f:
-            return [clamp(ti, lo, 1.0) for ti in t]
-        a, b, cc, idle = self._a, self._b, self._c, self.idle
-        return [clamp(math.sqrt(max(b + cc * ti, 0.0)) - a, idle, 1.0) for ti in t]
+            room = 1.0 - ti if v > 0.0 else ti - lo
+            if abs(v) * k > room:
+                k = room / abs(v)
+        return k
