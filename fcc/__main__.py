@@ -24,19 +24,24 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log", default=None, help="write the flight log (topics, .npz) here on exit")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a parameter for this run (not stored)")
+    ap.add_argument("--task-fault", action="append", default=[], metavar="TASK@T",
+                    help="test hook: TASK raises on every run from sim time T s on (repeatable)")
+    ap.add_argument("--task-slow", action="append", default=[], metavar="TASK=US",
+                    help="test hook: every run of TASK takes US microseconds longer (repeatable)")
     return ap
 
 
-def _overrides(items) -> dict:
+def _pairs(items, flag: str, sep: str = "=") -> dict:
+    """``NAME<sep>NUMBER`` arguments of ``flag`` as {name: float}."""
     out = {}
     for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--param expects NAME=VALUE, got {item!r}")
+        name, found, value = item.partition(sep)
+        if not found:
+            raise SystemExit(f"{flag} expects NAME{sep}NUMBER, got {item!r}")
         try:
             out[name.strip()] = float(value)
         except ValueError:
-            raise SystemExit(f"--param {name}: {value!r} is not a number") from None
+            raise SystemExit(f"{flag} {name}: {value!r} is not a number") from None
     return out
 
 
@@ -50,7 +55,9 @@ def main(argv=None) -> int:
     state_dir = args.state_dir or f"state/{args.instance}"
     try:
         fcc = FlightControlComputer(args.vehicle, instance=args.instance, state_dir=state_dir,
-                                    gcs_sync_hz=args.gcs_sync_hz, overrides=_overrides(args.param))
+                                    gcs_sync_hz=args.gcs_sync_hz, overrides=_pairs(args.param, "--param"),
+                                    task_faults=_pairs(args.task_fault, "--task-fault", "@"),
+                                    task_slow=_pairs(args.task_slow, "--task-slow"))
     except (KeyError, ValueError, OSError) as exc:
         print(f"fcc: {exc}", file=sys.stderr)
         return 2

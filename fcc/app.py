@@ -16,6 +16,7 @@ from fcc import commander, guidance, health, land_detector, logger, model  # noq
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
 from fcc.control import cascade, sysid  # noqa: E402
+from fcc.control.fallback import FallbackModule  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
@@ -35,6 +36,7 @@ from fcc.services.params import CAPABILITY_BITS as PARAM_CAPABILITIES  # noqa: E
 from fcc.services.params import ParamService  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.services.telemetry import Telemetry  # noqa: E402
+from fcc.task_faults import Reaction, TaskFaultMonitor, inject  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
 
 LOOP_HZ = 250.0
@@ -49,10 +51,14 @@ PARAM_GROUPS = (model.PARAMS, commander.PARAMS, health.PARAMS, land_detector.PAR
 
 class FlightControlComputer:
     def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
-                 gcs_sync_hz: float = 0.0, overrides: dict | None = None):
+                 gcs_sync_hz: float = 0.0, overrides: dict | None = None, task_faults: dict | None = None,
+                 task_slow: dict | None = None):
+        """``task_faults`` {task: sim s} / ``task_slow`` {task: us}: test hooks,
+        fcc.task_faults.inject."""
         self.airframe = load_airframe(airframe)
         self.state_dir = state_dir
         self.overrides = dict(overrides or {})
+        self.injected = (dict(task_faults or {}), dict(task_slow or {}))
         self.link = SimLink(None, instance, mav_type=self.airframe.mav_type)
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.endpoints = default_endpoints(instance, mav, self.clock, gcs_on_sim_clock=gcs_sync_hz > 0)
@@ -77,7 +83,11 @@ class FlightControlComputer:
         self.link.bus = self.bus
         self._build_modules()
         self._build_gcs()
-        self.scheduler = Scheduler(self._task_table(), LOOP_HZ)
+        tasks = self._task_table()
+        inject(tasks, *self.injected)
+        self.faults = TaskFaultMonitor(self.bus, tasks)
+        self.scheduler = Scheduler(tasks, LOOP_HZ, on_fault=self.faults.record)
+        self._stopped = [0.0] * self.mixer.mixer.n
         self.params.on_change(self._reconfigure)
 
     def request_reboot(self) -> None:
@@ -93,11 +103,12 @@ class FlightControlComputer:
         self.position = cascade.PositionModule(bus, p)
         self.accel = cascade.AccelModule(bus, p)
         self.sysid = sysid.SysIdModule(bus, p)
+        self.fallback = FallbackModule(bus, p)
         self.attitude = cascade.AttitudeModule(bus, p)
         self.mixer = cascade.MixerModule(bus, p, self.airframe.rotors)
         self.logger = logger.TopicLogger(bus)
         self.modules = (self.estimator, self.health, self.commander, self.navigator, self.position,
-                        self.accel, self.sysid, self.attitude, self.mixer, self.logger)
+                        self.accel, self.sysid, self.fallback, self.attitude, self.mixer, self.logger)
 
     def _build_gcs(self) -> None:
         self.router = Router(self.endpoints, self.bus)
@@ -119,20 +130,24 @@ class FlightControlComputer:
                                       self.clock)
 
     def _task_table(self) -> list[Task]:
-        """The firmware's timing, in one table: (task, rate_hz, budget_us, priority)."""
+        """The firmware's timing, in one table: (task, rate_hz, budget_us, priority,
+        what the vehicle does if the task raises -- fcc/task_faults.py)."""
         log_hz = self.params["LOG_RATE_HZ"]
+        r = Reaction
         return [
-            Task("estimator", self.estimator.update, 250, 100, 0),
-            Task("health", self.health.update, 10, 50, 5),
-            Task("commander", self.commander.update, 50, 50, 10),
-            Task("navigator", self.navigator.update, 10, 50, 20),
-            Task("position", self.position.update, 50, 60, 30),
-            Task("accel_ctrl", self.accel.update, 125, 50, 40),
-            Task("sysid", self.sysid.update, 250, 20, 45),
-            Task("attitude", self.attitude.update, 250, 40, 50),
-            Task("mixer", self.mixer.update, 250, 40, 60),
-            Task("gcs", self.router.update, 50, 400, 90),
-            *([Task("logger", self.logger.update, log_hz, 60, 95)] if log_hz > 0 else []),
+            Task("estimator", self.estimator.update, 250, 100, 0, r.STOP),
+            Task("health", self.health.update, 10, 50, 5, r.LAND),
+            Task("commander", self.commander.update, 50, 50, 10, r.DESCEND),
+            Task("navigator", self.navigator.update, 10, 50, 20, r.DESCEND),
+            Task("position", self.position.update, 50, 60, 30, r.DESCEND),
+            Task("accel_ctrl", self.accel.update, 125, 50, 40, r.DESCEND),
+            Task("sysid", self.sysid.update, 250, 20, 45, r.DESCEND),
+            Task("descent", self.fallback.descend, 125, 40, 47, r.LEVEL),    # stands by: replaces the above
+            Task("attitude", self.attitude.update, 250, 40, 50, r.LEVEL),
+            Task("leveller", self.fallback.level, 250, 20, 55, r.STOP),      # stands by: replaces attitude
+            Task("mixer", self.mixer.update, 250, 40, 60, r.STOP),
+            Task("gcs", self.router.update, 50, 400, 90, r.LAND),
+            *([Task("logger", self.logger.update, log_hz, 60, 95, r.WARN)] if log_hz > 0 else []),
         ]
 
     def _reconfigure(self, params, name) -> None:
@@ -156,7 +171,10 @@ class FlightControlComputer:
     def _tick(self, now_us: int):
         self.scheduler.tick(now_us)
         self.router.hold_barriers(now_us)
-        outputs, armed = self.mixer.outputs, self.commander.armed
+        if self.faults.reaction >= Reaction.STOP:       # at once, before the commander's next run disarms
+            outputs, armed = self._stopped, False
+        else:
+            outputs, armed = self.mixer.outputs, self.commander.armed
         if self._reboot_pending:
             self._reboot_pending = False
             self._boot()
@@ -175,6 +193,9 @@ class FlightControlComputer:
             "load": self.scheduler.load,
             "long_loops": self.scheduler.long_loops,
             "hil_bad_frames": self.link.bad_frames,
+            "hil_bad_samples": self.link.bad_samples,
+            "task_faults": {"reaction": self.faults.reaction.name, "errors": self.faults.errors,
+                            "first": self.faults.first},
             "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.endpoints},
         }
 

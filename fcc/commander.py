@@ -10,6 +10,11 @@ ground station sees HOME_POSITION before arming, as MAVSDK's health check
 wants) and again at arming, unless a ground station set it (DO_SET_HOME).
 After touching down in a landing (LAND, RTL, or a mission's land item) the
 vehicle disarms itself.
+
+A failed task (fcc/task_faults.py, the TaskFault topic) is a failsafe like
+the others: LAND or worse switches to LAND (the fallback tasks fly it when
+the failed task is in the control chain), STOP disarms at once; arming is
+refused until reboot, and so is any mode change while the fallback flies.
 """
 from __future__ import annotations
 
@@ -18,8 +23,9 @@ import math
 from fcc import modes
 from fcc.land_detector import LandDetector
 from fcc.params import Param
+from fcc.task_faults import Reaction
 from fcc.topics import (AttitudeSetpoint, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
-                        OffboardSetpoint, SensorBattery, SensorGps, TrajectorySetpoint, VehicleAttitude,
+                        OffboardSetpoint, SensorBattery, SensorGps, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 SEV_EMERGENCY, SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 0, 2, 4, 5, 6
@@ -75,6 +81,9 @@ class Commander:
         health = self.bus.get(HealthStatus)
         if health is not None and health.imu_lost:
             return "IMU not responding"
+        fault = self.bus.get(TaskFault)
+        if fault is not None and fault.reaction >= Reaction.LAND:
+            return f"task {fault.task} failed (reboot to clear)"
         return None
 
     def arm(self, force: bool = False):
@@ -111,6 +120,8 @@ class Commander:
     def takeoff(self, altitude: float | None = None):
         if not self.armed:
             return False, "not armed"
+        if self._fallback_flies():
+            return False, "a control task failed: the fallback is landing"
         if altitude is not None and not (0.5 <= altitude <= 500.0):
             return False, f"take-off altitude {altitude:g} m outside 0.5..500 m"
         self.takeoff_alt = self.default_takeoff_alt if altitude is None else altitude
@@ -123,10 +134,17 @@ class Commander:
         self._set_mode(modes.LAND)
         return True, ""
 
+    def _fallback_flies(self) -> bool:
+        """A failed control task: fcc/control/fallback.py flies the landing."""
+        fault = self.bus.get(TaskFault)
+        return fault is not None and fault.reaction >= Reaction.DESCEND
+
     def set_mode(self, main: int, sub: int):
         wanted = (main, sub)
         if wanted not in AVAILABLE:
             return False, f"mode {modes.name(main, sub)} not available"
+        if self._fallback_flies() and self.armed:
+            return False, "a control task failed: the fallback is landing"
         if wanted == modes.TAKEOFF:
             return self.takeoff()
         if wanted in (modes.LAND, modes.RTL) and not self.armed:
@@ -230,8 +248,9 @@ class Commander:
     # ground station (link back) takes over, as ArduPilot and PX4 allow --
 
     def _failsafes(self, landed: bool) -> None:
+        self._task_fault()
         h = self.bus.get(HealthStatus)
-        if h is None:
+        if h is None or not self.armed:
             return
         if h.imu_lost:
             self._trigger("imu_lost", "IMU lost: motors stopped", SEV_EMERGENCY, MAV_STATE_TERMINATION, None)
@@ -254,17 +273,33 @@ class Commander:
         if h.fence_breach:
             self._trigger("geofence", "Geofence breach: returning", SEV_CRITICAL, MAV_STATE_CRITICAL, modes.RTL)
 
-    def _trigger(self, cause: str, text: str, severity: int, state: int, mode) -> None:
+    def _task_fault(self) -> None:
+        """A failed task: its STATUSTEXT went out from fcc/task_faults.py (this
+        very module may be the one that failed), so no text here."""
+        fault = self.bus.get(TaskFault)
+        if fault is None or fault.reaction < Reaction.LAND:
+            return
+        cause = f"task_fault:{Reaction(fault.reaction).name.lower()}"     # a worse reaction acts again
+        if fault.reaction >= Reaction.STOP:
+            self._trigger(cause, None, SEV_EMERGENCY, MAV_STATE_TERMINATION, None)
+            self.disarm(force=True)
+            return
+        state = MAV_STATE_EMERGENCY if fault.reaction >= Reaction.DESCEND else MAV_STATE_CRITICAL
+        self._trigger(cause, None, SEV_CRITICAL, state, modes.LAND)
+
+    def _trigger(self, cause: str, text: str | None, severity: int, state: int, mode) -> None:
         if cause in self._triggered:
             return
         self._triggered.add(cause)
         if mode == modes.LAND and self.mode == modes.LAND:
             mode = None                 # already landing: a worse cause doesn't restart it
-        if mode == modes.RTL and self.failsafe in ("battery_critical", "gps_lost"):
+        if mode == modes.RTL and (self.failsafe in ("battery_critical", "gps_lost")
+                                  or self.failsafe.startswith("task_fault")):
             mode = None                 # landing in place beats returning
         self.failsafe = cause
         self.system_status = max(self.system_status, state)
-        self.bus.emit(severity, text)
+        if text is not None:
+            self.bus.emit(severity, text)
         if mode is not None:
             self._set_mode(mode)
 
@@ -276,7 +311,7 @@ class Commander:
         if self.mode == modes.TAKEOFF and target is not None and target.reached:
             self.bus.emit(SEV_INFO, "Takeoff complete")
             self._set_mode(modes.LOITER)
-        if landed and target is not None and target.landing:
+        if landed and (self._fallback_flies() or target is not None and target.landing):
             if self._landed_since is None:
                 self._landed_since = now_us
                 self.bus.emit(SEV_INFO, "Landing detected")
@@ -292,7 +327,7 @@ class Commander:
         if self.mode == modes.TAKEOFF:
             return TAKEOFF
         target = self.bus.get(NavTarget)
-        if self.mode == modes.LAND or (target is not None and target.landing):
+        if self.mode == modes.LAND or self._fallback_flies() or (target is not None and target.landing):
             return LANDING
         return IN_AIR
 

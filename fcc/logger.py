@@ -17,15 +17,15 @@ import numpy as np
 
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, HealthStatus,
-                        SensorBattery, SysIdStatus, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition,
-                        VehicleStatus)
+                        SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint, VehicleAttitude,
+                        VehicleLocalPosition, VehicleStatus)
 
 PARAMS = (
     Param("LOG_RATE_HZ", 25.0, 0.0, 250.0, "Flight-log sample rate (Hz, must divide 250); 0 = off"),
 )
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
-          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus)
+          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault)
 
 
 def _number(value) -> float:

@@ -1,14 +1,16 @@
 """Fixed-rate task scheduler modelled on ArduPilot's AP_Scheduler.
 
 The whole timing of the FCC is one table of :class:`Task` rows
-``(name, rate_hz, budget_us, priority)``. The main loop is paced by IMU
+``(name, rate_hz, budget_us, priority, on_fault)``. The main loop is paced by IMU
 samples: each sample is one *tick* of the loop (``loop_hz``). A task whose
 rate divides the loop rate runs every ``loop_hz / rate_hz`` ticks; tasks due
 in the same tick run in priority order (lower first), as the order of
 AP_Scheduler's table does.
 
-Accounting, per task: runs, errors (exceptions, counted and printed; the
-loop goes on, as a firmware fault handler would), overruns (a run took longer than its budget),
+Accounting, per task: runs, errors (exceptions, counted, the first few
+printed with their traceback, each handed to the ``on_fault`` hook -- the
+FCC's reaction, fcc/task_faults.py; the loop goes on, as a firmware fault
+handler would), overruns (a run took longer than its budget),
 slips (the task was due but ran after the tick's time was already spent, so
 on hardware it would have run late), and the loop's load =
 busy time / loop period. ArduPilot sheds a task that doesn't fit the time
@@ -27,13 +29,15 @@ from typing import Callable
 
 @dataclass
 class Task:
-    """One row of the task table. ``fn(now_us)`` does the work."""
+    """One row of the task table. ``fn(now_us)`` does the work; ``on_fault``
+    is what the FCC does if it raises (fcc.task_faults.Reaction)."""
 
     name: str
     fn: Callable[[int], None]
     rate_hz: float
     budget_us: int
     priority: int = 50
+    on_fault: int = 0
     runs: int = 0
     overruns: int = 0
     slips: int = 0
@@ -50,8 +54,10 @@ class Task:
 class Scheduler:
     """Runs the task table once per tick; see the module docstring."""
 
-    def __init__(self, tasks: list[Task], loop_hz: float):
+    def __init__(self, tasks: list[Task], loop_hz: float, on_fault=None):
+        """``on_fault(task, now_us)`` is called after each exception a task raises."""
         self.loop_hz = float(loop_hz)
+        self.on_fault = on_fault
         self.period_ns = int(1e9 / loop_hz)
         self.tasks = sorted(tasks, key=lambda t: t.priority)
         for task in self.tasks:
@@ -80,7 +86,7 @@ class Scheduler:
             try:
                 task.fn(now_us)
             except Exception:  # noqa: BLE001 -- a faulty task must not stop the loop (firmware fault handler)
-                self._fault(task)
+                self._fault(task, now_us)
             took = perf_counter_ns() - t0
             task.runs += 1
             task.busy_ns += took
@@ -95,12 +101,14 @@ class Scheduler:
         self._update_load(busy)
         self.ticks = tick + 1
 
-    def _fault(self, task: Task) -> None:
-        """Count a task's exception; print the first few with their traceback."""
+    def _fault(self, task: Task, now_us: int) -> None:
+        """Count a task's exception, print the first few with their traceback, tell the hook."""
         task.errors += 1
         if task.errors <= 3:
             print(f"fcc: task {task.name} raised (counted, loop continues):\n{traceback.format_exc()}",
                   file=sys.stderr, flush=True)
+        if self.on_fault is not None:
+            self.on_fault(task, now_us)
 
     def _update_load(self, busy_ns: int) -> None:
         """Load over one-second windows, like AP_Scheduler's 'load' figure."""

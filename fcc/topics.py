@@ -190,6 +190,15 @@ class GripperCommand(Msg):
     __slots__ = ("t_us", "instance", "action", "serial")
 
 
+class TaskFault(Msg):
+    """Tasks that raised (fcc/task_faults.py), latched until reboot: ``failed``
+    a bitmask by task-table row, ``reaction`` the worst fcc.task_faults.Reaction
+    in force, ``errors`` exceptions counted so far, ``unhealthy`` the SYS_STATUS
+    onboard_control_sensors bits those tasks provide, ``task`` the name of the
+    first task that failed."""
+    __slots__ = ("t_us", "failed", "reaction", "errors", "unhealthy", "task")
+
+
 class Mission(Msg):
     """The stored mission (mission_type 0): ``items`` is a tuple of
     fcc.mission.items.MissionItem, seq 0 first; ``version`` changes whenever

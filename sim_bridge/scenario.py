@@ -13,6 +13,10 @@ Format (every key optional except as noted; unknown keys are errors)::
     [sensors]    Sensors cfg: noise, noise_scale, rates, ...
     [battery]    fields of the vehicle's [battery] to override (initial_soc, capacity_ah, ...)
     [params]     FCC parameters, NAME = number; the launcher passes each as --param NAME=VALUE
+    [[task_faults]] software faults in the FCC (fcc/task_faults.py): task = "position" (a row
+                 of the FCC's task table), kind = "raise" (every run from at_s on raises; the
+                 default) or "slow" (every run takes ``us`` microseconds longer); the launcher
+                 passes them as --task-fault TASK@AT_S / --task-slow TASK=US
     [[faults]]   fault tables as in sim_bridge/faults.py (kind, at_s, duration_s, ...)
     [world]      world objects as in sim_bridge/world.py: [world.platform] (a moving landing
                  deck), [world.camera] (its marker detections), [[world.objects]] (things
@@ -28,6 +32,9 @@ Format (every key optional except as noted; unknown keys are errors)::
                    touchdown_from_home_max_m   final touchdown within this horizontal distance of
                                                the first take-off position (truth)
                    touchdown_from_fault_max_m  ... of the truth position at the first fault's at_s
+                   touchdown_speed_max         the last touchdown's vertical speed (m/s, truth)
+                   unhealthy = ["MOTOR_OUTPUTS"]  SYS_STATUS bits (MAV_SYS_STATUS_[SENSOR_] names) the
+                                               ground station last saw present but not healthy
                    disarmed = true             disarmed at the end
                    statustext = "low battery"  a STATUSTEXT containing this (any case) reaches the GCS
                    max_sim_s = 180             all of it within this much sim time
@@ -81,6 +88,9 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS_DIR = REPO_ROOT / "missions" / "scenarios"
 PARAM_ID = re.compile(r"[A-Z][A-Z0-9_]{0,15}")            # MAVLink param_id: at most 16 characters
 OUTCOMES = ("mission_complete", "rtl", "land_in_place", "critical_failure")
+SYS_STATUS_BITS = ("AHRS", "LOGGING", "GEOFENCE", "PREARM_CHECK", "SENSOR_BATTERY", "XY_POSITION_CONTROL",
+                   "Z_ALTITUDE_CONTROL", "ATTITUDE_STABILIZATION", "YAW_POSITION", "MOTOR_OUTPUTS",
+                   "ANGULAR_RATE_CONTROL")
 EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place", "tune")
 # [expect] keys judged against an experiment's figures (sitl/scenario_run.py): key -> (figure, bound)
 FIGURE_LIMITS = {"fl_ss_error_max": ("fl_ss_error_max", "max"),
@@ -94,6 +104,8 @@ _EXPECT_READ = {
     "outcome": lambda t: t.string("outcome", choices=OUTCOMES),
     "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),
     "touchdown_from_fault_max_m": lambda t: t.number("touchdown_from_fault_max_m"),
+    "touchdown_speed_max": lambda t: t.number("touchdown_speed_max"),
+    "unhealthy": lambda t: t.strings("unhealthy", SYS_STATUS_BITS),
     "disarmed": lambda t: t.boolean("disarmed"),
     "statustext": lambda t: t.string("statustext"),
     "max_sim_s": lambda t: t.number("max_sim_s"),
@@ -119,6 +131,7 @@ class Scenario:
     world: dict = field(default_factory=dict)
     experiment: dict = field(default_factory=dict)
     airframe: str | None = None
+    task_faults: tuple[dict, ...] = ()
 
     @property
     def name(self) -> str:
@@ -137,6 +150,12 @@ class Scenario:
     def param_args(self) -> list[str]:
         """``--param NAME=VALUE`` pairs for the FCC."""
         return [arg for name, value in self.params.items() for arg in ("--param", f"{name}={value}")]
+
+    def fcc_args(self) -> list[str]:
+        """Everything the FCC gets from the scenario: parameters and task faults."""
+        faults = [("--task-fault", f"{f['task']}@{f['at_s']}") if f["kind"] == "raise"
+                  else ("--task-slow", f"{f['task']}={f['us']}") for f in self.task_faults]
+        return self.param_args() + [arg for pair in faults for arg in pair]
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
@@ -185,7 +204,7 @@ def parse_scenario(data: dict, path: Path) -> Scenario:
         params=_params(top.table("params", optional=True)),
         expect=_expect(top.table("expect", optional=True)),
         world=world, experiment=_experiment(top.table("experiment", optional=True)),
-        airframe=top.string("airframe", default=None))
+        airframe=top.string("airframe", default=None), task_faults=_task_faults(top, path))
     top.done()
     return scenario
 
@@ -226,6 +245,24 @@ def _faults(top: Table, path: Path, n_motors: int) -> tuple[Fault, ...]:
     if not isinstance(raw, list):
         top.fail("faults", "expected [[faults]] tables")
     return tuple(parse_fault(f, f"[[faults]] {i + 1} ", path, n_motors) for i, f in enumerate(raw))
+
+
+def _task_faults(top: Table, path: Path) -> tuple[dict, ...]:
+    """[[task_faults]]: names are checked by the FCC, which knows its task table."""
+    raw = top.get("task_faults", [])
+    if not isinstance(raw, list) or not all(isinstance(f, dict) for f in raw):
+        top.fail("task_faults", "expected [[task_faults]] tables")
+    out = []
+    for i, data in enumerate(raw):
+        t = Table(data, f"[[task_faults]] {i + 1} ", path)
+        fault = {"task": t.string("task"), "kind": t.string("kind", default="raise", choices=("raise", "slow"))}
+        if fault["kind"] == "raise":
+            fault["at_s"] = t.number("at_s", positive=False)
+        else:
+            fault["us"] = t.number("us")
+        t.done()
+        out.append(fault)
+    return tuple(out)
 
 
 def _params(t: Table) -> dict:

@@ -33,6 +33,7 @@ class FlightRecord:
     events: list = field(default_factory=list)
     reached: list = field(default_factory=list)       # (sim time, seq) of MISSION_ITEM_REACHED
     error: str | None = None
+    sys_status: dict | None = None                    # the last SYS_STATUS: present / health bits
     wall_s: float = 0.0
     wall0: float = field(default_factory=time.monotonic)
 
@@ -105,6 +106,10 @@ def run_flight(cfg: SitlConfig, plan, script=fly_hover, link_down=None) -> dict:
     finally:
         rec.wall_s = time.monotonic() - rec.wall0
         rec.events = gcs.statustexts
+        status = gcs.latest.get("SYS_STATUS")
+        if status is not None:
+            rec.sys_status = {"present": status.onboard_control_sensors_present,
+                              "health": status.onboard_control_sensors_health}
         gcs.close()
     summary = summarise(procs, plan, rec)
     if rec.error:

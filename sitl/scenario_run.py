@@ -17,6 +17,7 @@ import dataclasses
 import math
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_tools import missionfile
 from sim_bridge.faults import FaultSchedule
@@ -62,6 +63,11 @@ def judge(scenario, summary: dict, truth, events) -> dict:
         p = _truth_at(truth, _failsafe_time(scenario, events))
         d = math.hypot(end[0] - p[0], end[1] - p[1])
         out["touchdown_from_fault_max_m"] = {"ok": d <= exp["touchdown_from_fault_max_m"], "measured": round(d, 3)}
+    if "touchdown_speed_max" in exp:
+        v = summary.get("touchdown_speed_mps", math.inf)
+        out["touchdown_speed_max"] = {"ok": v <= exp["touchdown_speed_max"], "measured": round(v, 3)}
+    if "unhealthy" in exp:
+        out["unhealthy"] = _unhealthy(exp["unhealthy"], summary.get("sys_status"))
     if "max_sim_s" in exp:
         out["max_sim_s"] = {"ok": summary.get("sim_time_s", math.inf) <= exp["max_sim_s"],
                             "measured": summary.get("sim_time_s")}
@@ -69,6 +75,19 @@ def judge(scenario, summary: dict, truth, events) -> dict:
         out["outcome"] = {"ok": bool(summary.get("reached_in_order")), "measured": summary.get("reached")}
     out.update(judge_figures(exp, summary.get("figures", {})))
     return out
+
+
+def _sys_status_bit(name: str) -> int:
+    return getattr(mavlink, f"MAV_SYS_STATUS_{name}", None) or getattr(mavlink, f"MAV_SYS_STATUS_SENSOR_{name}")
+
+
+def _unhealthy(names, sys_status) -> dict:
+    """Each named bit present and not healthy in the last SYS_STATUS seen."""
+    if sys_status is None:
+        return {"ok": False, "measured": "no SYS_STATUS received"}
+    present, health = sys_status["present"], sys_status["health"]
+    bad = [n for n in names if not (present & _sys_status_bit(n)) or health & _sys_status_bit(n)]
+    return {"ok": not bad, "measured": f"health 0x{health:08x}" + (f", still healthy: {bad}" if bad else "")}
 
 
 def judge_figures(exp: dict, figures: dict) -> dict:
@@ -94,7 +113,7 @@ def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool 
     cfg = SitlConfig(vehicle=scenario.vehicle, airframe=scenario.airframe, instance=instance, seed=scenario.seed,
                      env=scenario.env,
                      sensors=scenario.sensors, pin=pin, run_dir=run_dir or f"runs/scenario-{scenario.name}",
-                     fcc_args=scenario.param_args(), sim_args=scenario.extra_sim_args())
+                     fcc_args=scenario.fcc_args(), sim_args=scenario.extra_sim_args())
     fly_itself = experiments.runner_for(plan)
     if fly_itself is not None:
         summary = fly_itself(plan, cfg)

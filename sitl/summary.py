@@ -44,7 +44,7 @@ def max_tilt_deg(truth) -> float:
 def summarise(procs, plan, rec) -> dict:
     out = {"vehicle": procs.cfg.vehicle, "seed": procs.cfg.seed, "phases": rec.phases,
            "wall_time_s": round(rec.wall_s, 3), "ok": rec.error is None,
-           "events": [(round(t, 2), sev, text) for t, sev, text in rec.events]}
+           "events": [(round(t, 2), sev, text) for t, sev, text in rec.events], "sys_status": rec.sys_status}
     if os.path.exists(procs.fcc_report):
         with open(procs.fcc_report) as f:
             report = json.load(f)

@@ -11,7 +11,10 @@ by group, as PX4 does: a group counts only if all its bits are set. Every
 HIL_SENSOR is a tick, IMU bits or not: the simulator waits for our answer,
 and a sample without accelerometer and gyro (a failed IMU) must still get
 one -- the estimator sees the IMU topic go stale instead of the loop
-stopping. BATTERY_STATUS from the simulator becomes the battery topic.
+stopping. A group with a NaN or inf value (a broken simulator) is dropped
+and counted (``bad_samples``), as a sensor driver drops an invalid sample:
+the topic goes stale and the health monitor's timeouts judge it.
+BATTERY_STATUS from the simulator becomes the battery topic.
 
 HIL_ACTUATOR_CONTROLS: the motor outputs in channels 0..n-1 (n = the
 airframe's motor count, the mixer's output length), and the payload gripper
@@ -63,6 +66,7 @@ class SimLink:
         self.ticks = 0
         self._seq = 0
         self._controls = [0.0] * 16
+        self.bad_samples = 0
 
     def connect(self, timeout_s: float = 30.0) -> None:
         """Connect, retrying while the simulator starts (PX4 does the same)."""
@@ -129,16 +133,24 @@ class SimLink:
         bits = msg.fields_updated
         t = msg.time_usec
         self.now_us = t
-        if bits & MAG == MAG:
+        # one isfinite per group: NaN and inf propagate through the sum (so does an overflow)
+        if bits & MAG == MAG and self._valid(msg.xmag + msg.ymag + msg.zmag):
             self.bus.publish(SensorMag(t_us=t, x=msg.xmag, y=msg.ymag, z=msg.zmag))
-        if bits & BARO == BARO:
+        if bits & BARO == BARO and self._valid(msg.abs_pressure + msg.pressure_alt + msg.temperature):
             self.bus.publish(SensorBaro(t_us=t, pressure_hpa=msg.abs_pressure, alt_m=msg.pressure_alt,
                                         temperature_c=msg.temperature))
-        if bits & ACCEL_GYRO == ACCEL_GYRO:
+        if bits & ACCEL_GYRO == ACCEL_GYRO and self._valid(msg.xacc + msg.yacc + msg.zacc + msg.xgyro
+                                                            + msg.ygyro + msg.zgyro):
             self.bus.publish(SensorImu(t_us=t, ax=msg.xacc, ay=msg.yacc, az=msg.zacc,
                                        gx=msg.xgyro, gy=msg.ygyro, gz=msg.zgyro))
         self.ticks += 1
         return True
+
+    def _valid(self, total: float) -> bool:
+        if math.isfinite(total):
+            return True
+        self.bad_samples += 1
+        return False
 
     def _send_actuators(self, motors, armed: bool) -> None:
         controls = self._controls

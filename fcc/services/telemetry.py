@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from fcc import modes  # noqa: E402
 from fcc.estimation.position import global_from_local  # noqa: E402
 from fcc.topics import (ActuatorControls, AttitudeSetpoint, NavTarget, SensorBaro, SensorBattery,  # noqa: E402
-                        SensorGps, SensorImu, SensorMag, TrajectorySetpoint, VehicleAttitude,
+                        SensorGps, SensorImu, SensorMag, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
@@ -37,7 +37,7 @@ SENSORS = {  # bit -> topic whose freshness is its health
 CONTROL_BITS = (S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
                 | S.MAV_SYS_STATUS_SENSOR_YAW_POSITION | S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
                 | S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-                | S.MAV_SYS_STATUS_AHRS)
+                | S.MAV_SYS_STATUS_AHRS | S.MAV_SYS_STATUS_LOGGING)
 PREARM = S.MAV_SYS_STATUS_PREARM_CHECK
 BATTERY_BIT = S.MAV_SYS_STATUS_SENSOR_BATTERY
 
@@ -142,6 +142,9 @@ class Telemetry:
         healthy |= CONTROL_BITS if att is not None and att.converged else 0
         if st is not None and st.prearm_ok:
             healthy |= PREARM
+        fault = self.bus.get(TaskFault)
+        if fault is not None:                     # a failed task's part of the vehicle (fcc/task_faults.py)
+            healthy &= ~fault.unhealthy
         errors = min(self.comm_errors(), UINT16_MAX)
         b = self.bus.get(SensorBattery)
         volt, amps, remaining = UINT16_MAX, -1, -1

@@ -1,0 +1,159 @@
+"""A task that raises is a failure the vehicle and the user know about (fcc/task_faults.py).
+
+Unit level: the scheduler hands each exception to the monitor, which says it
+once per task (STATUSTEXT CRITICAL), publishes TaskFault with the worst
+reaction and the SYS_STATUS bits to clear; a slowed task is counted as
+overrunning; the fallback descent idles the motors on touchdown by itself
+(the case where the commander, which alone may disarm, is the failed task).
+
+SITL level: a task made to raise mid-flight (scenario [[task_faults]]),
+judged on ground truth, the flight log and what the ground station saw:
+position -> level descent on the attitude loop, attitude -> levelling
+descent on the mixer's rate feedback, mixer -> motors stopped.
+"""
+import numpy as np
+import pytest
+
+from fcc import commander, land_detector, model
+from fcc.control import attitude, fallback, fl_accel
+from fcc.navigation import navigator
+from fcc.params import ParamStore, collect
+from fcc.scheduler import Scheduler, Task
+from fcc.task_faults import UNHEALTHY, InjectedFault, Reaction, TaskFaultMonitor, inject
+from fcc.topics import (AttitudeSetpoint, Bus, TaskFault, VehicleAttitude, VehicleLocalPosition,
+                        VehicleStatus)
+from sitl.scenario_run import run_scenario
+
+G = model.G
+
+
+def _table(bus):
+    calls = []
+    tasks = [Task("ok", lambda now: calls.append(now), 250, 100, 0, Reaction.STOP),
+             Task("log", lambda now: None, 250, 100, 5, Reaction.WARN),
+             Task("pos", lambda now: None, 250, 100, 10, Reaction.DESCEND)]
+    return tasks, calls
+
+
+def test_first_exception_of_a_task_is_announced_once_and_the_worst_reaction_wins():
+    bus = Bus()
+    tasks, calls = _table(bus)
+    inject(tasks, {"pos": 0.001, "log": 0.005}, {})
+    monitor = TaskFaultMonitor(bus, tasks)
+    sched = Scheduler(tasks, 250, on_fault=monitor.record)
+    for k in range(10):
+        sched.tick(k * 4000)
+    texts = [text for _, text in bus.drain_events()]
+    assert texts == ["pos task failed: level descent", "log task failed: flying on"]
+    fault = bus.get(TaskFault)
+    assert fault.reaction == Reaction.DESCEND and fault.task == "pos"
+    assert fault.failed == 0b110 and fault.errors == sum(t.errors for t in tasks) == 9 + 8
+    assert fault.unhealthy == UNHEALTHY.get("pos", 0) | UNHEALTHY.get("log", 0)
+    assert len(calls) == 10                      # the healthy task kept running
+
+
+def test_unknown_task_to_inject_is_refused_by_name():
+    tasks, _ = _table(Bus())
+    with pytest.raises(ValueError, match="no task nope.*tasks: ok, log, pos"):
+        inject(tasks, {"nope": 1.0}, {})
+
+
+def test_injected_fault_raises_from_its_time_on():
+    tasks, _ = _table(Bus())
+    inject(tasks, {"ok": 0.5}, {})
+    tasks[0].fn(499_999)
+    with pytest.raises(InjectedFault):
+        tasks[0].fn(500_000)
+
+
+def test_a_slowed_task_is_counted_as_overrunning():
+    """--task-slow: every run costs 300 us more than its 100 us budget."""
+    bus = Bus()
+    tasks, _ = _table(bus)
+    inject(tasks, {}, {"log": 300})
+    sched = Scheduler(tasks, 250)
+    for k in range(20):
+        sched.tick(k * 4000)
+    by = {t.name: t for t in tasks}
+    assert by["log"].overruns == by["log"].runs == 20
+    assert by["log"].max_ns >= 300_000
+
+
+def _fallback_bus():
+    p = ParamStore(collect((model.PARAMS, land_detector.PARAMS, navigator.PARAMS, fl_accel.PARAMS,
+                            attitude.PARAMS, commander.PARAMS)))
+    bus = Bus()
+    u = G / p["MDL_C_THR"]
+    bus.publish(AttitudeSetpoint(t_us=0, roll=0.0, pitch=0.0, yaw=0.0, yaw_rate=0.0, thrust=u, active=True))
+    bus.publish(VehicleAttitude(t_us=0, roll=0.0, pitch=0.0, yaw=0.0, p=0.0, q=0.0, r=0.0, converged=True))
+    bus.publish(VehicleStatus(t_us=0, armed=True, landed_state=commander.IN_AIR))
+    bus.publish(TaskFault(t_us=0, failed=1, reaction=int(Reaction.DESCEND), errors=1, unhealthy=0, task="commander"))
+    return bus, fallback.FallbackModule(bus, p), u
+
+
+def _position(bus, vz):
+    bus.publish(VehicleLocalPosition(t_us=0, x=1.0, y=2.0, z=-5.0, vx=0.0, vy=0.0, vz=vz, xy_valid=True,
+                                     z_valid=True))
+
+
+def test_fallback_descends_at_hover_thrust_and_idles_on_touchdown_by_itself():
+    """The commander is the failed task (VehicleStatus stale): the descent's own
+    land detector puts the motors to idle after touchdown."""
+    bus, fb, u_hover = _fallback_bus()
+    _position(bus, 0.0)
+    fb.descend(0)
+    sp = bus.get(AttitudeSetpoint)
+    assert sp.active and sp.thrust == pytest.approx(u_hover * (1 - fallback.K_V * fb.v_land / G))
+    t = 4000
+    for vz in [fb.v_land] * 100 + [0.0] * 400:    # descending, then standing on the ground
+        _position(bus, vz)
+        fb.descend(t)
+        t += 8000
+    sp = bus.get(AttitudeSetpoint)
+    assert not sp.active and sp.thrust == fb.thr_min
+
+
+def test_fallback_speeding_up_from_a_hover_is_not_a_touchdown():
+    """Regression (first SITL run): below LND_VZ_MAX under a descending reference
+    while accelerating from the hover, the land detector's 'hit ground' rule
+    fired at 10 m and the motors went to idle (13 m/s impact)."""
+    bus, fb, _ = _fallback_bus()
+    t = 0
+    for k in range(200):                          # 1.6 s at vz 0.2 m/s: still speeding up
+        _position(bus, 0.2)
+        fb.descend(t)
+        t += 8000
+    assert bus.get(AttitudeSetpoint).active
+
+
+def _after(truth, t_s):
+    return np.searchsorted(truth["t"], t_s)
+
+
+@pytest.mark.parametrize("name, reaction", [("task_fault_position", Reaction.DESCEND),
+                                            ("task_fault_attitude", Reaction.LEVEL)])
+def test_control_task_fault_in_flight_lands_level_where_it_happened(tmp_path, name, reaction):
+    summary = run_scenario(name, instance=82, run_dir=str(tmp_path))
+    assert summary["passed"], (summary["expect"], summary.get("error"), summary["events"])
+    truth = dict(np.load(tmp_path / "truth.npz"))
+    i = _after(truth, 38.0)
+    tilt = np.degrees(np.arccos(np.cos(truth["euler"][i:, 0]) * np.cos(truth["euler"][i:, 1])))
+    assert tilt.max() < 10.0                     # level all the way down
+    log = np.load(tmp_path / "fcc_log.npz")
+    assert log["TaskFault.reaction"][-1] == reaction and log["TaskFault.errors"][-1] > 0
+    critical = [text for _, sev, text in summary["events"] if sev <= 2]
+    assert sum("task failed" in text for text in critical) == 1
+
+
+def test_mixer_fault_in_flight_stops_the_motors_at_once(tmp_path):
+    """STOP: disarmed within a tick, and the truth shows free fall from the
+    fault on (held motor commands would keep it hovering)."""
+    summary = run_scenario("task_fault_mixer", instance=82, run_dir=str(tmp_path))
+    assert summary["passed"], (summary["expect"], summary.get("error"), summary["events"])
+    truth = dict(np.load(tmp_path / "truth.npz"))
+    i0, i1 = _after(truth, 38.1), _after(truth, 38.6)
+    dt = truth["t"][i1] - truth["t"][i0]
+    accel_down = (truth["vel"][i1, 2] - truth["vel"][i0, 2]) / dt
+    assert accel_down > 0.9 * G
+    disarm = next(t for t, _, text in summary["events"] if text == "Disarmed")
+    assert disarm - 38.0 < 0.2
