@@ -18,6 +18,16 @@ os.environ.setdefault("MAVLINK20", "1")
 from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
 
 
+# --- hypothesis (tests/test_properties_*.py) ---------------------------------------------
+# Reproducible in CI: the same examples on every run and machine (derandomized,
+# no example database carried between runs), and no per-example deadline (a
+# loaded machine is slow, not wrong). HYPOTHESIS_PROFILE=default explores at random.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("ci", derandomize=True, deadline=None, database=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
 @pytest.fixture
 def sitl_factory(tmp_path):
     started = []
