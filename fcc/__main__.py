@@ -24,6 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log", default=None, help="write the flight log (topics, .npz) here on exit")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a parameter for this run (not stored)")
+    ap.add_argument("--task-times", action="store_true",
+                    help="record every task run's duration; the report gains p50/p99/p99.9 per task")
     ap.add_argument("--task-fault", action="append", default=[], metavar="TASK@T",
                     help="test hook: TASK raises on every run from sim time T s on (repeatable)")
     ap.add_argument("--task-slow", action="append", default=[], metavar="TASK=US",
@@ -61,6 +63,8 @@ def main(argv=None) -> int:
     except (KeyError, ValueError, OSError) as exc:
         print(f"fcc: {exc}", file=sys.stderr)
         return 2
+    if args.task_times:
+        fcc.scheduler.record_run_times()
     try:
         fcc.run()
     except ConnectionError as exc:

@@ -3,16 +3,25 @@
 This file is the FCC's wiring diagram. Modules talk only through the bus;
 the task table below is the whole timing of the firmware (AP_Scheduler
 style), and the IMU samples arriving from the simulator pace it.
+
+Python's garbage collector is one row of the table too: automatic collection
+is off in flight and the ``gc`` task collects once a second. Left automatic,
+a collection starts inside whichever task allocates at the wrong moment and
+is counted as that task's overrun (benchmarks/task_costs.py: 20-30 us in
+one run of the 2 us sysid task in a thousand). Everything built at boot is
+frozen out of the collector's reach (gc.freeze), so a collection only
+visits what was made since.
 """
 from __future__ import annotations
 
+import gc
 import json
 import os
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import commander, guidance, health, land_detector, logger, model  # noqa: E402
+from fcc import commander, guidance, health, land_detector, logger, model, scheduler  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
 from fcc.control import cascade, sysid  # noqa: E402
@@ -44,9 +53,13 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
-PARAM_GROUPS = (model.PARAMS, commander.PARAMS, health.PARAMS, land_detector.PARAMS, navigator.PARAMS,
+PARAM_GROUPS = (model.PARAMS, scheduler.PARAMS, commander.PARAMS, health.PARAMS, land_detector.PARAMS, navigator.PARAMS,
                 guidance.PARAMS, logger.PARAMS, offboard.PARAMS, mission_protocol.PARAMS, sysid.PARAMS,
                 *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+
+
+def _collect_garbage(now_us: int) -> None:
+    gc.collect()
 
 
 class FlightControlComputer:
@@ -86,7 +99,8 @@ class FlightControlComputer:
         tasks = self._task_table()
         inject(tasks, *self.injected)
         self.faults = TaskFaultMonitor(self.bus, tasks)
-        self.scheduler = Scheduler(tasks, LOOP_HZ, on_fault=self.faults.record)
+        self.scheduler = Scheduler(tasks, LOOP_HZ, on_fault=self.faults.record,
+                                   stall_us=int(self.params["SCHED_STALL_US"]))
         self._stopped = [0.0] * self.mixer.mixer.n
         self.params.on_change(self._reconfigure)
 
@@ -131,23 +145,26 @@ class FlightControlComputer:
 
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority,
-        what the vehicle does if the task raises -- fcc/task_faults.py)."""
+        what the vehicle does if the task raises -- fcc/task_faults.py). Budgets:
+        twice each task's p99.9 run time over the nominal flights
+        (benchmarks/task_costs.py, 2-core CI VM, 2026-12-17)."""
         log_hz = self.params["LOG_RATE_HZ"]
         r = Reaction
         return [
-            Task("estimator", self.estimator.update, 250, 100, 0, r.STOP),
-            Task("health", self.health.update, 10, 50, 5, r.LAND),
-            Task("commander", self.commander.update, 50, 50, 10, r.DESCEND),
-            Task("navigator", self.navigator.update, 10, 50, 20, r.DESCEND),
-            Task("position", self.position.update, 50, 60, 30, r.DESCEND),
-            Task("accel_ctrl", self.accel.update, 125, 50, 40, r.DESCEND),
-            Task("sysid", self.sysid.update, 250, 20, 45, r.DESCEND),
-            Task("descent", self.fallback.descend, 125, 40, 47, r.LEVEL),    # stands by: replaces the above
-            Task("attitude", self.attitude.update, 250, 40, 50, r.LEVEL),
-            Task("leveller", self.fallback.level, 250, 20, 55, r.STOP),      # stands by: replaces attitude
-            Task("mixer", self.mixer.update, 250, 40, 60, r.STOP),
-            Task("gcs", self.router.update, 50, 400, 90, r.LAND),
-            *([Task("logger", self.logger.update, log_hz, 60, 95, r.WARN)] if log_hz > 0 else []),
+            Task("estimator", self.estimator.update, 250, 340, 0, r.STOP),
+            Task("health", self.health.update, 10, 180, 5, r.LAND),
+            Task("commander", self.commander.update, 50, 130, 10, r.DESCEND),
+            Task("navigator", self.navigator.update, 10, 270, 20, r.DESCEND),
+            Task("position", self.position.update, 50, 150, 30, r.DESCEND),
+            Task("accel_ctrl", self.accel.update, 125, 130, 40, r.DESCEND),
+            Task("sysid", self.sysid.update, 250, 50, 45, r.DESCEND),
+            Task("descent", self.fallback.descend, 125, 70, 47, r.LEVEL),    # stands by: replaces the above
+            Task("attitude", self.attitude.update, 250, 110, 50, r.LEVEL),
+            Task("leveller", self.fallback.level, 250, 70, 55, r.STOP),      # stands by: replaces attitude
+            Task("mixer", self.mixer.update, 250, 140, 60, r.STOP),
+            Task("gcs", self.router.update, 50, 2460, 90, r.LAND),
+            *([Task("logger", self.logger.update, log_hz, 910, 95, r.WARN)] if log_hz > 0 else []),
+            Task("gc", _collect_garbage, 1, 1090, 99, r.WARN),
         ]
 
     def _reconfigure(self, params, name) -> None:
@@ -183,7 +200,13 @@ class FlightControlComputer:
     def run(self) -> None:
         """Connect to the simulator and fly until it goes away."""
         self.link.connect()
-        self.link.run(self._tick)
+        gc.collect()
+        gc.freeze()
+        gc.disable()          # the gc task collects (module docstring)
+        try:
+            self.link.run(self._tick)
+        finally:
+            gc.enable()
 
     def report(self) -> dict:
         return {

@@ -12,6 +12,7 @@ tool needs to know about the flight: the rate-feedback gains flown, ...).
 from __future__ import annotations
 
 import os
+from array import array
 
 import numpy as np
 
@@ -42,10 +43,15 @@ def _numeric_fields(msg) -> tuple:
 
 
 class TopicLogger:
+    """Rows go into one flat ``array('d')`` per topic, not a list per row: a
+    list is an object the garbage collector must visit, and a flight's worth
+    of them made every full collection slower (32 ms pauses, counted as
+    overruns of whichever task they fell in)."""
+
     def __init__(self, bus, topics=LOGGED):
         self.bus = bus
         self.topics = topics
-        self.rows = {topic: [] for topic in topics}
+        self.rows = {topic: array("d") for topic in topics}
         self.fields = {}
 
     def configure(self, p) -> None:
@@ -58,7 +64,7 @@ class TopicLogger:
             if msg is None:
                 continue
             fields = self.fields.get(topic) or self.fields.setdefault(topic, _numeric_fields(msg))
-            self.rows[topic].append([_number(getattr(msg, f)) for f in fields])
+            self.rows[topic].extend([_number(getattr(msg, f)) for f in fields])
 
     def write(self, path: str, params=None) -> None:
         arrays = {f"param.{name}": np.array(float(params[name])) for name in (params or ())}
@@ -66,7 +72,7 @@ class TopicLogger:
             if not rows:                  # never published this flight (e.g. no identification run)
                 continue
             fields = self.fields[topic]
-            data = np.array(rows, dtype=float).reshape(-1, len(fields))
+            data = np.frombuffer(rows, dtype=float).reshape(-1, len(fields))
             for i, field in enumerate(fields):
                 arrays[f"{topic.__name__}.{field}"] = data[:, i]
         folder = os.path.dirname(os.path.abspath(path))

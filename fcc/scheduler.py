@@ -10,21 +10,39 @@ AP_Scheduler's table does.
 Accounting, per task: runs, errors (exceptions, counted, the first few
 printed with their traceback, each handed to the ``on_fault`` hook -- the
 FCC's reaction, fcc/task_faults.py; the loop goes on, as a firmware fault
-handler would), overruns (a run took longer than its budget),
+handler would), overruns (a run took longer than its budget plus the
+host's stall allowance SCHED_STALL_US, see below),
 slips (the task was due but ran after the tick's time was already spent, so
 on hardware it would have run late), and the loop's load =
 busy time / loop period. ArduPilot sheds a task that doesn't fit the time
 left in the tick; here the deadline is *virtual* in lockstep (the simulator
 waits for us), so slipped tasks still run and are only counted -- shedding
 would make a run depend on the host's speed and break reproducibility.
+
+Budgets are the code's measured cost (benchmarks/task_costs.py: twice the
+p99.9 of each task over the nominal flights). SITL shares its host: now and
+then the host stalls whatever run is in progress (one run in a thousand of
+a 2 us task took 20-60 us, the longest 370 us, on the CI VMs; thread CPU
+time sees them too, so no clock removes them). SCHED_STALL_US is that
+allowance: a run overruns when it exceeds budget + allowance. On a
+real-time host it can be 0.
 """
 from __future__ import annotations
 
 import sys
 import traceback
+from array import array
 from dataclasses import dataclass
 from time import perf_counter_ns
 from typing import Callable
+
+from fcc.params import Param
+
+PARAMS = (
+    Param("SCHED_STALL_US", 400, 0, 100000,
+          "Host stall allowance (us): a task run is an overrun beyond budget + this (0 on a real-time host)",
+          integer=True),
+)
 
 
 @dataclass
@@ -44,7 +62,9 @@ class Task:
     busy_ns: int = 0
     max_ns: int = 0
     errors: int = 0
+    samples: array | None = None      # every run's duration (ns) once recording is on
     _every: int = 1
+    _limit_ns: int = 0
 
     @property
     def mean_us(self) -> float:
@@ -54,8 +74,9 @@ class Task:
 class Scheduler:
     """Runs the task table once per tick; see the module docstring."""
 
-    def __init__(self, tasks: list[Task], loop_hz: float, on_fault=None):
-        """``on_fault(task, now_us)`` is called after each exception a task raises."""
+    def __init__(self, tasks: list[Task], loop_hz: float, on_fault=None, stall_us: int = 0):
+        """``on_fault(task, now_us)`` is called after each exception a task raises;
+        ``stall_us``: the host stall allowance (SCHED_STALL_US)."""
         self.loop_hz = float(loop_hz)
         self.on_fault = on_fault
         self.period_ns = int(1e9 / loop_hz)
@@ -65,6 +86,7 @@ class Scheduler:
             if task.rate_hz > loop_hz or abs(every - round(every)) > 1e-9:
                 raise ValueError(f"task {task.name}: {task.rate_hz} Hz does not divide the {loop_hz} Hz loop")
             task._every = int(round(every))
+            task._limit_ns = (task.budget_us + stall_us) * 1000
         self.ticks = 0
         self.long_loops = 0
         self.busy_ns = 0
@@ -92,7 +114,7 @@ class Scheduler:
             task.busy_ns += took
             if took > task.max_ns:
                 task.max_ns = took
-            if took > task.budget_us * 1000:
+            if took > task._limit_ns:
                 task.overruns += 1
         busy = perf_counter_ns() - start
         self.busy_ns += busy
@@ -119,6 +141,14 @@ class Scheduler:
             self._window_busy_ns = 0
             self._window_ticks = 0
 
+    def record_run_times(self) -> None:
+        """Keep every run's duration (``Task.samples``), measured inside a
+        wrapper around ``fn`` so the wrapper itself is not in it: the data the
+        budgets of the task table are set from (benchmarks/task_costs.py)."""
+        for task in self.tasks:
+            task.samples = array("Q")
+            task.fn = _recorded(task.fn, task.samples)
+
     @property
     def overruns(self) -> int:
         return sum(t.overruns for t in self.tasks)
@@ -128,10 +158,11 @@ class Scheduler:
         return sum(t.slips for t in self.tasks)
 
     def report(self) -> list[dict]:
-        """Per-task statistics for telemetry and logs."""
+        """Per-task statistics for telemetry and logs (with run-time quantiles when recorded)."""
         return [dict(name=t.name, rate_hz=t.rate_hz, budget_us=t.budget_us, priority=t.priority,
                      runs=t.runs, overruns=t.overruns, slips=t.slips, errors=t.errors,
-                     mean_us=round(t.mean_us, 2), max_us=round(t.max_ns / 1000.0, 1))
+                     mean_us=round(t.mean_us, 2), max_us=round(t.max_ns / 1000.0, 1),
+                     **(_quantiles_us(t.samples) if t.samples else {}))
                 for t in self.tasks]
 
     def table(self) -> str:
@@ -142,3 +173,20 @@ class Scheduler:
                          f"{r['overruns']:>6}{r['slips']:>6}{r['mean_us']:>9.1f}{r['max_us']:>8.1f}")
         lines.append(f"load {self.load:.3f}  long loops {self.long_loops}  ticks {self.ticks}")
         return "\n".join(lines)
+
+
+def _recorded(fn, samples: array):
+    def run(now_us: int) -> None:
+        t0 = perf_counter_ns()
+        try:
+            fn(now_us)
+        finally:
+            samples.append(perf_counter_ns() - t0)
+    return run
+
+
+def _quantiles_us(samples: array) -> dict:
+    ordered = sorted(samples)
+    n = len(ordered)
+    return {f"{name}_us": round(ordered[min(n - 1, int(q * n))] / 1000.0, 1)
+            for name, q in (("p50", 0.5), ("p99", 0.99), ("p999", 0.999))}
