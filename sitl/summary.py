@@ -48,7 +48,7 @@ def summarise(procs, plan, rec) -> dict:
     if os.path.exists(procs.fcc_report):
         with open(procs.fcc_report) as f:
             report = json.load(f)
-        out["fcc"] = {k: report[k] for k in ("load", "long_loops", "hil_bad_frames")}
+        out["fcc"] = {k: report[k] for k in ("load", "long_loops", "hil_bad_frames", "task_faults")}
         out["fcc"]["overruns"] = sum(t["overruns"] for t in report["scheduler"])
     if not os.path.exists(procs.truth_path):
         out["ok"] = False
@@ -108,6 +108,10 @@ def format_summary(s: dict) -> str:
     if "fcc" in s:
         f = s["fcc"]
         lines.append(f"  FCC load {f['load']:.2f}, overruns {f['overruns']}, long loops {f['long_loops']}")
+        faults = f["task_faults"]
+        if faults["errors"]:
+            lines.append(f"  TASK FAULT: {faults['first']} raised ({faults['errors']} exceptions), "
+                         f"reaction {faults['reaction']}; tracebacks in fcc.log")
     if s.get("error"):
         lines.append(f"  error: {s['error']}")
     return "\n".join(lines)
