@@ -157,3 +157,22 @@ def test_mixer_fault_in_flight_stops_the_motors_at_once(tmp_path):
     assert accel_down > 0.9 * G
     disarm = next(t for t, _, text in summary["events"] if text == "Disarmed")
     assert disarm - 38.0 < 0.2
+
+
+def test_a_slowed_task_in_the_running_fcc_is_counted_as_overrunning(sitl_factory, tmp_path):
+    """--task-slow navigator=2000: each navigator run costs 2 ms more than its
+    budget (270 us) plus the host allowance (400 us); the FCC's report counts
+    every one of them as an overrun. Waits for 5 s of FCC time (ATTITUDE's
+    time_boot_ms), then stops the FCC, which writes the report."""
+    import json
+    from conftest import mavlink_client
+    procs = sitl_factory(83, run_dir=tmp_path / "slow", fcc_args=["--task-slow", "navigator=2000"])
+    conn = mavlink_client(83)
+    msg = conn.recv_match(type="ATTITUDE", blocking=True, timeout=60,
+                          condition="ATTITUDE.time_boot_ms > 5000")
+    conn.close()
+    assert msg is not None, "no ATTITUDE past 5 s of FCC time"
+    procs.stop()
+    rows = {r["name"]: r for r in json.loads((tmp_path / "slow" / "fcc_report.json").read_text())["scheduler"]}
+    nav = rows["navigator"]
+    assert nav["runs"] >= 50 and nav["overruns"] == nav["runs"] and nav["mean_us"] > 2000
