@@ -14,6 +14,7 @@ descent on the mixer's rate feedback, mixer -> motors stopped.
 import numpy as np
 import pytest
 
+from conftest import inst
 from fcc import commander, land_detector, model
 from fcc.control import attitude, fallback, fl_accel
 from fcc.navigation import navigator
@@ -22,6 +23,7 @@ from fcc.scheduler import Scheduler, Task
 from fcc.task_faults import UNHEALTHY, InjectedFault, Reaction, TaskFaultMonitor, inject
 from fcc.topics import (AttitudeSetpoint, Bus, TaskFault, VehicleAttitude, VehicleLocalPosition,
                         VehicleStatus)
+from sim_bridge.scenario import load_scenario
 from sitl.scenario_run import run_scenario
 
 G = model.G
@@ -133,12 +135,15 @@ def _after(truth, t_s):
 @pytest.mark.parametrize("name, reaction", [("task_fault_position", Reaction.DESCEND),
                                             ("task_fault_attitude", Reaction.LEVEL)])
 def test_control_task_fault_in_flight_lands_level_where_it_happened(tmp_path, name, reaction):
-    summary = run_scenario(name, instance=82, run_dir=str(tmp_path))
+    """position: while loitering; attitude: at 5 m/s along a leg (the fallback
+    brakes back to where it took over). Distance and touchdown speed are the
+    scenario's [expect]; here the tilt, the log and the one CRITICAL text."""
+    summary = run_scenario(name, instance=inst(82), run_dir=str(tmp_path))
     assert summary["passed"], (summary["expect"], summary.get("error"), summary["events"])
     truth = dict(np.load(tmp_path / "truth.npz"))
-    i = _after(truth, 38.0)
+    i = _after(truth, load_scenario(name).task_faults[0]["at_s"])
     tilt = np.degrees(np.arccos(np.cos(truth["euler"][i:, 0]) * np.cos(truth["euler"][i:, 1])))
-    assert tilt.max() < 10.0                     # level all the way down
+    assert tilt.max() < 15.0                     # the fallback's 10 deg limit, plus the leveller's overshoot
     log = np.load(tmp_path / "fcc_log.npz")
     assert log["TaskFault.reaction"][-1] == reaction and log["TaskFault.errors"][-1] > 0
     critical = [text for _, sev, text in summary["events"] if sev <= 2]
@@ -148,7 +153,7 @@ def test_control_task_fault_in_flight_lands_level_where_it_happened(tmp_path, na
 def test_mixer_fault_in_flight_stops_the_motors_at_once(tmp_path):
     """STOP: disarmed within a tick, and the truth shows free fall from the
     fault on (held motor commands would keep it hovering)."""
-    summary = run_scenario("task_fault_mixer", instance=82, run_dir=str(tmp_path))
+    summary = run_scenario("task_fault_mixer", instance=inst(82), run_dir=str(tmp_path))
     assert summary["passed"], (summary["expect"], summary.get("error"), summary["events"])
     truth = dict(np.load(tmp_path / "truth.npz"))
     i0, i1 = _after(truth, 38.1), _after(truth, 38.6)
@@ -166,7 +171,7 @@ def test_a_slowed_task_in_the_running_fcc_is_counted_as_overrunning(sitl_factory
     time_boot_ms), then stops the FCC, which writes the report."""
     import json
     from conftest import mavlink_client
-    procs = sitl_factory(83, run_dir=tmp_path / "slow", fcc_args=["--task-slow", "navigator=2000"])
+    procs = sitl_factory(inst(83), run_dir=tmp_path / "slow", fcc_args=["--task-slow", "navigator=2000"])
     conn = mavlink_client(83)
     msg = conn.recv_match(type="ATTITUDE", blocking=True, timeout=60,
                           condition="ATTITUDE.time_boot_ms > 5000")
