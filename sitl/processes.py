@@ -5,7 +5,7 @@ lockstep only one of them runs at any moment, and a hand-over between
 processes on the same core costs a context switch (about 9 us measured on
 the 2-core CI machines) where a cross-core wake-up costs about 80 us --
 the largest single item of the per-tick budget. The ground-station side
-keeps the other core.
+keeps the other core. The core is the last one, or SITL_CPU's (``_pin_cpu``).
 """
 from __future__ import annotations
 
@@ -48,7 +48,16 @@ def _die_with_parent() -> None:
 
 
 def _pin_cpu() -> int | None:
+    """The core both processes of an instance run on: the environment's SITL_CPU
+    (a CPU number, as taskset counts them) where set -- so that instances running
+    at once, e.g. the test suite's parallel workers, each get their own core --
+    otherwise the last CPU we may use, and none on a single-CPU machine."""
     cpus = sorted(os.sched_getaffinity(0))
+    chosen = os.environ.get("SITL_CPU", "").strip()
+    if chosen:
+        if not chosen.isdigit() or int(chosen) not in cpus:
+            raise ValueError(f"SITL_CPU={chosen}: not one of the CPUs this process may use {cpus}")
+        return int(chosen)
     return cpus[-1] if len(cpus) >= 2 else None
 
 
