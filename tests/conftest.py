@@ -3,7 +3,8 @@
 ``sitl_factory(instance, **cfg)`` starts sim_bridge + fcc free-running
 (``--speed max``) with the ground-station links on the wall clock, as a real
 client sees them, and stops them at the end of the test. Each test uses its
-own instance number so ports never collide.
+own instance number so ports never collide, and passes it through ``inst``
+so that tests running at once in pytest-xdist workers do not collide either.
 """
 from __future__ import annotations
 
@@ -26,6 +27,39 @@ from hypothesis import settings  # noqa: E402
 
 settings.register_profile("ci", derandomize=True, deadline=None, database=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+# --- parallel workers (pytest-xdist) --------------------------------------------------
+# Instance N owns TCP 4560+N, UDP 4660+N, 4760+N (simulator), 14580+N, 18570+N (FCC)
+# and 14540+N, 14550+N (its clients). Tests pick distinct N below 100; worker k adds
+# INSTANCE_STRIDE * k. 1100, not 1000: 18570 - 14540 = 4030 would make worker 4's API
+# ports land on worker 0's FCC ports. tests/test_instances.py checks that no two
+# workers (up to MAX_WORKERS) share a port and that all stay below Linux's ephemeral
+# range (32768), where clients' own source ports come from.
+INSTANCE_STRIDE = 1100
+MAX_WORKERS = 8
+
+
+def worker_index() -> int:
+    """0, 1, ... for xdist workers gw0, gw1, ...; 0 when not under xdist."""
+    return int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:])
+
+
+def inst(n: int) -> int:
+    """The SITL instance number a test's own number ``n`` (0-99) is on this worker."""
+    k = worker_index()
+    if not (0 <= n < 100 and k < MAX_WORKERS):
+        raise ValueError(f"instance {n} on worker {k}: tests use 0-99 on at most {MAX_WORKERS} workers")
+    return n + INSTANCE_STRIDE * k
+
+
+def pytest_configure(config):
+    # Each worker's SITL pair on its own core (sitl.processes._pin_cpu reads SITL_CPU),
+    # counting from the last as the launcher does alone: pinned to one shared core,
+    # the workers' lockstep pairs would queue behind each other.
+    cpus = sorted(os.sched_getaffinity(0))
+    if "PYTEST_XDIST_WORKER" in os.environ and len(cpus) >= 2 and "SITL_CPU" not in os.environ:
+        os.environ["SITL_CPU"] = str(cpus[-1 - worker_index() % len(cpus)])
 
 
 @pytest.fixture
