@@ -13,12 +13,12 @@ import random
 import socket
 import time
 
-from conftest import mavlink_client
+from conftest import inst, mavlink_client
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-INSTANCE = 25
+INSTANCE = inst(25)
 FCC_GCS_PORT = 18570 + INSTANCE
 
 

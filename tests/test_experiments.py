@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import inst
 from companion.landing import LandingGains, LandingLaw
 from companion.marker_filter import MarkerFilter
 from sim_bridge.scenario import load_scenario, parse_scenario
@@ -113,7 +114,7 @@ def test_bundled_experiment_scenarios_load():
 
 def test_fl_drives_the_steady_state_error_to_zero_where_ff_pid_keeps_one(tmp_path):
     """Seed 004 Fig. 8: the same steps and ramps, 3 m/s wind, sensor noise, truth."""
-    s = run_scenario("fl_vs_ffpid", instance=73, run_dir=str(tmp_path))
+    s = run_scenario("fl_vs_ffpid", instance=inst(73), run_dir=str(tmp_path))
     assert s["ok"], {name: r.get("error") for name, r in s["controllers"].items()}
     fig = s["figures"]
     assert fig["fl_ss_error_max"] < 0.05                          # every held level, every axis
@@ -129,7 +130,7 @@ def test_fl_drives_the_steady_state_error_to_zero_where_ff_pid_keeps_one(tmp_pat
 
 
 def test_companion_lands_on_the_platform_moving_at_2_m_s(tmp_path):
-    s = run_scenario("moving_platform", instance=74, run_dir=str(tmp_path))
+    s = run_scenario("moving_platform", instance=inst(74), run_dir=str(tmp_path))
     assert s["ok"], (s.get("error"), s.get("fcc_log_tail"))
     assert s["touchdown_from_marker_m"] < 0.15
     assert s["touchdown_rel_speed_h"] < 0.3 and s["touchdown_v_down"] < 1.0
@@ -141,7 +142,7 @@ def test_companion_lands_on_the_platform_moving_at_2_m_s(tmp_path):
 
 
 def test_x8_picks_up_the_object_and_places_it_on_the_target(tmp_path):
-    s = run_scenario("pick_and_place", instance=75, run_dir=str(tmp_path))
+    s = run_scenario("pick_and_place", instance=inst(75), run_dir=str(tmp_path))
     assert s["ok"], s.get("error")
     assert len(s["object_attached_s"]) == 2                      # gripped once, released once
     assert s["figures"]["object_from_target_m"] < 0.05

@@ -13,6 +13,7 @@ ground station received (sitl.scenario_run).
 import numpy as np
 import pytest
 
+from conftest import inst
 from sitl.scenario_run import run_scenario
 
 PASSING = ["low_battery", "link_loss", "link_blip", "critical_battery", "geofence", "imu_loss", "gps_loss"]
@@ -25,7 +26,7 @@ def _fly(tmp_path, name, instance):
 
 @pytest.mark.parametrize("name", PASSING)
 def test_scenario(tmp_path, name):
-    summary, verdicts = _fly(tmp_path, name, 18)
+    summary, verdicts = _fly(tmp_path, name, inst(18))
     assert summary["expect"], summary.get("error")
     assert summary["passed"], (verdicts, summary.get("error"), summary["events"])
     if name == "low_battery":       # home before the pack reached the critical level (3S x 3.5 V)
@@ -39,7 +40,7 @@ def test_scenario(tmp_path, name):
 
 def test_link_loss_before_any_gcs_was_seen_does_nothing(tmp_path):
     """The FCC never heard a GCS heartbeat: the link-loss failsafe stays quiet."""
-    summary = run_scenario("link_blip", instance=18, run_dir=str(tmp_path / "silent"), gcs_heartbeat=False)
+    summary = run_scenario("link_blip", instance=inst(18), run_dir=str(tmp_path / "silent"), gcs_heartbeat=False)
     assert summary["passed"], summary["expect"]
     assert not any("link lost" in text.lower() for _, _, text in summary["events"])
 
@@ -47,9 +48,9 @@ def test_link_loss_before_any_gcs_was_seen_does_nothing(tmp_path):
 def test_sitl_fault_injects_at_run_time(sitl_factory, capsys):
     """`sitl fault` reaches a running simulator; a bad fault is refused with its reason."""
     from sitl.cli import main
-    procs = sitl_factory(19)
-    assert main(["fault", "gps_degrade", "noise_m=2.0", "--instance", "19"]) == 0
+    procs = sitl_factory(inst(19))
+    assert main(["fault", "gps_degrade", "noise_m=2.0", "--instance", str(inst(19))]) == 0
     assert '"ok": true' in capsys.readouterr().out
-    assert main(["fault", "motor_failure", "motor=9", "--instance", "19"]) == 1
+    assert main(["fault", "motor_failure", "motor=9", "--instance", str(inst(19))]) == 1
     assert "motor" in capsys.readouterr().out
     assert procs.alive()

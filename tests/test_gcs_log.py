@@ -12,6 +12,7 @@ import struct
 
 import pytest
 
+from conftest import inst
 from gcs_tools import example_missions, missionfile, report
 from gcs_tools.cli import main
 from sitl.flight import MissionPlan, fly_mission, run_flight
@@ -24,7 +25,7 @@ PANELS = 8          # top-down, 3-D, altitude, speed, cross-track, acceleration 
 @pytest.fixture(scope="module")
 def square_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("square") / "run"
-    summary = run_flight(SitlConfig(instance=70, run_dir=str(run_dir)),
+    summary = run_flight(SitlConfig(instance=inst(70), run_dir=str(run_dir)),
                          MissionPlan(SQUARE, missionfile.read(SQUARE).items), script=fly_mission)
     assert summary["ok"], summary
     return run_dir
@@ -69,8 +70,8 @@ def test_log_errors(tmp_path, capsys):
 
 
 def test_fly(sitl_factory, capsys):
-    sitl_factory(71, speed=10.0)
-    assert main(["fly", SQUARE, "--instance", "71", "--timeout", "30", "--mission-timeout", "60"]) == 0
+    sitl_factory(inst(71), speed=10.0)
+    assert main(["fly", SQUARE, "--instance", str(inst(71)), "--timeout", "30", "--mission-timeout", "60"]) == 0
     out = capsys.readouterr().out
     n = len(missionfile.read(SQUARE).items)
     assert f"all items reached, {n}/{n}: {' '.join(map(str, range(n)))}" in out, out

@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from conftest import mavlink_client
+from conftest import inst, mavlink_client
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -64,8 +64,8 @@ class Link:
 
 @pytest.fixture
 def conn(sitl_factory):
-    sitl_factory(26)
-    c = mavlink_client(26)
+    sitl_factory(inst(26))
+    c = mavlink_client(inst(26))
     c.wait_heartbeat(timeout=20)
     return Link(c)
 

@@ -13,6 +13,7 @@ import time
 
 import pytest
 
+from conftest import inst
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action.action import Action  # noqa: E402
 from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw  # noqa: E402
@@ -88,6 +89,7 @@ def sitl(sitl_factory):
     clients = []
 
     def start(instance, speed=0.0):
+        instance = inst(instance)
         sitl_factory(instance, speed=speed)
         clients.append(Client(instance))
         return clients[-1]

@@ -12,12 +12,13 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from conftest import inst
 from fcc.mission.items import MissionItem
 from gcs_tools.link import GCS_PORT, Link, default_url
 from gcs_tools.mission_client import MissionClient, MissionError
 
 C = mavutil.mavlink
-INSTANCE = 69
+INSTANCE = inst(69)
 ITEMS = [MissionItem(0, 3, C.MAV_CMD_NAV_TAKEOFF, z=10.0),
          MissionItem(1, 3, C.MAV_CMD_NAV_WAYPOINT, x=473977420, y=85455940, z=10.0),
          MissionItem(2, 2, C.MAV_CMD_NAV_RETURN_TO_LAUNCH)]

@@ -8,6 +8,7 @@ told to make item 6 current after item 4 it skips item 5.
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from conftest import inst
 from gcs_tools import missionfile
 from sitl.flight import FlightRecord, MissionPlan, run_flight
 from sitl.processes import SitlConfig
@@ -45,7 +46,7 @@ def test_pause_holds_resume_continues_set_current_skips(tmp_path):
         rec_holder["rec"] = rec
         pause_resume_skip(gcs, plan, rec)
 
-    s = run_flight(SitlConfig(instance=17, run_dir=str(tmp_path / "ctl")), MissionPlan("square", ITEMS),
+    s = run_flight(SitlConfig(instance=inst(17), run_dir=str(tmp_path / "ctl")), MissionPlan("square", ITEMS),
                    script=script)
     assert s["ok"], s
     reached = [seq for _, seq in rec_holder["rec"].reached]

@@ -22,7 +22,7 @@ from types import SimpleNamespace
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from conftest import mavlink_client  # noqa: E402
+from conftest import inst, mavlink_client  # noqa: E402
 from mavproxy_driver import MavProxy  # noqa: E402
 from fcc.links.gcs import API_PORT, GCS_PORT, LOCAL_API_PORT, LinkStats  # noqa: E402
 from fcc.mission.items import MissionItem  # noqa: E402
@@ -167,8 +167,9 @@ NACKS = [
 
 
 def test_every_nack_has_its_exact_code_and_keeps_the_old_mission(sitl_factory):
-    procs = sitl_factory(40)
-    conn = connect(40)
+    n = inst(40)
+    procs = sitl_factory(n)
+    conn = connect(n)
     assert upload(conn, GOOD) == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
     results = {name: upload(conn, [GOOD[0], msg]) for name, msg, _ in NACKS}
     assert results == {name: code for name, _, code in NACKS}
@@ -176,7 +177,7 @@ def test_every_nack_has_its_exact_code_and_keeps_the_old_mission(sitl_factory):
     assert expect(conn, "MISSION_ACK").type == C.MAV_MISSION_NO_SPACE
     conn.mav.send(C.MAVLink_mission_write_partial_list_message(1, 1, 0, 1, 0))
     assert expect(conn, "MISSION_ACK").type == C.MAV_MISSION_UNSUPPORTED
-    _denied_while_another_client_uploads(conn)
+    _denied_while_another_client_uploads(conn, n)
     _timeout_cancels(conn)
     _stray_messages_change_nothing(conn)
     assert same(download(conn), stored(GOOD))
@@ -189,8 +190,8 @@ def _request(conn, seq=None):
     return m
 
 
-def _denied_while_another_client_uploads(conn):
-    other = connect(40, GCS_PORT, sysid=246)
+def _denied_while_another_client_uploads(conn, instance):
+    other = connect(instance, GCS_PORT, sysid=246)
     drain(conn)
     conn.mav.send(C.MAVLink_mission_count_message(1, 1, 2, 0))
     _request(conn, 0)
@@ -259,8 +260,8 @@ ALL_COMMANDS = [
 
 
 def test_round_trip_set_current_clear_and_empty_fence_rally(sitl_factory):
-    procs = sitl_factory(41)
-    conn = connect(41)
+    procs = sitl_factory(inst(41))
+    conn = connect(inst(41))
     assert upload(conn, ALL_COMMANDS) == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
     assert same(download(conn), stored(ALL_COMMANDS))
     assert same(download(conn, legacy=True), stored(ALL_COMMANDS))   # MISSION_REQUEST -> MISSION_ITEM_INT
@@ -289,13 +290,13 @@ def test_round_trip_set_current_clear_and_empty_fence_rally(sitl_factory):
 # -- 3. persistence --
 
 def test_mission_survives_an_fcc_restart(sitl_factory):
-    procs = sitl_factory(42)
-    conn = connect(42)
+    procs = sitl_factory(inst(42))
+    conn = connect(inst(42))
     assert upload(conn, GOOD) == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
     conn.close()
     procs.stop()
-    sitl_factory(42, run_dir=procs.cfg.run_dir)
-    conn = connect(42)
+    sitl_factory(inst(42), run_dir=procs.cfg.run_dir)
+    conn = connect(inst(42))
     assert same(download(conn), stored(GOOD))
 
 
@@ -395,17 +396,18 @@ def test_500_items_through_a_link_losing_20_percent_each_way(sitl_factory, capsy
     give-up time stays 1.5 s): at 20 % loss a third of the round trips fail,
     and 250 ms per failure would make 500 items take a minute. The FCC keeps
     its own 250 ms re-request timer."""
-    procs = sitl_factory(43)
+    n = inst(43)
+    procs = sitl_factory(n)
     clean = _grid(500, 10.0)
     lossy = _grid(500, 20.0)
-    result, t_clean, _ = _timed_upload(43, clean, loss=0.0)
+    result, t_clean, _ = _timed_upload(n, clean, loss=0.0)
     assert result == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
-    result, t_lossy, dropped = _timed_upload(43, lossy, loss=0.2, timeout_s=0.02)
+    result, t_lossy, dropped = _timed_upload(n, lossy, loss=0.2, timeout_s=0.02)
     assert result == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
     with capsys.disabled():
         print(f"\n500-item upload: {t_clean:.2f} s without loss, {t_lossy:.2f} s at 20 % loss each way "
               f"({dropped} datagrams dropped)")
-    conn = connect(43)
+    conn = connect(n)
     assert same(download(conn), stored(lossy))
 
 
@@ -438,10 +440,11 @@ def test_mavproxy_wp_load_and_list(sitl_factory, tmp_path):
     lat/lon truncated (int(deg * 1e7), not rounded), and never sends the
     closing MISSION_ACK. The FCC stores exactly what was sent: row 0 becomes
     item 0, a waypoint at home in frame 0."""
-    sitl_factory(44)
+    n = inst(44)
+    sitl_factory(n)
     wpl = tmp_path / "mission.waypoints"
     _wpl_file(wpl)
-    mp = MavProxy(GCS_PORT + 44, tmp_path)
+    mp = MavProxy(GCS_PORT + n, tmp_path)
     try:
         mp.wait_for(r"Detected vehicle 1:1")
         since = mp.send(f"wp load {wpl}")
@@ -456,7 +459,7 @@ def test_mavproxy_wp_load_and_list(sitl_factory, tmp_path):
         assert (int(got[0]), int(got[1])) == (row[3], row[2])                  # command, frame
         assert all(_close(float(g), r, 1.5e-7) for g, r in zip(got[2:4], row[8:10]))   # lat, lon
         assert all(_close(float(g), r, 1e-4) for g, r in zip(got[4:9], (row[10], *row[4:8])))
-    conn = connect(44)
+    conn = connect(n)
     items = download(conn)
     assert [(i.command, i.frame) for i in items] == [(r[3], r[2]) for r in WPL_ROWS]
     assert (items[0].x, items[0].y, items[0].z) == (LAT0, LON0, 488.0)       # the home row, as a waypoint

@@ -20,10 +20,10 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from conftest import mavlink_client  # noqa: E402
+from conftest import inst, mavlink_client  # noqa: E402
 from mavproxy_driver import MavProxy  # noqa: E402
 from fcc.app import PARAM_GROUPS, FlightControlComputer  # noqa: E402
-from fcc.links.gcs import LinkStats  # noqa: E402
+from fcc.links.gcs import GCS_PORT, LinkStats  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
 from fcc.services import params as service  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
@@ -138,7 +138,7 @@ def test_read_flood_is_answered_one_for_one(svc):
 
 
 def test_param_set_reaches_the_controllers(tmp_path):
-    fcc = FlightControlComputer("quad_x", instance=38, state_dir=str(tmp_path))
+    fcc = FlightControlComputer("quad_x", instance=inst(38), state_dir=str(tmp_path))
     ep = FakeEndpoint()
     try:
         for name, value, ptype in (("FL_H_KP", 2.5, REAL32), ("ACC_CTRL", int_bits(1), INT32)):
@@ -278,7 +278,7 @@ def download(conn, timeout_s=15.0) -> tuple[dict, list]:
 
 
 def test_list_download_is_complete_and_repeatable(sitl_factory):
-    procs = sitl_factory(30)
+    procs = sitl_factory(inst(30))
     conn = connect(procs)
     first_dl, twice = download(conn)
     assert twice == []
@@ -289,7 +289,7 @@ def test_list_download_is_complete_and_repeatable(sitl_factory):
 
 
 def test_set_read_back_and_refusals(sitl_factory):
-    procs = sitl_factory(31)
+    procs = sitl_factory(inst(31))
     conn = connect(procs)
     echo = first(set_param(conn, "FL_H_KP", 2.5), "PARAM_VALUE", "FL_H_KP")
     assert (echo.param_value, echo.param_type, echo.param_index, echo.param_count) == \
@@ -312,7 +312,7 @@ def test_set_read_back_and_refusals(sitl_factory):
 
 
 def test_garbage_and_floods_over_udp_leave_the_fcc_running(sitl_factory):
-    procs = sitl_factory(33)
+    procs = sitl_factory(inst(33))
     conn = connect(procs)
     conn.mav.param_set_send(1, 1, b"\xff\xfe\x80\x00", 1.0, REAL32)
     conn.mav.param_set_send(7, 1, b"FL_H_KP", 5.0, REAL32)         # another system: dropped
@@ -327,18 +327,18 @@ def test_garbage_and_floods_over_udp_leave_the_fcc_running(sitl_factory):
 
 def test_value_survives_an_fcc_restart(sitl_factory, tmp_path):
     run_dir = tmp_path / "keep"
-    procs = sitl_factory(32, run_dir=run_dir)
+    procs = sitl_factory(inst(32), run_dir=run_dir)
     conn = connect(procs)
     set_param(conn, "FL_H_KP", 2.5)
     conn.close()
     procs.stop()
-    conn = connect(sitl_factory(32, run_dir=run_dir))
+    conn = connect(sitl_factory(inst(32), run_dir=run_dir))
     assert read(conn, "FL_H_KP").param_value == 2.5
 
 
 def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
-    procs = sitl_factory(39)
-    mp = MavProxy(14550 + 39, tmp_path)
+    procs = sitl_factory(inst(39))
+    mp = MavProxy(GCS_PORT + procs.cfg.instance, tmp_path)
     try:
         mp.expect(r"online system 1", timeout_s=20)
         since = mp.send("param fetch")

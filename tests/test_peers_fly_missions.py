@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from conftest import mavlink_client
+from conftest import inst, mavlink_client
+from fcc.links.gcs import GCS_PORT
 from gcs_tools import missionfile
 from mavproxy_driver import MavProxy
 from test_mavsdk import Client, wait_until
@@ -36,9 +37,10 @@ def _landed_and_disarmed(conn, timeout_s=120.0) -> None:
 
 
 def test_mavproxy_loads_arms_and_flies_the_square(sitl_factory, tmp_path):
-    sitl_factory(27)
-    watch = mavlink_client(27)                  # API port: watches the flight while MAVProxy flies it
-    mp = MavProxy(14550 + 27, tmp_path)
+    n = inst(27)
+    sitl_factory(n)
+    watch = mavlink_client(n)                  # API port: watches the flight while MAVProxy flies it
+    mp = MavProxy(GCS_PORT + n, tmp_path)
     try:
         mp.expect(r"Detected vehicle 1:1", timeout_s=20)
         since = mp.send(f"wp load {MISSIONS / 'square.waypoints'}")
@@ -55,8 +57,8 @@ def test_mavproxy_loads_arms_and_flies_the_square(sitl_factory, tmp_path):
 @pytest.mark.parametrize("name", ["survey"])
 def test_mavsdk_flies_a_bundled_mission_file(sitl_factory, name):
     from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw
-    sitl_factory(28)
-    c = Client(28)
+    sitl_factory(inst(28))
+    c = Client(inst(28))
     try:
         wait_until(c.healthy, 20, "health all OK")
         items = missionfile.read(MISSIONS / f"{name}.waypoints").items

@@ -9,6 +9,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 import mavhil  # noqa: E402
+from conftest import inst  # noqa: E402
 from sim_bridge.battery import OCV_TABLE, Battery, BatterySample, cell_ocv, isa_density, pack_current  # noqa: E402
 from sim_bridge.dynamics import G  # noqa: E402
 from sim_bridge.server import SimServer, battery_status_msg  # noqa: E402
@@ -155,7 +156,7 @@ def test_battery_status_encoding():
 
 
 def test_battery_status_goes_before_hil_sensor():
-    server = SimServer(Simulation("quad_x", seed=1), instance=89)
+    server = SimServer(Simulation("quad_x", seed=1), instance=inst(89))
     first = [m.get_msgId() for m in decode(server._outgoing())]
     assert first == [mavlink.MAVLINK_MSG_ID_HIL_GPS, 147, mavlink.MAVLINK_MSG_ID_HIL_SENSOR]
     server.sim.step([0.0] * 4)

@@ -9,11 +9,12 @@ import time
 import pytest
 
 import mavhil
+from conftest import inst
 from sim_bridge import sensors as S
 from sim_bridge.__main__ import build_parser
 from sim_bridge.faults import Fault, FaultSchedule, parse_fault
 from sim_bridge.scenario import bundled, load_scenario
-from sim_bridge.server import SimServer
+from sim_bridge.server import CONTROL_BASE_PORT, SimServer
 from sim_bridge.simulation import Simulation
 
 RATE = 250
@@ -230,10 +231,10 @@ def udp_request(port, payload, sock=None):
 
 
 def test_udp_fault_commands():
-    server = SimServer(Simulation("quad_x"), instance=80)
+    server = SimServer(Simulation("quad_x"), instance=inst(80))
     srv = server.listen()
     try:
-        assert server.control_port == 4660 + 80
+        assert server.control_port == CONTROL_BASE_PORT + inst(80)
         client = udp_request(server.control_port, {"fault": {"kind": "sensor_stop", "target": "mag"}})
         udp_request(server.control_port, b"{not json", client)
         udp_request(server.control_port, {"fault": {"kind": "gcs_link"}}, client)
@@ -256,7 +257,7 @@ def test_udp_fault_commands():
 
 def test_server_applies_runtime_fault_in_lockstep():
     """A fake autopilot answers every HIL_SENSOR; a UDP imu stop clears the bits and lockstep goes on."""
-    server = SimServer(Simulation("quad_x"), instance=81, max_sim_s=2.0)
+    server = SimServer(Simulation("quad_x"), instance=inst(81), max_sim_s=2.0)
     srv = server.listen()
     thread = threading.Thread(target=server.serve, args=(srv,), daemon=True)
     thread.start()

@@ -7,6 +7,7 @@ cross-track error at 5 m/s, landing on the mission's land point.
 """
 import pytest
 
+from conftest import inst
 from gcs_tools import missionfile
 from sitl.flight import MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig
@@ -27,7 +28,7 @@ def fly(tmp_path, name: str, instance: int, **cfg_kw) -> dict:
 
 @pytest.mark.parametrize("name", MISSIONS)
 def test_bundled_mission_in_calm_air(tmp_path, name):
-    s = fly(tmp_path, name, 15)
+    s = fly(tmp_path, name, inst(15))
     assert s["reached_in_order"], (s["reached"], s["expected_reached"])
     assert s["max_cross_track_m"] <= 0.5
     assert s["land_error_m"] <= 0.5
@@ -36,7 +37,7 @@ def test_bundled_mission_in_calm_air(tmp_path, name):
 
 
 def test_square_in_wind_and_gusts(tmp_path):
-    s = fly(tmp_path, "square", 16, env=WIND)
+    s = fly(tmp_path, "square", inst(16), env=WIND)
     assert s["reached_in_order"]
     assert s["max_cross_track_m"] <= 1.5
     assert s["land_error_m"] <= 0.5

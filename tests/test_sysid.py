@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from conftest import inst
 from fcc.control.sysid import excitation
 from fcc.services.commands import MAV_CMD_DO_SYSID
 from sitl.flight import FlightRecord, run_flight
@@ -49,7 +50,7 @@ def excite_pitch(gcs, plan, rec: FlightRecord):
 
 
 def test_do_sysid_excites_the_pitch_mixer_input_and_the_log_has_it(tmp_path):
-    cfg = SitlConfig(instance=76, run_dir=str(tmp_path), fcc_args=["--param", "LOG_RATE_HZ=250"])
+    cfg = SitlConfig(instance=inst(76), run_dir=str(tmp_path), fcc_args=["--param", "LOG_RATE_HZ=250"])
     summary = run_flight(cfg, None, script=excite_pitch)
     assert summary["ok"], summary.get("error")
     log = np.load(tmp_path / "fcc_log.npz")
@@ -86,10 +87,11 @@ def test_gcs_sysid_excites_a_live_vehicle(sitl_factory, capsys):
     pitch doublet in a hover, followed to its end."""
     from conftest import mavlink_client
     from gcs_tools.cli import main
-    sitl_factory(78, speed=10.0)
-    assert main(["sysid", "pitch", "--duration", "3", "--instance", "78", "--timeout", "30"]) == 1
+    n = inst(78)
+    sitl_factory(n, speed=10.0)
+    assert main(["sysid", "pitch", "--duration", "3", "--instance", str(n), "--timeout", "30"]) == 1
     assert "not in the air" in capsys.readouterr().err
-    api = mavlink_client(78)
+    api = mavlink_client(n)
     api.wait_heartbeat(timeout=30)
     arm, takeoff = (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)), (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, 0, 0, 8.0))
     for command, params in (arm, takeoff):
@@ -104,6 +106,6 @@ def test_gcs_sysid_excites_a_live_vehicle(sitl_factory, capsys):
     while not ((hb := api.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=1)) and hb.landed_state == 2):
         assert time.monotonic() < deadline, "never in the air after the take-off"
     assert main(["sysid", "pitch", "--signal", "doublets", "--amp", "0.03", "--duration", "3",
-                 "--instance", "78", "--timeout", "30"]) == 0
+                 "--instance", str(n), "--timeout", "30"]) == 0
     out = capsys.readouterr().out
     assert "SysId: pitch doublets, amplitude 0.03, 3 s" in out and "SysId done: pitch doublets" in out

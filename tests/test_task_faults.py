@@ -172,7 +172,7 @@ def test_a_slowed_task_in_the_running_fcc_is_counted_as_overrunning(sitl_factory
     import json
     from conftest import mavlink_client
     procs = sitl_factory(inst(83), run_dir=tmp_path / "slow", fcc_args=["--task-slow", "navigator=2000"])
-    conn = mavlink_client(83)
+    conn = mavlink_client(procs.cfg.instance)
     msg = conn.recv_match(type="ATTITUDE", blocking=True, timeout=60,
                           condition="ATTITUDE.time_boot_ms > 5000")
     conn.close()

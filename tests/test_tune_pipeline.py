@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from conftest import inst
 from fcc.airframes import load_airframe
 from fcc.app import PARAM_GROUPS
 from fcc.control import sysid as fcc_sysid
@@ -351,8 +352,8 @@ def test_drag_only_without_excitation_and_push(tmp_path):
     rc, out, err = gcs("tune", path, "--json")
     one_line_error(rc, err, "no identification excitation", "DO_SYSID")
     rc, out, err = gcs("tune", str(tmp_path), "--drag-only", "--out", str(tmp_path / "drag.toml"), "--obs-bw-h", "15",
-                       "--push", "--instance", "69", "--timeout", "0.5")
-    one_line_error(rc, err, "no vehicle heartbeat on udpin:127.0.0.1:14619 within 0.5 s")
+                       "--push", "--instance", str(inst(69)), "--timeout", "0.5")
+    one_line_error(rc, err, f"no vehicle heartbeat on udpin:127.0.0.1:{14550 + inst(69)} within 0.5 s")
     params = paramfile.read_param_file(tmp_path / "drag.toml")           # an airframe [params] table
     assert {k for k in params if not k.startswith(("FL_", "POS_"))} == {
         "MDL_C_THR", "MDL_C_LON", "MDL_C_LAT", "MDL_C_DOWN", "OBS_L_H", "OBS_L_V"}

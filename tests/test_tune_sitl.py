@@ -6,12 +6,13 @@ import json
 import numpy as np
 import pytest
 
+from conftest import inst
 from sim_bridge.vehicle import load_vehicle
 from sitl.scenario_run import run_scenario
 
 
 def test_identify_retune_and_fly_an_unknown_x8(tmp_path):
-    s = run_scenario("tune_x8", instance=77, run_dir=str(tmp_path))
+    s = run_scenario("tune_x8", instance=inst(77), run_dir=str(tmp_path))
     assert s["ok"], s.get("error")
     truth = {row["quantity"]: row for row in s["tune"]["truth"]}
     true = load_vehicle("missions/vehicles/x8_unknown.toml")

@@ -14,6 +14,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 import mavhil  # noqa: E402
+from conftest import inst  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
 from fcc.topics import Bus, GripperCommand  # noqa: E402
 from sim_bridge.__main__ import build_parser  # noqa: E402
@@ -421,11 +422,11 @@ def test_fcc_puts_the_gripper_on_the_channel_after_the_motors():
 def test_server_sends_landing_target_over_udp():
     """A fake autopilot answers 0.5 s of HIL_SENSOR; LANDING_TARGET arrives on UDP 4760 + 90."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", VISION_BASE_PORT + 90))
+    rx.bind(("127.0.0.1", VISION_BASE_PORT + inst(90)))
     rx.settimeout(5.0)
     sim = Simulation("quad_x", world={"platform": {"speed": 0.0}, "camera": {"dropout": 0.0}})
     sim.body.reset(position=(0.0, 0.0, -10.0))
-    server = SimServer(sim, instance=90, max_sim_s=0.5)
+    server = SimServer(sim, instance=inst(90), max_sim_s=0.5)
     srv = server.listen()
     thread = threading.Thread(target=server.serve, args=(srv,), daemon=True)
     thread.start()
