@@ -54,12 +54,20 @@ def inst(n: int) -> int:
 
 
 def pytest_configure(config):
+    config.addinivalue_line("markers", "long: takes a minute or more; parallel workers start it first")
     # Each worker's SITL pair on its own core (sitl.processes._pin_cpu reads SITL_CPU),
     # counting from the last as the launcher does alone: pinned to one shared core,
     # the workers' lockstep pairs would queue behind each other.
     cpus = sorted(os.sched_getaffinity(0))
     if "PYTEST_XDIST_WORKER" in os.environ and len(cpus) >= 2 and "SITL_CPU" not in os.environ:
         os.environ["SITL_CPU"] = str(cpus[-1 - worker_index() % len(cpus)])
+
+
+def pytest_collection_modifyitems(config, items):
+    # Under xdist the 'long' tests go first (the rest keep their order): started last,
+    # a two-minute test would end the run alone while the other workers wait.
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        items.sort(key=lambda item: item.get_closest_marker("long") is None)
 
 
 @pytest.fixture

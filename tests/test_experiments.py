@@ -112,6 +112,7 @@ def test_bundled_experiment_scenarios_load():
 
 # -- the experiments, flown --
 
+@pytest.mark.long
 def test_fl_drives_the_steady_state_error_to_zero_where_ff_pid_keeps_one(tmp_path):
     """Seed 004 Fig. 8: the same steps and ramps, 3 m/s wind, sensor noise, truth."""
     s = run_scenario("fl_vs_ffpid", instance=inst(73), run_dir=str(tmp_path))

@@ -11,6 +11,7 @@ from sim_bridge.vehicle import load_vehicle
 from sitl.scenario_run import run_scenario
 
 
+@pytest.mark.long
 def test_identify_retune_and_fly_an_unknown_x8(tmp_path):
     s = run_scenario("tune_x8", instance=inst(77), run_dir=str(tmp_path))
     assert s["ok"], s.get("error")
