@@ -21,12 +21,22 @@ the loop design in docs/control_design.md (rate loop 10 rad/s in the mixer,
 the angle PID's D adds 0.6x that rate gain, K_P = 4 rad/s x total rate gain:
 attitude bandwidth ~9 rad/s, phase margin >= 45 deg at the motor input with
 the slow motor lag and one sample of delay).
+
+Totality (fcc/finite.py): the three PIDs must refuse together or not at
+all, so ``update`` checks its inputs before any of them moves: unless the
+sum of their squares is finite (a NaN or inf, or a value beyond ~1e153 --
+below that no PID can overflow, since every product of two inputs stays
+under half the float range) it raises NonFiniteInput with the state
+unchanged. Outputs are in [-1, 1]; dt is clamped by the PIDs.
+``heading_rate`` refuses a NaN or inf heading, set point or feed-forward
+the same way.
 """
 from __future__ import annotations
 
 import math
 
 from fcc.control.pid import FFPI, PID, clamp
+from fcc.finite import NonFiniteInput
 from fcc.params import Param
 
 TWO_PI = 2.0 * math.pi
@@ -79,9 +89,16 @@ class AttitudeController:
 
     def heading_rate(self, yaw_sp: float, yaw: float, yaw_rate_ff: float = 0.0) -> float:
         """Heading hold: yaw-rate command from the wrapped heading error (rad/s)."""
-        return self.yaw_kp * math.remainder(yaw_sp - yaw, TWO_PI) + yaw_rate_ff
+        error = yaw_sp - yaw
+        if not math.isfinite(error + yaw_rate_ff):
+            raise NonFiniteInput(f"heading hold: set point {yaw_sp!r}, yaw {yaw!r}, feed-forward {yaw_rate_ff!r}")
+        return self.yaw_kp * math.remainder(error, TWO_PI) + yaw_rate_ff
 
     def update(self, roll_cmd, pitch_cmd, yaw_rate_cmd, roll, pitch, p, q, r, dt):
+        if not math.isfinite(roll_cmd * roll_cmd + pitch_cmd * pitch_cmd + yaw_rate_cmd * yaw_rate_cmd
+                             + roll * roll + pitch * pitch + p * p + q * q + r * r):
+            raise NonFiniteInput(f"attitude controller: commands ({roll_cmd!r}, {pitch_cmd!r}, {yaw_rate_cmd!r}), "
+                                 f"attitude ({roll!r}, {pitch!r}), rates ({p!r}, {q!r}, {r!r})")
         sr, cr = math.sin(roll), math.cos(roll)
         roll_rate = p + math.tan(pitch) * (q * sr + r * cr)
         pitch_rate = q * cr - r * sr
