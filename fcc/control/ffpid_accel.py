@@ -15,7 +15,10 @@ leaky integral, whose DC gain is finite (K_I/F_f): a held command keeps a
 steady-state error -- the result of the seed's Fig. 8. Wind term, limits and
 the thrust-vector -> roll/pitch/throttle conversion are those of the FL
 controller (:class:`fcc.control.fl_accel.ThrustVectorMap`, FL_TILT_MAX,
-FL_THR_MIN/MAX, FL_WIND_COMP), so the two are interchangeable.
+FL_THR_MIN/MAX, FL_WIND_COMP), so the two are interchangeable; so is the
+totality contract (inputs checked by ``ThrustVectorMap._check_inputs`` before
+any PID moves, NonFiniteInput with the state unchanged, outputs within the
+tilt and throttle limits; see fcc.control.fl_accel).
 """
 from __future__ import annotations
 
@@ -71,6 +74,7 @@ class FFPIDAccelController(ThrustVectorMap):
 
     def update(self, acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down,
                roll, pitch, r, dt, wind_lon=0.0, wind_lat=0.0):
+        self._check_inputs(acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down, roll, pitch, r, wind_lon, wind_lat)
         lon, lat, down = self._pid
         x, y, z = self.limit(-lon.update(acmd_lon, a_lon, dt) + self._kw_lon * wind_lon,
                              lat.update(acmd_lat, a_lat, dt) + self._kw_lat * wind_lat,

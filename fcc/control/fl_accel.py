@@ -56,13 +56,27 @@ wind velocity (lon, lat) adds (X, Y) += FL_WIND_COMP * (C_lon w_lon,
 Anti-windup: besides the forgetting factor of the PI, the thrust vector is
 clamped (never wrapped): Z to [T_min, T_max sqrt(1 - FL_XY_MARG^2)], then
 the horizontal part, direction kept, to tilt <= FL_TILT_MAX and |thrust| <=
-T_max (vertical first with a horizontal margin, like PX4's MPC).
+T_max (vertical first with a horizontal margin, like PX4's MPC). The
+conversion to angles clamps sin(phi_cmd) as well as sin(theta_cmd) to
+sin(FL_TILT_MAX): a vector that did not come through the limit (the
+GPS-lost drag damping of fcc.control.cascade) is held to the tilt limit too.
+
+Totality (fcc/finite.py), shared with the FF-PID controller: the PIDs and
+the thrust integrator must refuse together, so ``update`` checks its inputs
+before anything moves: unless the sum of their squares is finite (a NaN or
+inf, or a value beyond ~1e153 -- below that every product of two inputs is
+under half the float range, so nothing downstream overflows) it raises
+NonFiniteInput with the state unchanged. Otherwise |roll_cmd|, |pitch_cmd|
+<= FL_TILT_MAX and u_thr in [thr_min, thr_max]; dt is clamped by the PIDs
+and here. ``attitude`` alone (finite vector with Z > 0, finite attitude)
+gives the same ranges.
 """
 from __future__ import annotations
 
 import math
 
 from fcc.control.pid import PID, clamp
+from fcc.finite import DT_MAX, DT_MIN, NonFiniteInput, clamp_dt
 from fcc.params import Param
 
 PARAMS = (
@@ -120,10 +134,21 @@ class ThrustVectorMap:
         compensation; cosines of the measured angles floored at cos(tilt max)."""
         t = math.sqrt(x * x + y * y + z * z)
         cr = max(math.cos(roll), self._cos_tilt)
-        s_pitch = clamp(x / (t * cr), -self._sin_tilt, self._sin_tilt)
+        s_max = self._sin_tilt
         u_thr = z / (self.c_thr * max(cr * math.cos(pitch), self._cos_tilt))
-        return (math.asin(y / t), math.asin(s_pitch),
+        return (math.asin(clamp(y / t, -s_max, s_max)), math.asin(clamp(x / (t * cr), -s_max, s_max)),
                 clamp(u_thr, self.thr_min, self.thr_max))
+
+    def _check_inputs(self, acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down, roll, pitch, r,
+                     wind_lon, wind_lat) -> None:
+        """Raise NonFiniteInput unless the sum of the inputs' squares is finite
+        (see the module docstring: then nothing in ``update`` overflows)."""
+        if not math.isfinite(acmd_lon * acmd_lon + acmd_lat * acmd_lat + acmd_down * acmd_down
+                             + a_lon * a_lon + a_lat * a_lat + a_down * a_down + roll * roll
+                             + pitch * pitch + r * r + wind_lon * wind_lon + wind_lat * wind_lat):
+            raise NonFiniteInput(f"{type(self).__name__}: A_cmd ({acmd_lon!r}, {acmd_lat!r}, {acmd_down!r}), "
+                                 f"a ({a_lon!r}, {a_lat!r}, {a_down!r}), attitude ({roll!r}, {pitch!r}), "
+                                 f"r {r!r}, wind ({wind_lon!r}, {wind_lat!r})")
 
 
 class FLAccelController(ThrustVectorMap):
@@ -161,6 +186,9 @@ class FLAccelController(ThrustVectorMap):
 
     def update(self, acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down,
                roll, pitch, r, dt, wind_lon=0.0, wind_lat=0.0):
+        self._check_inputs(acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down, roll, pitch, r, wind_lon, wind_lat)
+        if not DT_MIN <= dt <= DT_MAX:
+            dt = clamp_dt(dt)
         lon, lat, down = self._pi
         u_lon = lon.update(acmd_lon, a_lon, dt)
         u_lat = lat.update(acmd_lat, a_lat, dt)
