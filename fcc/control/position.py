@@ -16,12 +16,21 @@ K_D; a NaN velocity means v_sp = 0 (brake / hold). Limits: horizontal
 |a| <= POS_ACC_H_MAX keeping the direction, vertical |a_down| <=
 POS_ACC_V_MAX. Everything in local NED; the caller rotates the horizontal
 part to lon/lat with fcc.model.ned_to_lld.
+
+Totality (fcc/finite.py): stateless, so only the result is checked. Unless
+a_h^2 + a_down is finite -- a NaN or inf in a measured state or a
+feed-forward, or in a position whose set point is set (one whose set point
+is NaN is not read), or values so large the acceleration or its square
+overflows (beyond ~1e153 m/s^2) -- ``limit`` and so ``update`` raise
+NonFiniteInput; otherwise |a_h| <= POS_ACC_H_MAX, direction kept, and
+|a_down| <= POS_ACC_V_MAX.
 """
 from __future__ import annotations
 
 import math
 
 from fcc.control.pid import clamp
+from fcc.finite import NonFiniteInput
 from fcc.params import Param
 
 PARAMS = (
@@ -65,8 +74,10 @@ class PositionController:
 
     def limit(self, ax: float, ay: float, az: float):
         """Acceleration limits; the horizontal limit keeps the direction."""
-        h = math.hypot(ax, ay)
-        if h > self.acc_h_max:
-            k = self.acc_h_max / h
+        h2 = ax * ax + ay * ay
+        if not math.isfinite(h2 + az):
+            raise NonFiniteInput(f"position PD: acceleration ({ax!r}, {ay!r}, {az!r})")
+        if h2 > self.acc_h_max * self.acc_h_max:
+            k = self.acc_h_max / math.sqrt(h2)
             ax, ay = ax * k, ay * k
         return ax, ay, clamp(az, -self.acc_v_max, self.acc_v_max)
