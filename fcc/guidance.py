@@ -19,11 +19,24 @@ desired velocity runs along the leg with a cross-track correction
 (GDN_XT_GAIN), so the reference stays on the leg line -- and a corner
 becomes an arc of radius v^2/a_max between two legs. An axis whose target
 position is NaN is flown by velocity (e.g. landing).
+
+Totality (fcc/finite.py): dt is clamped into [DT_MIN, DT_MAX]. A step is
+computed in full before the reference changes, and refused with
+NonFiniteInput (reference unchanged) when a target speed is NaN or inf, or
+when the new reference is not finite: its velocity, acceleration and jerk,
+and its position on the axes flown by position (NaN, by design, on those
+flown by velocity). That covers a NaN or inf target position, velocity,
+leg start or vehicle position wherever it is read, and finite inputs so
+large that the arithmetic overflows. Otherwise |a_h| <= GDN_ACC_H and
+|a_down| <= GDN_ACC_V. The target is only read (a degenerate leg is
+treated as none each step, not cleared in it).
 """
 from __future__ import annotations
 
 import math
 
+from fcc.control.pid import clamp
+from fcc.finite import DT_MAX, DT_MIN, NonFiniteInput, clamp_dt
 from fcc.params import Param
 
 PARAMS = (
@@ -78,31 +91,52 @@ class Reference:
 
     def update(self, target, pos, dt: float) -> None:
         """Advance the reference one step towards ``target`` (a NavTarget)."""
-        self._horizontal(target, pos, dt)
-        self._vertical(target, pos, dt)
+        t = target
+        if not math.isfinite(t.speed_h + t.speed_up + t.speed_down + t.speed_end):
+            raise NonFiniteInput(f"guidance: target speeds ({t.speed_h!r}, {t.speed_up!r}, {t.speed_down!r}, "
+                                 f"{t.speed_end!r})")
+        if not DT_MIN <= dt <= DT_MAX:
+            dt = clamp_dt(dt)
+        horizontal = self._horizontal(t, pos, dt)
+        vertical = self._vertical(t, pos, dt)
+        x, y, vx, vy, ax, ay, jx, jy = horizontal
+        z, vz, az = vertical
+        new = vx + vy + ax + ay + jx + jy + vz + az
+        if not (math.isnan(t.x) or math.isnan(t.y)):
+            new += x + y
+        if not math.isnan(t.z):
+            new += z
+        if not math.isfinite(new):
+            raise NonFiniteInput(f"guidance: the reference towards {t!r} from {pos!r} is not finite")
+        self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.jx, self.jy = horizontal
+        self.z, self.vz, self.az = vertical
 
-    def _horizontal(self, t, pos, dt: float) -> None:
+    def _horizontal(self, t, pos, dt: float):
+        """The next horizontal (x, y, vx, vy, ax, ay, jx, jy)."""
         if math.isnan(t.x) or math.isnan(t.y):
             wx, wy = t.vx, t.vy
-            self.x = self.y = math.nan
+            x = y = math.nan
         else:
-            if math.isnan(self.x):
-                self.x, self.y = pos.x, pos.y
-            wx, wy = self._desired_velocity(t)
+            x, y = (pos.x, pos.y) if math.isnan(self.x) else (self.x, self.y)
+            wx, wy = self._desired_velocity(t, x, y)
         k = self.vel_k
         ax, ay = self._limited_change(k * (wx - self.vx), k * (wy - self.vy), t, self.acc_h)
         jx, jy = ax - self.ax, ay - self.ay
         j, j_max = math.hypot(jx, jy), self.jerk_h * dt
         if j > j_max:
             jx, jy = jx * j_max / j, jy * j_max / j
-        self.ax += jx
-        self.ay += jy
-        self.jx, self.jy = jx / dt, jy / dt
-        self.vx += self.ax * dt
-        self.vy += self.ay * dt
-        if not math.isnan(self.x):
-            self.x += self.vx * dt
-            self.y += self.vy * dt
+        ax, ay = self.ax + jx, self.ay + jy
+        vx, vy = self.vx + ax * dt, self.vy + ay * dt
+        return x + vx * dt, y + vy * dt, vx, vy, ax, ay, jx / dt, jy / dt
+
+    @staticmethod
+    def _leg(t):
+        """Unit vector along the leg being flown; None without one (or one under 1 mm)."""
+        if math.isnan(t.x) or math.isnan(t.from_x):
+            return None
+        ux, uy = t.x - t.from_x, t.y - t.from_y
+        length = math.hypot(ux, uy)
+        return (ux / length, uy / length) if length >= 1e-3 else None
 
     def _limited_change(self, ex: float, ey: float, t, step: float):
         """An acceleration within the limit ``step``. On a leg, the part
@@ -114,34 +148,26 @@ class Reference:
         e = math.hypot(ex, ey)
         if e <= step:
             return ex, ey
-        if math.isnan(t.x) or math.isnan(t.from_x):
+        leg = self._leg(t)
+        if leg is None:
             return ex * step / e, ey * step / e
-        ux, uy = t.x - t.from_x, t.y - t.from_y
-        length = math.hypot(ux, uy)
-        if length < 1e-3:
-            return ex * step / e, ey * step / e
-        ux, uy = ux / length, uy / length
-        along = ex * ux + ey * uy
-        across = -ex * uy + ey * ux
-        across = max(-step, min(step, across))
+        ux, uy = leg
+        across = clamp(-ex * uy + ey * ux, -step, step)
         room = math.sqrt(max(step * step - across * across, 0.0))
-        along = max(-room, min(room, along))
+        along = clamp(ex * ux + ey * uy, -room, room)
         return along * ux - across * uy, along * uy + across * ux
 
-    def _desired_velocity(self, t):
-        """Along the leg (with cross-track correction) or straight at the target."""
-        if math.isnan(t.from_x):
-            dx, dy = t.x - self.x, t.y - self.y
+    def _desired_velocity(self, t, x: float, y: float):
+        """From the reference at (x, y): along the leg (with cross-track
+        correction) or straight at the target."""
+        leg = self._leg(t)
+        if leg is None:
+            dx, dy = t.x - x, t.y - y
             d = math.hypot(dx, dy)
             speed = self._speed(d, t.speed_h, t.speed_end) if d > 1e-4 else 0.0
             return (speed * dx / d, speed * dy / d) if speed else (0.0, 0.0)
-        ux, uy = t.x - t.from_x, t.y - t.from_y
-        length = math.hypot(ux, uy)
-        if length < 1e-3:
-            t.from_x = math.nan
-            return self._desired_velocity(t)
-        ux, uy = ux / length, uy / length
-        xt, to_go = cross_track(self.x, self.y, t.from_x, t.from_y, t.x, t.y)
+        ux, uy = leg
+        xt, to_go = cross_track(x, y, t.from_x, t.from_y, t.x, t.y)
         if to_go >= 0.0:
             speed = self._speed(to_go, t.speed_h, t.speed_end)
         else:                                   # overshot: come back and stop on the target
@@ -153,19 +179,16 @@ class Reference:
         """Profile speed with ``to_go`` left: braking curve, then a linear zone."""
         return min(_profile_speed(to_go, v_max, self.brake_h, v_end), v_end + self.lin_k * to_go)
 
-    def _vertical(self, t, pos, dt: float) -> None:
+    def _vertical(self, t, pos, dt: float):
+        """The next vertical (z, vz, az)."""
         if math.isnan(t.z):
-            want = t.vz
-            self.z = math.nan
+            want, z = t.vz, math.nan
         else:
-            if math.isnan(self.z):
-                self.z = pos.z
-            d = t.z - self.z
+            z = pos.z if math.isnan(self.z) else self.z
+            d = t.z - z
             v_max = t.speed_down if d > 0 else t.speed_up
             want = math.copysign(_profile_speed(abs(d), v_max, self.acc_v), d) if abs(d) > 1e-4 else 0.0
         step = self.acc_v * dt
-        e = min(step, max(-step, want - self.vz))
-        self.az = e / dt
-        self.vz += e
-        if not math.isnan(self.z):
-            self.z += self.vz * dt
+        e = clamp(want - self.vz, -step, step)
+        vz = self.vz + e
+        return z + vz * dt, vz, e / dt
