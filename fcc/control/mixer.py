@@ -18,14 +18,18 @@ pinv(A) is normalised to max |entry| = 1: delta = 1 moves the most-loaded
 motor by the full 0..1 thrust range; the thrust column to 1 per motor (an
 airframe whose thrust column is not uniform is refused).
 
-Saturation (like PX4's airmode-off desaturation): roll/pitch first -- the
-collective is shifted down or up so every motor fits [t_idle, 1], and only
-if the roll/pitch spread alone exceeds the range is it scaled; yaw then gets
-the headroom left (scaled, never shifting the collective). The headroom of a
-motor is measured after clamping it into [t_idle, 1], so a rounding error of
-the shift (a motor 1e-17 below idle) leaves it 0, never negative; the yaw
-scale is found as ``k = room / |v|`` only where ``|v| k > room``, so the
-division is by a number larger than the headroom, never by zero.
+Saturation, priority roll/pitch > yaw > collective (PX4's airmode for
+roll/pitch/yaw): roll/pitch are scaled, direction kept, only if their
+spread across the motors alone exceeds the range 1 - t_idle; yaw is then
+scaled only if roll/pitch + yaw spread exceeds it, by the largest k <= 1
+with, for every pair of motors, (rp_i - rp_j) + k (v_i - v_j) <= range (v
+the yaw terms; the room floored at 0, so a rounding error of the roll/pitch
+scaling never divides by zero); last the collective is shifted as little as
+possible to fit every motor into [t_idle, 1]. So a demand that fits is
+reproduced exactly, and yaw is never more than demanded nor of the other
+sign. (Fitting roll/pitch alone first and giving yaw only the headroom
+left there shifts the collective for demands that fit, and cuts yaw that
+would have.) The pairwise search costs n^2 steps, only while yaw saturates.
 
 Totality (fcc/finite.py): torque demands beyond MAX_DEMAND (the most-loaded
 motor's full range many times over) are scaled down to it, roll and pitch
@@ -122,32 +126,38 @@ class Mixer:
         if not (math.isfinite(tr) and math.isfinite(tp) and math.isfinite(ty) and math.isfinite(thrust)):
             raise NonFiniteInput(f"mixer: thrust {thrust!r}, torque ({tr!r}, {tp!r}, {ty!r})")
         lo = self.t_idle
-        t = self._roll_pitch(thrust, tr, tp, lo)
+        span = 1.0 - lo
+        rp = self._roll_pitch(tr, tp, span)
+        yaw = self._yaw
         ty = clamp(ty, -MAX_DEMAND, MAX_DEMAND)
-        ty *= self._yaw_scale(t, ty, lo)
+        t = [a + ty * y for a, y in zip(rp, yaw)]
+        if max(t) - min(t) > span:
+            ty *= self._yaw_scale(rp, ty, span)
+            t = [a + ty * y for a, y in zip(rp, yaw)]
+        c = clamp(thrust, lo - min(t), 1.0 - max(t))     # shift the collective to fit
         command, idle = self.command, self.idle
-        return [clamp(command(clamp(ti + ty * y, lo, 1.0)), idle, 1.0) for ti, y in zip(t, self._yaw)]
+        return [clamp(command(clamp(c + v, lo, 1.0)), idle, 1.0) for v in t]
 
-    def _roll_pitch(self, thrust, tr, tp, lo):
-        """Per-motor thrust of collective + roll/pitch, desaturated and clamped into [lo, 1]."""
+    def _roll_pitch(self, tr, tp, span):
+        """Per-motor roll/pitch thrust, scaled (direction kept) to a spread within ``span``."""
         big = max(abs(tr), abs(tp))
         if big > MAX_DEMAND:
             tr, tp = tr * (MAX_DEMAND / big), tp * (MAX_DEMAND / big)
         rp = [tr * a + tp * b for a, b in self._rp]
-        mn, mx = min(rp), max(rp)
-        if mx - mn > 1.0 - lo:                       # roll/pitch alone do not fit: scale
-            k = (1.0 - lo) / (mx - mn)
+        spread = max(rp) - min(rp)
+        if spread > span:
+            k = span / spread
             rp = [v * k for v in rp]
-            mn, mx = mn * k, mx * k
-        c = clamp(thrust, lo - mn, 1.0 - mx)        # shift collective to fit roll/pitch
-        return [clamp(c + v, lo, 1.0) for v in rp]
+        return rp
 
-    def _yaw_scale(self, t, ty, lo) -> float:
-        """The largest k <= 1 with every t_i + k ty y_i in [lo, 1] (t_i already in range)."""
+    def _yaw_scale(self, rp, ty, span) -> float:
+        """The largest k <= 1 keeping the spread of rp_i + k ty y_i within ``span``
+        (that of rp alone is): (rp_i - rp_j) + k (v_i - v_j) <= span for every pair."""
+        v = [ty * y for y in self._yaw]
         k = 1.0
-        for ti, y in zip(t, self._yaw):
-            v = ty * y
-            room = 1.0 - ti if v > 0.0 else ti - lo
-            if abs(v) * k > room:
-                k = room / abs(v)
+        for ri, vi in zip(rp, v):
+            for rj, vj in zip(rp, v):
+                room = max(span - (ri - rj), 0.0)
+                if (vi - vj) * k > room:        # so vi - vj > 0: room >= 0 and k > 0
+                    k = room / (vi - vj)
         return k
