@@ -48,11 +48,22 @@ from the tilt-compensated field m_ll = Ry(pitch) Rx(roll) m (the lon/lat
 frame): yaw = EKF_MAG_DECL - atan2(m_ll,y, m_ll,x). ``converged`` latches
 once the tilt correction angle has stayed below 0.05 rad and the heading
 error below 0.1 rad for EKF_ATT_CONV_T seconds.
+
+Totality (fcc/finite.py): dt is clamped into [DT_MIN, DT_MAX]. A sample is
+rejected -- state unchanged, ``rejected`` one up -- when it is NaN or inf,
+or so large its square overflows (beyond ~1e153): before initialisation
+(so it never becomes the initial attitude), for the magnetometer by the
+square of its horizontal part in the estimated frame, for the IMU by the
+gravity reference |R^T a - f|^2 (accelerometer and external acceleration)
+plus the norm^2 of the integrated quaternion (gyro), checked once before
+the bias, rates and quaternion are committed. Otherwise the quaternion is
+finite and of unit norm, roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2].
 """
 from __future__ import annotations
 
 import math
 
+from fcc.finite import DT_MAX, DT_MIN, clamp_dt
 from fcc.model import G
 from fcc.params import Param
 
@@ -107,16 +118,18 @@ class AttitudeEstimator:
     Call ``update_imu`` every IMU sample and ``update_mag`` on each
     magnetometer sample. Outputs (attributes, valid once ``initialised``):
     quaternion ``qw, qx, qy, qz``; ``roll, pitch, yaw`` (rad, ZYX); bias-corrected
-    rates ``p, q, r`` (rad/s); gyro bias ``bx, by, bz`` (rad/s); ``converged``.
+    rates ``p, q, r`` (rad/s); gyro bias ``bx, by, bz`` (rad/s); ``converged``;
+    ``rejected``: samples refused (see Totality in the module docstring).
     """
 
     __slots__ = ("kp", "ki", "mag_k", "decl", "conv_t",
                  "qw", "qx", "qy", "qz", "roll", "pitch", "yaw", "p", "q", "r",
-                 "bx", "by", "bz", "initialised", "converged",
+                 "bx", "by", "bz", "initialised", "converged", "rejected",
                  "_kp", "_km", "_acc0", "_mag0", "_mag_err", "_mag_hold", "_conv_timer")
 
     def __init__(self, p=None):
         self.converged = False
+        self.rejected = 0
         self.configure(p if p is not None else {d.name: d.default for d in PARAMS})
         self.reset()
 
@@ -147,6 +160,15 @@ class AttitudeEstimator:
         self.initialised, self._conv_timer = True, 0.0
         self._set_converged(False)
 
+    def _first_sample(self, slot, x, y, z, rest=0.0):
+        """Keep a sample for the initial attitude (unless it, or ``rest``, the
+        square of the rest of its message, is rejected) and try to start."""
+        if math.isfinite(x * x + y * y + z * z + rest):
+            setattr(self, slot, (x, y, z))
+            self._try_init()
+        else:
+            self.rejected += 1
+
     def _try_init(self):
         """Level from the stored accelerometer sample, heading from the magnetometer."""
         if self._acc0 is None or self._mag0 is None:
@@ -164,13 +186,15 @@ class AttitudeEstimator:
     def update_mag(self, mx, my, mz):
         """Magnetometer sample (any unit, FRD body): store the heading error psi_err."""
         if not self.initialised:
-            self._mag0 = (mx, my, mz)
-            self._try_init()
+            self._first_sample("_mag0", mx, my, mz)
             return
         r00, r01, r02, r10, r11, r12 = _rotation(self.qw, self.qx, self.qy, self.qz)[:6]
         m_n = r00 * mx + r01 * my + r02 * mz
         m_e = r10 * mx + r11 * my + r12 * mz
-        if m_n * m_n + m_e * m_e > 1e-12:
+        h2 = m_n * m_n + m_e * m_e
+        if not math.isfinite(h2):
+            self.rejected += 1
+        elif h2 > 1e-12:
             self._mag_err = math.remainder(math.atan2(m_e, m_n) - self.decl, math.tau)
             self._mag_hold = _MAG_HOLD_S
 
@@ -179,9 +203,11 @@ class AttitudeEstimator:
         accel_ned: external NED acceleration estimate (m/s^2) removed from the
         gravity reference."""
         if not self.initialised:
-            self._acc0 = (ax, ay, az)
-            self._try_init()
+            an, ae, ad = accel_ned
+            self._first_sample("_acc0", ax, ay, az, gx * gx + gy * gy + gz * gz + an * an + ae * ae + ad * ad)
             return
+        if not DT_MIN <= dt <= DT_MAX:
+            dt = clamp_dt(dt)
         w, x, y, z = self.qw, self.qx, self.qy, self.qz
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(w, x, y, z)
         an, ae, ad = accel_ned
@@ -199,8 +225,8 @@ class AttitudeEstimator:
             cx = cy = cz = 0.0
         kp = self._kp
         ex, ey, ez = kp * cx, kp * cy, kp * cz
-        if self._mag_hold > 0.0:
-            self._mag_hold -= dt
+        heading = self._mag_hold > 0.0
+        if heading:
             km = -self._km * self._mag_err
             ex += km * r20
             ey += km * r21
@@ -212,21 +238,30 @@ class AttitudeEstimator:
             bx -= kb * ex
             by -= kb * ey
             bz -= kb * ez
-            self.bx, self.by, self.bz = bx, by, bz
         p, q, r = gx - bx, gy - by, gz - bz
-        self.p, self.q, self.r = p, q, r
         h = 0.5 * dt
         wx, wy, wz = (p + ex) * h, (q + ey) * h, (r + ez) * h
         w, x, y, z = (w - x * wx - y * wy - z * wz, x + w * wx + y * wz - z * wy,
                       y + w * wy - x * wz + z * wx, z + w * wz + x * wy - y * wx)
-        k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        q2 = w * w + x * x + y * y + z * z
+        if not math.isfinite(n2 + q2):
+            self.rejected += 1
+            return
+        if heading:
+            self._mag_hold -= dt
+        self.bx, self.by, self.bz = bx, by, bz
+        self.p, self.q, self.r = p, q, r
+        self._set_quaternion(w, x, y, z, 1.0 / math.sqrt(q2))
+        if not self.converged:
+            self._check_converged(tilt2, dt)
+
+    def _set_quaternion(self, w, x, y, z, k):
+        """The quaternion k (w, x, y, z) and its Euler angles."""
         w, x, y, z = w * k, x * k, y * k, z * k
         self.qw, self.qx, self.qy, self.qz = w, x, y, z
         self.roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
         self.pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
         self.yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        if not self.converged:
-            self._check_converged(tilt2, dt)
 
     def _set_converged(self, converged):
         """Converged: nominal gains; before: gains x2 and no bias integration."""
