@@ -55,6 +55,18 @@ noise cancels; the vertical frame is the baro's, so for EKF_REF_T seconds
 ref_alt is refined as the mean of (GPS alt + z at the fix's time): the AMSL
 altitude of z = 0, which keeps local and global altitudes consistent (one
 fix alone would leave a ~0.15 m offset; after 10 s it is ~0.015 m).
+
+Totality (fcc/finite.py): dt is clamped into [DT_MIN, DT_MAX]. Each step
+is computed in full before anything changes, and the sample rejected --
+state (clock included) unchanged, ``rejected`` one up, a GPS fix reported
+unused -- when it is not finite (any of its numbers, time stamp included),
+or when a result would not be: the predicted states (checked as the buffer
+entry, which contains them), or any state or correction sum after a
+correction (all axes of a fix or none). An innovation too large to square
+is gated out like any outlier, so the reset after EKF_TIMEOUT recovers a
+state that an absurd fix once threw far off; a gated-out fix is not a
+rejected sample (it moves the clock as before). So every state stays
+finite, whatever the samples.
 """
 from __future__ import annotations
 
@@ -63,6 +75,7 @@ import math
 import numpy as np
 import scipy.linalg
 
+from fcc.finite import DT_MAX, DT_MIN, clamp_dt
 from fcc.params import Param
 
 PARAMS = (
@@ -131,12 +144,13 @@ class PositionEstimator:
 
     Outputs (attributes): ``x, y, z`` (m), ``vx, vy, vz`` (m/s), ``ax, ay, az``
     (bias-corrected NED acceleration, m/s^2), ``bx, by, bz`` (bias state),
-    ``ref_lat, ref_lon, ref_alt`` (None before the first fix), and the
-    properties ``xy_valid``, ``z_valid``.
+    ``ref_lat, ref_lon, ref_alt`` (None before the first fix), the
+    properties ``xy_valid``, ``z_valid``, and ``rejected``: samples refused
+    (see Totality in the module docstring).
     """
 
     __slots__ = ("x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "bx", "by", "bz",
-                 "ref_lat", "ref_lon", "ref_alt",
+                 "ref_lat", "ref_lon", "ref_alt", "rejected",
                  "_cx", "_cy", "_cz", "_cvx", "_cvy", "_cvz",
                  "_kh", "_kvg", "_kb", "_gate2", "_delay", "_delay_us", "_tout_us",
                  "_buf", "_n", "_t_us", "_dt_us", "_synced",
@@ -144,6 +158,7 @@ class PositionEstimator:
                  "_ref_t_us", "_ref_until_us", "_ref_n", "_ref_sum")
 
     def __init__(self, p=None):
+        self.rejected = 0
         self.configure(p if p is not None else {d.name: d.default for d in PARAMS})
         self.reset()
 
@@ -187,10 +202,11 @@ class PositionEstimator:
 
     def predict(self, ax, ay, az, dt):
         """Propagate with the measured NED acceleration (R f + g, m/s^2) over dt (s)."""
+        if not DT_MIN <= dt <= DT_MAX:
+            dt = clamp_dt(dt)
         ax -= self.bx
         ay -= self.by
         az -= self.bz
-        self.ax, self.ay, self.az = ax, ay, az
         h = 0.5 * dt * dt
         vx, vy, vz = self.vx, self.vy, self.vz
         x = self.x + vx * dt + ax * h
@@ -199,55 +215,78 @@ class PositionEstimator:
         vx += ax * dt
         vy += ay * dt
         vz += az * dt
+        entry = (x - self._cx, y - self._cy, z - self._cz, vx - self._cvx, vy - self._cvy, vz - self._cvz)
+        if not math.isfinite(entry[0] + entry[1] + entry[2] + entry[3] + entry[4] + entry[5]):
+            self.rejected += 1
+            return
+        self.ax, self.ay, self.az = ax, ay, az
         self.x, self.y, self.z, self.vx, self.vy, self.vz = x, y, z, vx, vy, vz
-        self._buf[self._n % _BUF_N] = (x - self._cx, y - self._cy, z - self._cz,
-                                       vx - self._cvx, vy - self._cvy, vz - self._cvz)
+        self._buf[self._n % _BUF_N] = entry
         self._n += 1
         self._dt_us = dt * 1e6
         self._t_us += self._dt_us
 
-    def _sync(self, t_us):
+    def _clock(self, t_us):
+        """The clock after a message stamped t_us: re-anchored to it when needed."""
         if not self._synced or t_us > self._t_us or self._t_us - t_us > _RESYNC_US:
-            self._t_us, self._synced = float(t_us), True
+            return float(t_us)
+        return self._t_us
 
-    def _past(self, t_us):
-        """Buffered (x, y, z, vx, vy, vz) nearest FCC time t_us, with later corrections."""
-        back = int((self._t_us - t_us) / self._dt_us + 0.5)
-        back = min(max(0, back), max(0, min(self._n, _BUF_N) - 1))
+    def _set_clock(self, now):
+        self._t_us, self._synced = now, True
+
+    def _past(self, now, t_us):
+        """Buffered (x, y, z, vx, vy, vz) nearest FCC time t_us (the clock at
+        ``now``), with later corrections."""
+        newest = max(0, min(self._n, _BUF_N) - 1)
+        back = int(min(max((now - t_us) / self._dt_us + 0.5, 0.0), newest))
         s = self._buf[(self._n - 1 - back) % _BUF_N]
         return (s[0] + self._cx, s[1] + self._cy, s[2] + self._cz,
                 s[3] + self._cvx, s[4] + self._cvy, s[5] + self._cvz)
 
-    def _apply(self, axis, dp, dv, db):
-        """Add a correction to one axis's state and to its running correction sum."""
-        p, v, b, cp, cv = _AXES[axis]
-        setattr(self, p, getattr(self, p) + dp)
-        setattr(self, v, getattr(self, v) + dv)
-        setattr(self, b, getattr(self, b) + db)
-        setattr(self, cp, getattr(self, cp) + dp)
-        setattr(self, cv, getattr(self, cv) + dv)
+    def _correct(self, corrections) -> bool:
+        """Add each (axis, dp, dv, db) to that axis's state and to its running
+        correction sums: all of them, or -- when a result would not be finite
+        -- none (returns False)."""
+        new = []
+        for axis, dp, dv, db in corrections:
+            names = _AXES[axis]
+            p, v, b, cp, cv = (getattr(self, n) for n in names)
+            new.append((names, (p + dp, v + dv, b + db, cp + dp, cv + dv)))
+        if not math.isfinite(sum(sum(values) for _, values in new)):
+            return False
+        for names, values in new:
+            for name, value in zip(names, values):
+                setattr(self, name, value)
+        return True
 
-    def _apply_delayed(self, axis, k, yp, yv):
-        """Correction K*(yp, yv) at the fix's time, propagated over the delay."""
+    def _delayed(self, axis, k, yp, yv):
+        """The correction K*(yp, yv) at the fix's time, propagated over the delay."""
         d = self._delay
         dp = k[0] * yp + k[1] * yv
         dv = k[2] * yp + k[3] * yv
         db = k[4] * yp + k[5] * yv
-        self._apply(axis, dp + d * dv - 0.5 * d * d * db, dv - d * db, db)
+        return axis, dp + d * dv - 0.5 * d * d * db, dv - d * db, db
 
     def _jump(self, axis, p, v):
-        """Set an axis's position and velocity (reference set, GPS reset)."""
+        """The correction that sets an axis's position and velocity (reference set, GPS reset)."""
         name_p, name_v = _AXES[axis][:2]
-        self._apply(axis, p - getattr(self, name_p), v - getattr(self, name_v), 0.0)
+        return axis, p - getattr(self, name_p), v - getattr(self, name_v), 0.0
+
+    def _reject(self):
+        self.rejected += 1
+        return False
 
     def update_baro(self, t_us, alt_m):
         """Baro pressure altitude (m) at FCC time t_us."""
-        self._sync(t_us)
-        if self._baro_ref is None:
-            self._baro_ref = alt_m
-        y = self._baro_ref - alt_m - self.z
+        ref = alt_m if self._baro_ref is None else self._baro_ref
+        y = ref - alt_m - self.z
         kb = self._kb
-        self._apply(2, kb[0] * y, kb[1] * y, kb[2] * y)
+        if not (math.isfinite(t_us + ref) and self._correct(((2, kb[0] * y, kb[1] * y, kb[2] * y),))):
+            self._reject()
+            return
+        self._set_clock(self._clock(t_us))
+        self._baro_ref = ref
         self._baro_ok_us = self._t_us
 
     def update_gps(self, t_us, lat, lon, alt, vn, ve, vd, fix_type):
@@ -255,49 +294,60 @@ class PositionEstimator:
         Returns True when the fix was used."""
         if fix_type < 3:
             return False
-        self._sync(t_us)
+        if not math.isfinite(t_us + lat + lon + alt + vn + ve + vd):
+            return self._reject()
+        now = self._clock(t_us)
         if self.ref_lat is None:
-            self._set_reference(lat, lon, alt, vn, ve, vd)
-            return True
+            return self._set_reference(now, lat, lon, alt, vn, ve, vd)
         n, e, _ = self.local_from_global(lat, lon, alt)
-        px, py, pz, pvx, pvy, pvz = self._past(t_us - self._delay_us)
-        yx, yy = n - px, e - py
-        if yx * yx + yy * yy > self._gate2:
-            return self._reject(n, e, vn, ve)
-        self._gps_ok_us = self._t_us
-        self._gps_bad_since = -math.inf
-        if self._t_us < self._ref_until_us:
-            self._ref_n += 1
-            self._ref_sum += alt + pz
-            self.ref_alt = self._ref_sum / self._ref_n
-        self._apply_delayed(0, self._kh, yx, vn - pvx)
-        self._apply_delayed(1, self._kh, yy, ve - pvy)
-        self._apply_delayed(2, self._kvg, self.ref_alt - alt - pz, vd - pvz)
+        past = self._past(now, t_us - self._delay_us)
+        yx, yy = n - past[0], e - past[1]
+        if yx * yx + yy * yy > self._gate2:   # an overflowing innovation too: the reset after the timeout recovers
+            return self._gate_out(now, n, e, vn, ve)
+        return self._fuse(now, alt, past, yx, yy, vn, ve, vd)
+
+    def _fuse(self, now, alt, past, yx, yy, vn, ve, vd):
+        """Correct with a fix inside the gate (``past``: the state at its time); refine ref_alt."""
+        ref_alt, ref_n, ref_sum = self.ref_alt, self._ref_n, self._ref_sum
+        if now < self._ref_until_us:
+            ref_n, ref_sum = ref_n + 1, ref_sum + alt + past[2]
+            ref_alt = ref_sum / ref_n
+        fix = (self._delayed(0, self._kh, yx, vn - past[3]), self._delayed(1, self._kh, yy, ve - past[4]),
+               self._delayed(2, self._kvg, ref_alt - alt - past[2], vd - past[5]))
+        if not (math.isfinite(ref_sum) and self._correct(fix)):
+            return self._reject()
+        self.ref_alt, self._ref_n, self._ref_sum = ref_alt, ref_n, ref_sum
+        self._set_clock(now)
+        self._gps_ok_us, self._gps_bad_since = now, -math.inf
         return True
 
-    def _reject(self, n, e, vn, ve):
+    def _gate_out(self, now, n, e, vn, ve):
         """Gate a fix out; reset the horizontal state after EKF_TIMEOUT of rejections."""
-        if self._gps_bad_since == -math.inf:
-            self._gps_bad_since = self._t_us
-        elif self._t_us - self._gps_bad_since >= self._tout_us:
-            self._jump(0, n + vn * self._delay, vn)
-            self._jump(1, e + ve * self._delay, ve)
-            self._gps_ok_us = self._t_us
-            self._gps_bad_since = -math.inf
+        if self._gps_bad_since != -math.inf and now - self._gps_bad_since >= self._tout_us:
+            d = self._delay
+            if not self._correct((self._jump(0, n + vn * d, vn), self._jump(1, e + ve * d, ve))):
+                return self._reject()
+            self._set_clock(now)
+            self._gps_ok_us, self._gps_bad_since = now, -math.inf
             return True
+        if self._gps_bad_since == -math.inf:
+            self._gps_bad_since = now
+        self._set_clock(now)
         return False
 
-    def _set_reference(self, lat, lon, alt, vn, ve, vd):
+    def _set_reference(self, now, lat, lon, alt, vn, ve, vd):
         """First good fix: it defines the local origin; the baro offset is re-taken."""
         d = self._delay
+        baro_ref = None if self._baro_ref is None else self._baro_ref - (self.z - vd * d)
+        if not ((baro_ref is None or math.isfinite(baro_ref))
+                and self._correct((self._jump(0, vn * d, vn), self._jump(1, ve * d, ve), self._jump(2, vd * d, vd)))):
+            return self._reject()
         self.ref_lat, self.ref_lon, self.ref_alt = lat, lon, alt
-        self._ref_until_us, self._ref_n, self._ref_sum = self._t_us + self._ref_t_us, 1, alt
-        if self._baro_ref is not None:
-            self._baro_ref -= self.z - vd * d
-        self._jump(0, vn * d, vn)
-        self._jump(1, ve * d, ve)
-        self._jump(2, vd * d, vd)
-        self._gps_ok_us = self._t_us
+        self._ref_until_us, self._ref_n, self._ref_sum = now + self._ref_t_us, 1, alt
+        self._baro_ref = baro_ref
+        self._set_clock(now)
+        self._gps_ok_us = now
+        return True
 
     def local_from_global(self, lat, lon, alt):
         return local_from_global(lat, lon, alt, self.ref_lat, self.ref_lon, self.ref_alt)
