@@ -29,12 +29,21 @@ held over the step, zero-order hold): with phi = exp(-(C + L) dt),
 i.e. a thrust change moves the estimate at once (the feed-forward that lets
 the observer follow commanded changes without lag) and the measurement
 pulls it with the continuous error dynamics, sampled. The first update
-starts the estimate at the measurement.
+starts the estimate at the measurement. 1 - phi is computed as
+-expm1(-(C + L) dt), exact for small steps.
+
+Totality (fcc/finite.py): dt is clamped into [DT_MIN, DT_MAX] (when the
+coefficients are recomputed). A sample is rejected -- state unchanged,
+``rejected`` one up, the last estimate returned -- when the new estimate or
+thrust term is not finite: a NaN or inf measurement, throttle or attitude
+(an infinite angle is caught where math.sin refuses it), or finite ones so
+large the arithmetic overflows.
 """
 from __future__ import annotations
 
 import math
 
+from fcc.finite import clamp_dt
 from fcc.model import G, PARAMS as MODEL_PARAMS, thrust_accel
 from fcc.params import Param
 
@@ -55,11 +64,13 @@ def measured_accel(roll, pitch, fx, fy, fz):
 
 
 class AccelObserver:
-    """Per-axis observer (2). Outputs (attributes): ``lon, lat, down`` (m/s^2)."""
+    """Per-axis observer (2). Outputs (attributes): ``lon, lat, down`` (m/s^2);
+    ``rejected``: samples refused (see Totality in the module docstring)."""
 
-    __slots__ = ("c_thr", "_c", "_l", "lon", "lat", "down", "_thr", "_dt", "_f", "_k")
+    __slots__ = ("c_thr", "_c", "_l", "lon", "lat", "down", "rejected", "_thr", "_dt_in", "_f", "_k")
 
     def __init__(self, p=None):
+        self.rejected = 0
         self.configure(p if p is not None else {d.name: d.default for d in PARAMS + MODEL_PARAMS})
         self.reset()
 
@@ -67,31 +78,42 @@ class AccelObserver:
         self.c_thr = p["MDL_C_THR"]
         self._c = (p["MDL_C_LON"], p["MDL_C_LAT"], p["MDL_C_DOWN"])
         self._l = (p["OBS_L_H"], p["OBS_L_H"], p["OBS_L_V"])
-        self._dt = None
+        self._dt_in = None
 
     def reset(self):
         self.lon = self.lat = self.down = 0.0
         self._thr = None
 
-    def _coefficients(self, dt):
-        self._dt = dt
+    def _coefficients(self, dt_in):
+        dt = clamp_dt(dt_in)
+        self._dt_in = dt_in
         self._f = tuple(math.exp(-(c + l) * dt) for c, l in zip(self._c, self._l))
-        self._k = tuple((1.0 - f) * l / (c + l) for f, c, l in zip(self._f, self._c, self._l))
+        self._k = tuple(-math.expm1(-(c + l) * dt) * l / (c + l) for c, l in zip(self._c, self._l))
 
     def update(self, meas_lon, meas_lat, meas_down, u_thr, roll, pitch, dt):
         """One step: measured acceleration (m/s^2), throttle u_thr, roll/pitch (rad), dt (s).
         Returns the estimate (lon, lat, down)."""
-        t_lon, t_lat, t_down = thr = thrust_accel(self.c_thr, u_thr, roll, pitch)
-        prev, self._thr = self._thr, thr
+        try:
+            t_lon, t_lat, t_down = thr = thrust_accel(self.c_thr, u_thr, roll, pitch)
+        except ValueError:                      # sin/cos of an infinite angle
+            return self._reject()
+        prev = self._thr
         if prev is None:
-            self.lon, self.lat, self.down = meas_lon, meas_lat, meas_down
-            return meas_lon, meas_lat, meas_down
-        if dt != self._dt:
-            self._coefficients(dt)
-        f0, f1, f2 = self._f
-        k0, k1, k2 = self._k
-        lon = f0 * (self.lon + t_lon - prev[0]) + k0 * meas_lon
-        lat = f1 * (self.lat + t_lat - prev[1]) + k1 * meas_lat
-        down = f2 * (self.down + t_down - prev[2]) + k2 * meas_down
+            lon, lat, down = meas_lon, meas_lat, meas_down
+        else:
+            if dt != self._dt_in:
+                self._coefficients(dt)
+            f0, f1, f2 = self._f
+            k0, k1, k2 = self._k
+            lon = f0 * (self.lon + t_lon - prev[0]) + k0 * meas_lon
+            lat = f1 * (self.lat + t_lat - prev[1]) + k1 * meas_lat
+            down = f2 * (self.down + t_down - prev[2]) + k2 * meas_down
+        if not math.isfinite(lon + lat + down + t_lon + t_lat + t_down):
+            return self._reject()
+        self._thr = thr
         self.lon, self.lat, self.down = lon, lat, down
         return lon, lat, down
+
+    def _reject(self):
+        self.rejected += 1
+        return self.lon, self.lat, self.down
