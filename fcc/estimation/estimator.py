@@ -7,9 +7,18 @@ rotated to NED, applies the magnetometer, baro and GPS samples that arrived
 since the last tick, and runs the Luenberger acceleration observer with the
 throttle and attitude the controllers actually commanded. Sensors only:
 ground truth never enters here.
+
+Totality (fcc/finite.py): the filters reject bad samples themselves and
+clamp dt themselves, so the module passes each sample and the IMU stamp
+difference on as they come. Its own filter, the manoeuvre correction fed
+to the attitude filter, takes a GPS fix only if its velocity is finite and
+the updated correction is: one NaN fix used to leave the correction NaN
+for the rest of the flight, and the attitude filter's tilt correction
+off with it.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 
 from fcc.estimation import accel_observer, attitude, position
@@ -134,6 +143,8 @@ class EstimatorModule:
         if gps.fix_type < 3:
             fixes.clear()
             return
+        if not math.isfinite(gps.vn + gps.ve + gps.vd):
+            return                              # a rejected sample: neither used nor a baseline
         step_s = (gps.t_us - fixes[-1].t_us) * 1e-6 if fixes else 0.0
         fixes.append(gps)
         while (gps.t_us - fixes[0].t_us) * 1e-6 > GPS_ACCEL_BASELINE_S + 0.5 * step_s:
@@ -147,10 +158,11 @@ class EstimatorModule:
         if i0 is None or i1 is None:
             return
         k = step_s / (self.man_tau + step_s)
-        c = self._accel_corr
-        for j, dv in enumerate((gps.vn - base.vn, gps.ve - base.ve, gps.vd - base.vd)):
-            c[j] += k * ((dv - (i1[j] - i0[j])) / gap_s - c[j])
-        self._gps_accel_until = gps.t_us + int(GPS_ACCEL_MAX_GAP_S * 1e6)
+        c = [cj + k * ((dv - (b - a)) / gap_s - cj) for cj, dv, a, b in
+             zip(self._accel_corr, (gps.vn - base.vn, gps.ve - base.ve, gps.vd - base.vd), i0, i1)]
+        if math.isfinite(c[0] + c[1] + c[2]):
+            self._accel_corr = c
+            self._gps_accel_until = gps.t_us + int(GPS_ACCEL_MAX_GAP_S * 1e6)
 
     def _accel_integral(self, t_us: int):
         """The running integral of a_pos at the latest tick <= t_us (None if too old)."""
