@@ -1,16 +1,19 @@
 """Seed-004 control law in isolation: FL inversion, PID, mixer, position PD, loop margins."""
 import math
 import random
+from types import SimpleNamespace
 
 import control as ct
 import numpy as np
 import pytest
 
-from fcc import model
+from fcc import guidance, model
 from fcc.airframes import AirframeError, load_airframe
 from fcc.control import attitude, ffpid_accel, fl_accel, mixer, position
 from fcc.control.pid import FFPI, PID
+from fcc.finite import NonFiniteInput
 from fcc.params import ParamStore, collect
+from fcc.topics import NavTarget
 
 GROUPS = (model.PARAMS, fl_accel.PARAMS, ffpid_accel.PARAMS, attitude.PARAMS,
           mixer.PARAMS, position.PARAMS)
@@ -430,3 +433,145 @@ def test_mixer_full_roll_pitch_without_yaw_is_finite(airframe):
     for thrust, roll, pitch in ((0.5, 0.8, 0.8), (0.05, 1.0, 1.0), (1.0, -1.0, 1.0), (0.3, 0.7, -0.9)):
         u = mix.update(thrust, roll, pitch, 0.0, 0, 0, 0)
         assert all(mix.idle <= v <= 1.0 for v in u)
+
+
+# --- totality regressions (issue 11): counter-examples of tests/test_properties_control.py -------
+
+NAN, INF = math.nan, math.inf
+
+
+def pid_state(pid):
+    return repr((pid.i, pid.x, pid.d))
+
+
+def test_mixer_reproduces_a_feasible_demand_that_roll_pitch_alone_would_shift():
+    # counter-example: the collective went 0.21875 -> 0.2525 although the whole demand fits (yaw relieves the low motor)
+    af = load_airframe("quad_x")
+    mix = mixer.Mixer(af.rotors, params())
+    cols = mixer.allocation(af.rotors)
+    ideal = [0.21875 + 0.1875 * cols[0][i] + 0.0625 * cols[1][i] - 0.0625 * cols[2][i] for i in range(4)]
+    u = mix.update(0.21875, 0.1875, 0.0625, -0.0625, 0, 0, 0)
+    assert [mix.thrust_curve(v) for v in u] == pytest.approx(ideal, abs=1e-12)
+
+
+@pytest.mark.parametrize("gains, steps", [
+    ({}, [0.0]),                                   # first step of dt 0: AttributeError '_ai' (0.0 was the 'recompute' mark)
+    ({"kd": 1.0}, [0.004, 0.0]),                   # dt 0 after a sample: ZeroDivisionError in the backward difference
+    ({"ff": 1.0}, [-710.0]),                       # negative dt: OverflowError in exp(-F_f dt)
+    ({}, [-15.0]),                                 # negative dt: OverflowError in exp(-w_c dt), w_c 50
+    ({"ki": 1.0}, [INF]),                          # dt inf: integral 0 * inf, NaN output and state
+])
+def test_pid_clamps_any_dt(gains, steps):
+    pid = PID(1.0, **gains)
+    for dt in steps:
+        assert pid.update(0.5, 0.0, dt) == pytest.approx(0.5 * (1.0 + gains.get("ki", 0.0) * min(max(dt, 1e-6), 0.5)))
+
+
+@pytest.mark.parametrize("ff, dt", [(0.03125, 1e-6), (1e-20, 0.004), (5e-324, 0.004)])
+def test_pid_integral_exact_for_small_forgetting_factor(ff, dt):
+    # counter-example: F_f 0.03125, dt 1e-6 gave 9.99999983264388e-07 (1 - exp lost digits); below F_f dt ~1e-17 it gave 0
+    x = ff * dt
+    assert PID(0.0, ki=1.0, ff=ff).update(1.0, 0.0, dt) == pytest.approx(dt * (-math.expm1(-x) / x if x else 1.0),
+                                                                       rel=1e-15, abs=0.0)
+
+
+def test_pid_refuses_nan_keeping_its_state():
+    # counter-example: update(nan, 0, 0.004) returned NaN (clamp passes it) and left the integral NaN
+    pid = PID(1.0, ki=1.0, out_min=-1.0, out_max=1.0)
+    pid.update(0.2, 0.0, 0.004)
+    before = pid_state(pid)
+    with pytest.raises(NonFiniteInput):
+        pid.update(NAN, 0.0, 0.004)
+    assert pid_state(pid) == before
+
+
+def test_attitude_refuses_an_overflowing_error_keeping_its_state():
+    # counter-example: pitch command 7.19e305, pitch -1.79e308 (K_P = K_I = 1, F_f 0): the pitch integral went inf
+    att = attitude.AttitudeController(params(ATT_P_KP=1.0, ATT_P_KI=1.0, ATT_P_FF=0.0, ATT_P_KD=0.0))
+    with pytest.raises(NonFiniteInput):
+        att.update(0.0, 7.19077253944917e+305, 0.0, 0.0, -1.7905023623228666e+308, 0.0, 0.0, 0.0, 0.004)
+    assert att.pitch.i == 0.0 and att.pitch.x is None
+
+
+@pytest.mark.parametrize("where", [0, 3, 4])
+def test_attitude_refuses_nan_and_inf_angles(where):
+    # counter-examples: roll or pitch inf raised ValueError (math domain) from sin/tan; a NaN command gave NaN
+    args = [0.0] * 8
+    args[where] = INF if where else NAN
+    with pytest.raises(NonFiniteInput):
+        attitude.AttitudeController(params()).update(*args, 0.004)
+
+
+@pytest.mark.parametrize("yaw, ff", [(INF, 0.0), (0.0, NAN)])
+def test_heading_rate_refuses_nan_and_inf(yaw, ff):
+    # counter-examples: yaw inf raised ValueError from math.remainder; a NaN feed-forward returned NaN
+    with pytest.raises(NonFiniteInput):
+        attitude.AttitudeController(params()).heading_rate(0.0, yaw, ff)
+
+
+@pytest.mark.parametrize("cls", [fl_accel.FLAccelController, ffpid_accel.FFPIDAccelController])
+@pytest.mark.parametrize("where, bad", [(0, NAN), (6, INF), (7, INF)])
+def test_accel_controllers_refuse_nan_and_inf_keeping_their_state(cls, where, bad):
+    # counter-examples: a NaN command gave NaN roll/pitch and a NaN thrust state; roll/pitch inf: ValueError from cos
+    ctrl = cls(params())
+    ctrl.reset(0.5)
+    args = [0.0] * 9
+    args[where] = bad
+    before = repr(vars(ctrl))
+    with pytest.raises(NonFiniteInput):
+        ctrl.update(*args, 0.004)
+    assert repr(vars(ctrl)) == before
+
+
+def test_fl_clamps_an_infinite_dt():
+    # counter-example: dt inf made the thrust integrator inf * 0 = NaN
+    fl = fl_accel.FLAccelController(params())
+    fl.reset(0.5)
+    assert all(map(math.isfinite, fl.update(0, 0, 0, 0, 0, 0, 0, 0, 0, INF)))
+
+
+def test_thrust_vector_attitude_limits_roll_as_well_as_pitch():
+    # counter-example: FL_TILT_MAX 5 deg, attitude(0, 1, 1) (a vector no limit had clamped) gave roll 45 deg
+    fl = fl_accel.FLAccelController(params(FL_TILT_MAX=5.0))
+    roll, pitch, _ = fl.attitude(0.0, 1.0, 1.0, 0.0, 0.0)
+    assert roll == pytest.approx(math.radians(5.0)) and pitch == 0.0
+
+
+@pytest.mark.parametrize("state", [
+    (0, 0, 0, 0, 4.49423283715579e+307, 0, NAN, NAN),   # velocity-only: -K_D v overflowed, hypot inf, 0 * inf = NaN
+    (NAN, 0, 0, 0, 0, 0, 0.0, NAN),                     # NaN measured position with its set point set: NaN output
+])
+def test_position_pd_refuses_overflow_and_nan(state):
+    pd = position.PositionController(params(POS_H_WN=2.0, POS_H_ZETA=1.0))
+    *pos_vel, x_sp, v_sp = state
+    with pytest.raises(NonFiniteInput):
+        pd.update(*pos_vel, x_sp, NAN, NAN, v_sp, NAN, NAN, 0, 0, 0)
+
+
+def nav_target(**kw):
+    t = dict(x=NAN, y=NAN, z=NAN, vx=0.0, vy=0.0, vz=0.0, yaw=0.0, speed_h=0.0, speed_up=0.0, speed_down=0.0,
+             speed_end=0.0, from_x=NAN, from_y=NAN)
+    return NavTarget(**{**t, **kw})
+
+
+@pytest.mark.parametrize("steps", [
+    [INF],                 # velocity mode, dt inf: NaN velocity
+    [0.004, 0.0],          # dt 0: ZeroDivisionError in the jerk j/dt
+    [0.004, -0.004],       # dt < 0: negative jerk limit, j = 0 > it, ZeroDivisionError in j_max / j
+])
+def test_guidance_clamps_any_dt(steps):
+    ref = guidance.Reference(ParamStore(collect([guidance.PARAMS])))
+    for dt in steps:
+        ref.update(nav_target(), SimpleNamespace(x=0.0, y=0.0, z=0.0), dt)
+    assert all(map(math.isfinite, (ref.vx, ref.vy, ref.vz, ref.ax, ref.ay, ref.az, ref.jx, ref.jy)))
+
+
+def test_guidance_refuses_a_nan_speed():
+    # counter-example: a NaN speed was not refused; speed_end NaN, dropped by min(), left the reference
+    # oscillating about a 10 m target (x 6.4 m, vx -3.2 m/s after 30 s) instead of braking onto it
+    ref = guidance.Reference(ParamStore(collect([guidance.PARAMS])))
+    before = repr(vars(ref))
+    with pytest.raises(NonFiniteInput):
+        ref.update(nav_target(x=10.0, y=0.0, z=0.0, speed_h=5.0, speed_up=1.0, speed_down=1.0, speed_end=NAN),
+                   SimpleNamespace(x=0.0, y=0.0, z=0.0), 0.02)
+    assert repr(vars(ref)) == before
