@@ -448,3 +448,123 @@ def test_timings():
     }
     for name, us in times.items():
         print(f"{name:24s} {us:6.2f} us")
+
+
+# --- totality regressions (issue 11): counter-examples of tests/test_properties_estimation.py ----
+
+NAN, INF = math.nan, math.inf
+
+
+def attitude_state(est):
+    return repr([getattr(est, n) for n in AttitudeEstimator.__slots__ if n != "rejected"])
+
+
+def test_attitude_rejects_a_gyro_sample_that_overflows_the_quaternion():
+    # counter-example: gyro z 6.7e156 (K_P 0, first samples 0): |q|^2 overflowed, q became (0, -0, 0, 0) for good;
+    # with dt 2.7e154 the next step then raised ZeroDivisionError normalising it
+    est = AttitudeEstimator()
+    est.set_attitude(0.1, -0.2, 0.3)
+    before = attitude_state(est)
+    est.update_imu(0.0, 0.0, 1e300, 0.0, 0.0, -G, DT)
+    assert est.rejected == 1 and attitude_state(est) == before
+    est.update_imu(0.0, 0.0, 1.0, 0.0, 0.0, -G, 2.681561585988519e+154)
+    assert est.rejected == 1 and est.yaw == pytest.approx(0.3 + 0.5, abs=0.05)     # dt clamped to 0.5 s
+    assert math.fsum(v * v for v in (est.qw, est.qx, est.qy, est.qz)) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_attitude_clamps_an_infinite_dt():
+    # counter-example: dt inf made the quaternion NaN
+    est = AttitudeEstimator()
+    est.set_attitude(0.0, 0.0, 0.0)
+    est.update_imu(0.0, 0.0, 0.0, 0.0, 0.0, -G, INF)
+    assert est.rejected == 0 and all(map(math.isfinite, (est.qw, est.qx, est.qy, est.qz)))
+
+
+def test_attitude_rejects_nan_first_samples():
+    # counter-examples: a NaN magnetometer sample before initialisation was kept as the initial heading (and a NaN
+    # gyro or accelerometer sample was not rejected either): the initial attitude would have been NaN
+    est = AttitudeEstimator()
+    est.update_mag(NAN, 0.0, 0.0)
+    est.update_imu(NAN, 0.0, 0.0, 0.0, 0.0, -G, DT)
+    est.update_imu(0.0, 0.0, 0.0, 0.0, NAN, -G, DT)
+    assert est.rejected == 3 and not est.initialised
+    est.update_mag(*FIELD)
+    est.update_imu(0.0, 0.0, 0.0, 0.0, 0.0, -G, DT)
+    assert est.initialised and all(map(math.isfinite, (est.roll, est.pitch, est.yaw)))
+
+
+def test_position_clamps_dt_so_a_large_acceleration_stays_finite():
+    # counter-example: az 4.49e304 then a predict of dt 1e6 (not clamped) made z inf
+    est = PositionEstimator()
+    est.predict(0.0, 0.0, 4.494232828167325e+304, DT)
+    est.predict(0.0, 0.0, 0.0, 1e6)
+    assert est.rejected == 0 and all(map(math.isfinite, (est.z, est.vz)))
+
+
+@pytest.mark.parametrize("dt, t_us", [(0.0, 0), (DT, NAN)])
+def test_position_gps_after_zero_dt_or_with_nan_stamp(dt, t_us):
+    # counter-examples: a predict of dt 0 made the next fix divide by a zero step (ZeroDivisionError); a fix
+    # stamped NaN raised ValueError converting the NaN look-back to an integer
+    est = PositionEstimator()
+    est.update_gps(0, *REF, 0.0, 0.0, 0.0, 3)
+    est.predict(0.0, 0.0, 0.0, dt)
+    est.update_gps(t_us, *REF, 0.0, 0.0, 0.0, 3)
+    assert est.rejected == (0 if t_us == t_us else 1) and all(map(math.isfinite, (est.x, est.y, est.z)))
+
+
+def test_position_rejects_a_nan_acceleration_keeping_its_state():
+    # counter-example: predict(nan, 0, 0) made x and vx NaN
+    est = PositionEstimator()
+    est.update_baro(0, 0.0)
+    before = repr([getattr(est, n) for n in PositionEstimator.__slots__ if n != "rejected"])
+    est.predict(NAN, 0.0, 0.0, DT)
+    assert est.rejected == 1 and repr([getattr(est, n) for n in PositionEstimator.__slots__ if n != "rejected"]) == before
+
+
+def test_position_recovers_after_an_absurd_fix():
+    # counter-example (of a first version of the rejection): a fix with ve 3.4e156 threw the state far off, and
+    # every sane fix after it was rejected as an innovation too large to square; now it is gated, then reset
+    est = PositionEstimator()
+    est.update_gps(0, *REF, 0.0, 3.3519519824856493e+156, 0.0, 3)
+    for k in range(1, 600):
+        est.predict(0.0, 0.0, 0.0, DT)
+        if k % 25 == 0:
+            est.update_gps(k * 4000, *REF, 0.0, 0.0, 0.0, 3)
+    assert est.rejected == 0 and est.xy_valid and abs(est.y) < 1.0 and abs(est.vy) < 1.0
+
+
+@pytest.mark.parametrize("where, bad, dt", [(0, NAN, DT), (4, INF, DT), (5, INF, DT), (0, 0.0, -710.0)])
+def test_observer_rejects_nan_and_inf_and_clamps_dt(where, bad, dt):
+    # counter-examples: a NaN measurement made the estimate NaN for good; roll or pitch inf raised ValueError in
+    # thrust_accel; dt -710 raised OverflowError in exp
+    obs = AccelObserver()
+    obs.update(0.0, 0.0, 0.0, 0.5, 0.0, 0.0, DT)
+    args = [0.1, 0.2, 0.3, 0.5, 0.0, 0.0]
+    args[where] = bad
+    out = obs.update(*args, dt)
+    assert all(map(math.isfinite, out)) and obs.rejected == (bad != 0.0)
+
+
+def test_estimator_module_nan_gps_velocity_keeps_the_tilt_correction():
+    # found in review: a fix with a NaN velocity made the manoeuvre correction NaN for the rest of the flight, so
+    # the attitude filter's gravity reference was NaN and its tilt correction silently off (a 0.2 rad roll error
+    # set after it stayed)
+    from fcc.estimation.estimator import PARAM_GROUPS, EstimatorModule
+    from fcc.params import ParamStore
+    from fcc.topics import Bus, SensorBaro, SensorGps, SensorImu, SensorMag
+    bus = Bus()
+    module = EstimatorModule(bus, ParamStore(collect(PARAM_GROUPS + (MODEL_PARAMS,))))
+    for k in range(250 * 12):
+        t = k * 4000
+        bus.publish(SensorImu(t_us=t, ax=0.0, ay=0.0, az=-G, gx=0.0, gy=0.0, gz=0.0))
+        if k % 2 == 0:
+            bus.publish(SensorMag(t_us=t, x=FIELD[0], y=FIELD[1], z=FIELD[2]))
+        if k % 5 == 0:
+            bus.publish(SensorBaro(t_us=t, pressure_hpa=1000.0, alt_m=REF[2], temperature_c=20.0))
+        if k % 25 == 0:
+            bus.publish(SensorGps(t_us=t, lat_deg=REF[0], lon_deg=REF[1], alt_m=REF[2], vn=NAN if k == 1000 else 0.0,
+                                  ve=0.0, vd=0.0, fix_type=3, satellites=10, eph=1.0, epv=1.0))
+        module.update(t)
+        if k == 1001:
+            module.att.set_attitude(0.2, 0.0, module.att.yaw)
+    assert abs(module.att.roll) < 0.01 and module.att.rejected == 0
