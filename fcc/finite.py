@@ -9,8 +9,10 @@ poisons an integrator or a filter. A controller refuses by raising
 state unchanged, its ``rejected`` counter one up) and keeps its last
 estimate. Refused are NaN and inf wherever they mean nothing (NaN set-point
 components that mean "not controlled" are kept), and finite inputs so large
-that the piece's arithmetic would overflow -- never one up to
-SAFE_MAGNITUDE. Which check each piece makes is said in its docstring
+that the piece's arithmetic would overflow: a piece that has only ever been
+given inputs up to SAFE_MAGNITUDE never refuses a finite one (after a larger
+one its state may be as large, and a small input then overflow it). Which
+check each piece makes is said in its docstring
 ("Totality"); the property tests (tests/test_properties_*.py) hold them to
 it. To stay off the per-tick cost, a piece checks a few results (new state,
 outputs) with one ``math.isfinite`` before it commits them rather than

@@ -485,6 +485,19 @@ def test_pid_refuses_nan_keeping_its_state():
     assert pid_state(pid) == before
 
 
+def test_pid_after_a_huge_input_refuses_what_would_overflow_then_recovers():
+    # counter-example of the property test's first oracle: K_D 1, measurement 1.8e302, then (0, 0) with dt 0
+    # (clamped to 1e-6): the difference quotient overflows. Refused with the state unchanged -- a small input may
+    # be refused after a huge one (fcc/finite.py) -- and the next step of 4 ms is taken
+    pid = PID(0.0, kd=1.0, wc=1.0)
+    pid.update(0.0, 1.797693134862316e+302, 0.004)
+    before = pid_state(pid)
+    with pytest.raises(NonFiniteInput):
+        pid.update(0.0, 0.0, 0.0)
+    assert pid_state(pid) == before
+    assert math.isfinite(pid.update(0.0, 0.0, 0.004))
+
+
 def test_attitude_refuses_an_overflowing_error_keeping_its_state():
     # counter-example: pitch command 7.19e305, pitch -1.79e308 (K_P = K_I = 1, F_f 0): the pitch integral went inf
     att = attitude.AttitudeController(params(ATT_P_KP=1.0, ATT_P_KI=1.0, ATT_P_FF=0.0, ATT_P_KD=0.0))

@@ -8,13 +8,13 @@ since the last tick, and runs the Luenberger acceleration observer with the
 throttle and attitude the controllers actually commanded. Sensors only:
 ground truth never enters here.
 
-Totality (fcc/finite.py): the filters reject bad samples themselves and
-clamp dt themselves, so the module passes each sample and the IMU stamp
-difference on as they come. Its own filter, the manoeuvre correction fed
-to the attitude filter, takes a GPS fix only if its velocity is finite and
-the updated correction is: one NaN fix used to leave the correction NaN
-for the rest of the flight, and the attitude filter's tilt correction
-off with it.
+Totality (fcc/finite.py): the filters reject bad samples and clamp dt
+themselves (each counts its rejections in ``rejected``), so the module
+passes every sample on, and the IMU stamp difference as it is. Its own
+filter, the manoeuvre correction fed to the attitude filter, takes a GPS
+fix only if its velocity is finite and the updated correction is: one NaN
+fix used to leave the correction NaN for the rest of the flight, and the
+attitude filter's tilt correction off with it.
 """
 from __future__ import annotations
 
