@@ -45,16 +45,17 @@ def _slots(obj):
 CACHES = frozenset(("_dt_in", "_dt", "_ai", "_bi", "_bd", "_f", "_k"))
 
 
-def snapshot(obj):
+def snapshot(obj, skip=()):
     """The state of ``obj`` as nested tuples of its attributes (slots and
-    __dict__, recursing into member objects, tuples, lists; CACHES left out);
-    compare with same_state, so NaN equals NaN."""
+    __dict__, recursing into member objects, tuples, lists; CACHES and the
+    top-level names in ``skip`` left out); compare with same_state, so NaN
+    equals NaN."""
     if isinstance(obj, (list, tuple)):
         return tuple(snapshot(v) for v in obj)
     if obj is None or isinstance(obj, (bool, int, float, str)):
         return obj
-    names = _slots(obj) + sorted(getattr(obj, "__dict__", {}))
-    return tuple((n, snapshot(getattr(obj, n))) for n in names if n not in CACHES and hasattr(obj, n))
+    names = [n for n in _slots(obj) + sorted(getattr(obj, "__dict__", {})) if n not in CACHES and n not in skip]
+    return tuple((n, snapshot(getattr(obj, n))) for n in names if hasattr(obj, n))
 
 
 def same_state(a, b) -> bool:

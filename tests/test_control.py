@@ -455,7 +455,7 @@ def test_mixer_reproduces_a_feasible_demand_that_roll_pitch_alone_would_shift():
 
 
 @pytest.mark.parametrize("gains, steps", [
-    ({}, [0.0]),                                   # first step of dt 0: AttributeError '_ai' (0.0 was the 'recompute' mark)
+    ({}, [0.0]),                                   # first step of dt 0: AttributeError '_ai' (0.0 meant 'recompute')
     ({"kd": 1.0}, [0.004, 0.0]),                   # dt 0 after a sample: ZeroDivisionError in the backward difference
     ({"ff": 1.0}, [-710.0]),                       # negative dt: OverflowError in exp(-F_f dt)
     ({}, [-15.0]),                                 # negative dt: OverflowError in exp(-w_c dt), w_c 50
@@ -469,7 +469,7 @@ def test_pid_clamps_any_dt(gains, steps):
 
 @pytest.mark.parametrize("ff, dt", [(0.03125, 1e-6), (1e-20, 0.004), (5e-324, 0.004)])
 def test_pid_integral_exact_for_small_forgetting_factor(ff, dt):
-    # counter-example: F_f 0.03125, dt 1e-6 gave 9.99999983264388e-07 (1 - exp lost digits); below F_f dt ~1e-17 it gave 0
+    # counter-example: F_f 0.03125, dt 1e-6 gave 9.99999983264388e-07 (1 - exp lost digits); F_f dt < ~1e-17 gave 0
     x = ff * dt
     assert PID(0.0, ki=1.0, ff=ff).update(1.0, 0.0, dt) == pytest.approx(dt * (-math.expm1(-x) / x if x else 1.0),
                                                                        rel=1e-15, abs=0.0)

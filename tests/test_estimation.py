@@ -516,9 +516,10 @@ def test_position_rejects_a_nan_acceleration_keeping_its_state():
     # counter-example: predict(nan, 0, 0) made x and vx NaN
     est = PositionEstimator()
     est.update_baro(0, 0.0)
-    before = repr([getattr(est, n) for n in PositionEstimator.__slots__ if n != "rejected"])
+    state = lambda: repr([getattr(est, n) for n in PositionEstimator.__slots__ if n != "rejected"])   # noqa: E731
+    before = state()
     est.predict(NAN, 0.0, 0.0, DT)
-    assert est.rejected == 1 and repr([getattr(est, n) for n in PositionEstimator.__slots__ if n != "rejected"]) == before
+    assert est.rejected == 1 and state() == before
 
 
 def test_position_recovers_after_an_absurd_fix():

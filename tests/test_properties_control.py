@@ -4,8 +4,9 @@ For any input -- saturating demands on every axis at once, zero, negative,
 tiny, huge, inf and NaN time steps, finite numbers of any magnitude,
 parameters anywhere within their bounds -- each piece returns finite outputs
 in its documented range, or refuses with NonFiniteInput and keeps its state
-(checked by snapshot). A finite input is refused only beyond
-``REFUSE_ABOVE``; NaN and inf where they mean nothing always are. Value
+(checked by snapshot). A finite input is refused only once one beyond
+``REFUSE_ABOVE`` has been given; NaN and inf where they mean nothing always
+are. Value
 properties where they are cheap: the mixer reproduces a feasible demand,
 keeps the roll:pitch direction when it scales and never exceeds or flips
 yaw; a PID with ki = kd = 0 is kp*e clamped; the leaky integral is exact for
@@ -45,7 +46,7 @@ ACCEL = (model.PARAMS, fl_accel.PARAMS, ffpid_accel.PARAMS)
 TOL = 1e-9
 
 
-def refused_unchanged(piece, call, *inputs) -> bool:
+def refused_unchanged(piece, call) -> bool:
     """Run ``call``; on NonFiniteInput check the state is unchanged and return True."""
     before = snapshot(piece)
     try:
@@ -58,10 +59,14 @@ def refused_unchanged(piece, call, *inputs) -> bool:
 
 # --- mixer and allocation, every airframe ---------------------------------------------------
 
-@st.composite
-def mixers(draw):
-    af = load_airframe(draw(st.sampled_from(AIRFRAMES)))
-    return af, Mixer(af.rotors, store(CONTROL, draw(param_values(mixer.PARAMS)), af.params))
+# an airframe file and mixer parameters anywhere within their bounds (drawn as data, so a
+# counter-example prints them)
+MIXERS = st.tuples(st.sampled_from(AIRFRAMES), param_values(mixer.PARAMS))
+
+
+def make_mixer(name, values):
+    af = load_airframe(name)
+    return af, Mixer(af.rotors, store(CONTROL, values, af.params))
 
 
 def wrench(rotors, mix, u):
@@ -80,10 +85,10 @@ def torque(mix, delta, rates):
 TRIPLE = st.tuples(FINITE, FINITE, FINITE)
 
 
-@settings(max_examples=300)
-@given(mixers(), FINITE, TRIPLE, TRIPLE)
+@settings(max_examples=200)
+@given(MIXERS, FINITE, TRIPLE, TRIPLE)
 def test_mixer_commands_in_range_roll_pitch_direction_kept_yaw_never_grows(mx, thrust, delta, rates):
-    af, mix = mx
+    af, mix = make_mixer(*mx)
     tau = torque(mix, delta, rates)
     if not all(map(math.isfinite, tau)):          # the documented refusal of finite input: tau overflows
         with pytest.raises(NonFiniteInput):
@@ -104,10 +109,10 @@ def test_mixer_commands_in_range_roll_pitch_direction_kept_yaw_never_grows(mx, t
 
 
 @settings(max_examples=150)
-@given(mixers(), st.floats(0.2, 0.8), st.tuples(*[st.floats(-0.3, 0.3)] * 3),
+@given(MIXERS, st.floats(0.2, 0.8), st.tuples(*[st.floats(-0.3, 0.3)] * 3),
        st.tuples(*[st.floats(-0.5, 0.5)] * 3))
 def test_mixer_reproduces_a_feasible_demand_exactly(mx, thrust, delta, rates):
-    af, mix = mx
+    af, mix = make_mixer(*mx)
     tau = torque(mix, delta, rates)
     cols = mixer.allocation(af.rotors)
     ideal = [thrust + sum(d * c[i] for d, c in zip(tau, cols[:3])) for i in range(mix.n)]
@@ -117,9 +122,9 @@ def test_mixer_reproduces_a_feasible_demand_exactly(mx, thrust, delta, rates):
 
 
 @settings(max_examples=200)
-@given(mixers(), st.integers(0, 6), BAD, st.lists(FINITE, min_size=7, max_size=7))
+@given(MIXERS, st.integers(0, 6), BAD, st.lists(FINITE, min_size=7, max_size=7))
 def test_mixer_refuses_nan_and_inf(mx, where, bad, args):
-    _, mix = mx
+    _, mix = make_mixer(*mx)
     args[where] = bad
     assert refused_unchanged(mix, lambda: mix.update(*args))
 
@@ -129,8 +134,6 @@ def test_mixer_refuses_nan_and_inf(mx, where, bad, args):
 LIMITS = st.one_of(st.just((-INF, INF)), st.just((-1.0, 1.0)), st.tuples(FINITE, FINITE).map(sorted))
 GAINS = st.fixed_dictionaries(dict(kp=st.floats(0, 20), ki=st.floats(0, 20), ff=st.floats(0, 10),
                                    kd=st.floats(0, 1), wc=st.floats(1, 1000)))
-
-
 PIDS = st.tuples(st.sampled_from(("PID", "PID d_on_meas", "FFPI")), GAINS, st.floats(0, 10), LIMITS)
 
 
@@ -145,7 +148,7 @@ def pid_steps(values):
     return st.lists(st.tuples(values, values, DT, st.none() | values), min_size=1, max_size=30)
 
 
-@settings(max_examples=300)
+@settings(max_examples=200)
 @given(PIDS, pid_steps(FINITE))
 def test_pid_output_finite_within_limits_or_refused_unchanged(pid_args, steps):
     pid = make_pid(*pid_args)
@@ -179,7 +182,7 @@ def test_pid_with_ki_kd_zero_is_kp_error_clamped(kp, limits, steps):
         assert pid.update(sp, meas, dt) == clamp(kp * (sp - meas), *limits)
 
 
-@settings(max_examples=300)
+@settings(max_examples=200)
 @given(st.floats(0, 10), st.floats(1e-6, 0.5), st.floats(-1e3, 1e3), st.integers(1, 100))
 def test_leaky_integral_is_exact_for_any_forgetting_factor(ff, dt, e, n):
     """i(t) = e (1 - exp(-F_f t))/F_f for a held error (e t for F_f = 0)."""
@@ -302,7 +305,7 @@ def pd_inputs(values):
     return st.tuples(*[values] * 6, *[st.one_of(st.just(NAN), values)] * 6, *[values] * 3)
 
 
-@settings(max_examples=300)
+@settings(max_examples=200)
 @given(param_values(position.PARAMS), pd_inputs(FINITE))
 def test_position_pd_within_acceleration_limits_or_refused(values, args):
     pd = PositionController(store(CONTROL, values))

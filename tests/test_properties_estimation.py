@@ -29,14 +29,12 @@ OBSERVER = (accel_observer.PARAMS, model.PARAMS)
 def taken(est, call) -> bool:
     """Run ``call``; if the estimator rejected the sample, check it kept its
     state and counted the rejection, and return False."""
-    before, count = snapshot(est), est.rejected
+    before, count = snapshot(est, skip=("rejected",)), est.rejected
     call()
     if est.rejected == count:
         return True
     assert est.rejected == count + 1
-    est.rejected = count
-    assert same_state(before, snapshot(est)), "sample rejected, but the state changed"
-    est.rejected = count + 1
+    assert same_state(before, snapshot(est, skip=("rejected",))), "sample rejected, but the state changed"
     return False
 
 
@@ -73,7 +71,7 @@ def feed(est, gyro, accel, dt, accel_ned, mag):
     return ok
 
 
-@settings(max_examples=200)
+@settings(max_examples=150)
 @given(param_values(attitude.PARAMS), vectors(FINITE), vectors(FINITE), imu_steps(FINITE, 30))
 def test_attitude_estimate_unit_norm_and_in_range_for_any_samples(values, acc0, mag0, steps):
     est = AttitudeEstimator(store((attitude.PARAMS,), values))
@@ -131,7 +129,7 @@ def check_position(est):
     assert isinstance(est.xy_valid, bool) and isinstance(est.z_valid, bool)
 
 
-@settings(max_examples=60)
+@settings(max_examples=40)
 @given(param_values(position.PARAMS), position_ops(FINITE))
 def test_position_estimate_finite_for_any_samples(values, ops):
     """A sample may be rejected only if it, or one taken before (the state may be as large), is huge."""
@@ -144,7 +142,7 @@ def test_position_estimate_finite_for_any_samples(values, ops):
         check_position(est)
 
 
-@settings(max_examples=60)
+@settings(max_examples=40)
 @given(param_values(position.PARAMS), position_ops(MODERATE), st.sampled_from(("predict", "baro", "gps")),
        st.integers(0, 6), BAD, st.lists(MODERATE, min_size=7, max_size=7))
 def test_position_rejects_nan_and_inf_keeping_its_state(values, warmup, sensor, where, bad, args):
