@@ -13,7 +13,7 @@ ground station received (sitl.scenario_run).
 import numpy as np
 import pytest
 
-from conftest import inst
+from conftest import inst, mavlink_client
 from sitl.scenario_run import run_scenario
 
 PASSING = ["low_battery", "link_loss", "link_blip", "critical_battery", "geofence", "imu_loss", "gps_loss"]
@@ -49,6 +49,10 @@ def test_sitl_fault_injects_at_run_time(sitl_factory, capsys):
     """`sitl fault` reaches a running simulator; a bad fault is refused with its reason."""
     from sitl.cli import main
     procs = sitl_factory(inst(19))
+    # the simulator answers faults between its steps: only once the FCC (slow to boot on a busy machine) drives it
+    api = mavlink_client(procs.cfg.instance)
+    assert api.wait_heartbeat(timeout=30), "no FCC heartbeat"
+    api.close()
     assert main(["fault", "gps_degrade", "noise_m=2.0", "--instance", str(inst(19))]) == 0
     assert '"ok": true' in capsys.readouterr().out
     assert main(["fault", "motor_failure", "motor=9", "--instance", str(inst(19))]) == 1
