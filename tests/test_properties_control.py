@@ -106,6 +106,8 @@ def test_mixer_commands_in_range_roll_pitch_direction_kept_yaw_never_grows(mx, t
         assert abs(got[0] * unit[1] - got[1] * unit[0]) < TOL           # parallel to the demand
         assert got[:2] @ unit > -TOL and math.hypot(*got[:2]) <= math.hypot(*tau[:2]) + TOL
     assert got[2] * math.copysign(1.0, tau[2]) > -TOL and abs(got[2]) <= abs(tau[2]) + TOL
+    if abs(got[2]) < min(abs(tau[2]), mixer.MAX_DEMAND) - TOL:     # yaw cut: as little as the range allows
+        assert min(u) == pytest.approx(mix.idle, abs=TOL) and max(u) == pytest.approx(1.0, abs=TOL)
 
 
 @settings(max_examples=150)

@@ -22,14 +22,14 @@ Saturation, priority roll/pitch > yaw > collective (PX4's airmode for
 roll/pitch/yaw): roll/pitch are scaled, direction kept, only if their
 spread across the motors alone exceeds the range 1 - t_idle; yaw is then
 scaled only if roll/pitch + yaw spread exceeds it, by the largest k <= 1
-with, for every pair of motors, (rp_i - rp_j) + k (v_i - v_j) <= range (v
-the yaw terms; the room floored at 0, so a rounding error of the roll/pitch
-scaling never divides by zero); last the collective is shifted as little as
-possible to fit every motor into [t_idle, 1]. So a demand that fits is
-reproduced exactly, and yaw is never more than demanded nor of the other
-sign. (Fitting roll/pitch alone first and giving yaw only the headroom
-left there shifts the collective for demands that fit, and cuts yaw that
-would have.) The pairwise search costs n^2 steps, only while yaw saturates.
+that keeps it within (Newton's method on the convex spread, one or two
+passes over the motors; the room floored at 0, so a rounding error of the
+roll/pitch scaling never makes k negative); last the collective is shifted
+as little as possible to fit every motor into [t_idle, 1]. So a demand that
+fits is reproduced exactly, yaw is never more than demanded nor of the
+other sign, and when yaw is cut the motors span the whole range. (Fitting
+roll/pitch alone first and giving yaw only the headroom left there shifts
+the collective for demands that fit, and cuts yaw that would have.)
 
 Totality (fcc/finite.py): torque demands beyond MAX_DEMAND (the most-loaded
 motor's full range many times over) are scaled down to it, roll and pitch
@@ -151,13 +151,21 @@ class Mixer:
         return rp
 
     def _yaw_scale(self, rp, ty, span) -> float:
-        """The largest k <= 1 keeping the spread of rp_i + k ty y_i within ``span``
-        (that of rp alone is): (rp_i - rp_j) + k (v_i - v_j) <= span for every pair."""
+        """The largest k <= 1 keeping the spread of rp_i + k v_i (v_i = ty y_i)
+        within ``span``, that of rp alone being within it. The spread is convex
+        and piecewise linear in k, so Newton's method from k = 1 lands on the
+        answer from above: each step is the root of the line of the highest and
+        the lowest motor at the current k, (rp_hi - rp_lo) + k (v_hi - v_lo) = span."""
         v = [ty * y for y in self._yaw]
         k = 1.0
-        for ri, vi in zip(rp, v):
-            for rj, vj in zip(rp, v):
-                room = max(span - (ri - rj), 0.0)
-                if (vi - vj) * k > room:        # so vi - vj > 0: room >= 0 and k > 0
-                    k = room / (vi - vj)
+        for _ in range(2 * len(v)):             # at most one step per piece of the spread
+            t = [a + k * b for a, b in zip(rp, v)]
+            hi, lo = t.index(max(t)), t.index(min(t))
+            slope = v[hi] - v[lo]
+            if t[hi] - t[lo] <= span or slope <= 0.0:
+                break
+            step = max(span - (rp[hi] - rp[lo]), 0.0) / slope
+            if step >= k:                       # the same root again: over by a rounding error only
+                break
+            k = step
         return k
