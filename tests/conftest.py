@@ -20,9 +20,10 @@ from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
 
 
 # --- hypothesis (tests/test_properties_*.py) ---------------------------------------------
-# Reproducible in CI: the same examples on every run and machine (derandomized,
-# no example database carried between runs), and no per-example deadline (a
-# loaded machine is slow, not wrong). HYPOTHESIS_PROFILE=default explores at random.
+# Reproducible in CI: derandomized, no example database carried between runs, no
+# per-example deadline (a loaded machine is slow, not wrong). Hypothesis also draws
+# constants from the project modules already imported, so a one-file run may try
+# other examples than the full suite. HYPOTHESIS_PROFILE=default explores at random.
 from hypothesis import settings  # noqa: E402
 
 settings.register_profile("ci", derandomize=True, deadline=None, database=None)
