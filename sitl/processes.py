@@ -107,7 +107,8 @@ class SitlProcesses:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=preexec, env=env)
 
-    def _wait_for_line(self, proc, text: str, log_name: str, timeout_s: float = 20.0) -> None:
+    def _wait_for_line(self, proc, text: str, log_name: str, timeout_s: float = 60.0) -> None:
+        # 60 s: the simulator's start took 12 s on a busy 2-core machine; an early exit ends the wait at once
         path = os.path.join(self.cfg.run_dir, log_name)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:

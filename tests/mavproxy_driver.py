@@ -16,6 +16,9 @@ import time
 from pathlib import Path
 
 MAVPROXY = str(Path(sys.executable).with_name("mavproxy.py"))
+# the first sight of the vehicle: MAVProxy loads its modules while the FCC boots, which
+# took over 20 s on a 2-core machine running the suite on both cores and other work
+STARTUP_S = 60.0
 
 
 class MavProxy:

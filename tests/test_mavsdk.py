@@ -42,7 +42,7 @@ class Client:
     def __init__(self, instance: int):
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         self.mavsdk.add_any_connection(f"udpin://0.0.0.0:{14540 + instance}")
-        self.system = self.mavsdk.first_autopilot(15.0)
+        self.system = self.mavsdk.first_autopilot(60.0)      # the FCC may take 20 s to boot on a busy machine
         assert self.system is not None, "MAVSDK found no autopilot"
         self.telemetry = Telemetry(self.system)
         self.action = Action(self.system)

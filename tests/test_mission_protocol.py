@@ -23,7 +23,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from conftest import inst, mavlink_client  # noqa: E402
-from mavproxy_driver import MavProxy  # noqa: E402
+from mavproxy_driver import STARTUP_S, MavProxy  # noqa: E402
 from fcc.links.gcs import API_PORT, GCS_PORT, LOCAL_API_PORT, LinkStats  # noqa: E402
 from fcc.mission.items import MissionItem  # noqa: E402
 from fcc.mission.protocol import ITEM_TIMEOUT_US, MAX_RETRIES, MissionService  # noqa: E402
@@ -446,7 +446,7 @@ def test_mavproxy_wp_load_and_list(sitl_factory, tmp_path):
     _wpl_file(wpl)
     mp = MavProxy(GCS_PORT + n, tmp_path)
     try:
-        mp.wait_for(r"Detected vehicle 1:1")
+        mp.wait_for(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
         since = mp.send(f"wp load {wpl}")
         mp.wait_for(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", since)
         since = mp.send("wp list")

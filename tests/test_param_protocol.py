@@ -21,7 +21,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from conftest import inst, mavlink_client  # noqa: E402
-from mavproxy_driver import MavProxy  # noqa: E402
+from mavproxy_driver import STARTUP_S, MavProxy  # noqa: E402
 from fcc.app import PARAM_GROUPS, FlightControlComputer  # noqa: E402
 from fcc.links.gcs import GCS_PORT, LinkStats  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
@@ -340,7 +340,7 @@ def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
     procs = sitl_factory(inst(39))
     mp = MavProxy(GCS_PORT + procs.cfg.instance, tmp_path)
     try:
-        mp.expect(r"online system 1", timeout_s=20)
+        mp.expect(r"online system 1", timeout_s=STARTUP_S)
         since = mp.send("param fetch")
         mp.expect(rf"Received {len(NAMES)} parameters", since)
         since = mp.send("param set FL_H_KP 2.5")
