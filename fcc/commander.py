@@ -174,6 +174,8 @@ class Commander:
         """Go to a point and hold there (MAV_CMD_DO_REPOSITION: PX4 switches to hold)."""
         if not self.armed or self.land_detector.landed:
             return False, "not flying"
+        if self._fallback_flies():
+            return False, "a control task failed: the fallback is landing"
         self._set_mode(modes.LOITER)
         self._request("reposition", x=x, y=y, z=z, yaw=yaw, speed=speed)
         return True, ""

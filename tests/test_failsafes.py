@@ -38,6 +38,16 @@ def test_scenario(tmp_path, name):
         assert log["HealthStatus.battery_low"].max() == 1.0
 
 
+def test_gps_loss_with_the_ffpid_baseline_lands_and_disarms(tmp_path):
+    """Regression: without GPS the FF-PID baseline read the FL controller's
+    thrust state (AttributeError, a task fault), and the position module
+    published no descending reference, so the land detector never saw the
+    touchdown of a controller that holds hover throttle on the ground."""
+    summary = run_scenario("gps_loss", instance=inst(18), run_dir=str(tmp_path), params={"ACC_CTRL": 1})
+    assert summary["passed"], (summary["expect"], summary.get("error"), summary["events"])
+    assert summary["fcc"]["task_faults"]["errors"] == 0
+
+
 def test_link_loss_before_any_gcs_was_seen_does_nothing(tmp_path):
     """The FCC never heard a GCS heartbeat: the link-loss failsafe stays quiet."""
     summary = run_scenario("link_blip", instance=inst(18), run_dir=str(tmp_path / "silent"), gcs_heartbeat=False)

@@ -122,6 +122,25 @@ def test_every_command_is_acknowledged(conn):
     assert conn.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == M.MAV_RESULT_ACCEPTED
 
 
+def test_numbers_out_of_range_are_refused_at_the_link(conn):
+    """An inf or out-of-range number from a ground station is refused where it
+    arrives: passed on, the control chain would refuse it as a task fault and
+    land the vehicle (fcc/task_faults.py)."""
+    conn.wait_armable()
+    inf = float("inf")
+    for params in ((-1, 0, 0, 0, inf, 8.5, 500), (-1, 0, 0, 0, 47.4, 8.5, 1e9), (-1, 0, 0, inf, 47.4, 8.5, 500)):
+        assert conn.command(M.MAV_CMD_DO_REPOSITION, *params).result == M.MAV_RESULT_DENIED
+        assert conn.recv("STATUSTEXT", lambda t: "denied" in t.text).text.endswith("out of range")
+    offboard = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+    position_only = 0b110111111000
+    conn.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, position_only,
+                                                inf, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert conn.command(M.MAV_CMD_DO_SET_MODE, *offboard).result == M.MAV_RESULT_DENIED   # setpoint dropped
+    conn.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, position_only,
+                                                0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert conn.command(M.MAV_CMD_DO_SET_MODE, *offboard).result == M.MAV_RESULT_ACCEPTED
+
+
 def test_reboot_restarts_the_fcc_state_and_keeps_the_links(conn):
     conn.wait_armable()
     # the estimator refines its reference altitude for EKF_REF_T = 10 s (sim) after the first fix

@@ -124,6 +124,11 @@ class PositionModule:
         _, _, ad = self.pd.update(pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz, math.nan, math.nan, ref.z,
                                   0.0, 0.0, ref.vz, 0.0, 0.0, ref.az)
         self.ref.reset(pos.x, pos.y, ref.z, 0.0, 0.0, ref.vz)
+        # the land detector reads the descent from here (a stale hover reference
+        # kept the FF-PID baseline, which holds hover throttle, from ever landing)
+        self.bus.publish(TrajectorySetpoint(t_us=now_us, x=math.nan, y=math.nan, z=ref.z, vx=0.0, vy=0.0,
+                                            vz=ref.vz, ax=0.0, ay=0.0, az=ref.az, yaw=target.yaw, yaw_rate=0.0,
+                                            xtrack=0.0))
         self._publish_accel(now_us, 0.0, 0.0, ad, att.yaw, target.yaw, 0.0)
 
     def _offboard(self, now_us, sp, pos, att) -> None:
@@ -238,7 +243,7 @@ class AccelModule:
         v_lon, v_lat = v[0] - self._drag_offset[0], v[1] - self._drag_offset[1]
         self.ctrl.level()
         x, y = DRAG_V_GAIN * v_lon, -DRAG_V_GAIN * v_lat
-        roll, pitch, _ = self.ctrl.attitude(x, y, max(self.ctrl.z, 1e-3), att.roll, att.pitch)
+        roll, pitch, _ = self.ctrl.attitude(*self.ctrl.limit(x, y, self.ctrl.z), att.roll, att.pitch)
         return roll, pitch
 
 

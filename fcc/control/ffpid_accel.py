@@ -68,9 +68,12 @@ class FFPIDAccelController(ThrustVectorMap):
 
     def reset(self, u_thr: float = 0.0) -> None:
         """Clear the integrals and filters (``u_thr`` accepted for interface
-        compatibility: the output is not integrated, hover trim is g)."""
+        compatibility: the output is not integrated, hover trim is g). ``z``
+        is the vertical thrust last commanded, as the FL controller's state
+        is: what flying level without GPS keeps (cascade.AccelModule)."""
         for pid in self._pid:
             pid.reset()
+        self.z = G
 
     def update(self, acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down,
                roll, pitch, r, dt, wind_lon=0.0, wind_lat=0.0):
@@ -79,4 +82,5 @@ class FFPIDAccelController(ThrustVectorMap):
         x, y, z = self.limit(-lon.update(acmd_lon, a_lon, dt) + self._kw_lon * wind_lon,
                              lat.update(acmd_lat, a_lat, dt) + self._kw_lat * wind_lat,
                              G - down.update(acmd_down, a_down, dt))
+        self.z = z
         return self.attitude(x, y, z, roll, pitch)

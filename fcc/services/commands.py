@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from fcc import modes  # noqa: E402
 from fcc.commander import SEV_WARNING  # noqa: E402
 from fcc.estimation.position import local_from_global  # noqa: E402
+from fcc.mission.validate import ALT_RANGE_M, MAX_SPEED_M_S  # noqa: E402
 from fcc.services.telemetry import statustext  # noqa: E402
 from fcc.control import sysid  # noqa: E402
 from fcc.topics import GripperCommand, SysIdRequest, VehicleLocalPosition, VehicleStatus  # noqa: E402
@@ -78,6 +79,8 @@ class CommandService:
             try:
                 ok, reason = fn(msg, ep)
                 result = ok if type(ok) is int else (ACCEPTED if ok else DENIED)
+            except InvalidParams as exc:
+                result, reason = DENIED, str(exc)
             except (ValueError, TypeError, OverflowError) as exc:   # NaN/inf where a number was needed
                 result, reason = mavlink.MAV_RESULT_FAILED, f"bad parameters ({exc})"
         ep.send(mavlink.MAVLink_command_ack_message(
@@ -142,6 +145,7 @@ class CommandService:
             z = (st.home_z if st and st.home_valid else 0.0) - alt
         else:
             z = pos.ref_alt - alt
+        _check_position(lat, lon, alt)
         if math.isnan(lat) or math.isnan(lon):
             return math.nan, math.nan, z
         x, y, _ = local_from_global(lat, lon, pos.ref_alt, pos.ref_lat, pos.ref_lon, pos.ref_alt)
@@ -155,6 +159,8 @@ class CommandService:
         pos = self.bus.get(VehicleLocalPosition)
         if math.isnan(x):
             x, y = pos.x, pos.y
+        if math.isinf(c.param4) or not (math.isnan(c.param1) or c.param1 <= MAX_SPEED_M_S):
+            raise InvalidParams("yaw/speed out of range")
         yaw = math.radians(c.param4) if not math.isnan(c.param4) else math.nan
         return self.commander.reposition(x, y, z, yaw, c.param1)
 
@@ -182,6 +188,20 @@ class CommandService:
         if c.param2 >= 65536:     # a whole PX4 custom_mode (pymavlink/MAVProxy's ``mode N``)
             return self.commander.set_mode(*modes.decode(int(c.param2)))
         return self.commander.set_mode(int(c.param2), int(c.param3))
+
+
+class InvalidParams(ValueError):
+    """A command's parameters are out of their range: COMMAND_ACK DENIED with the reason."""
+
+
+def _check_position(lat: float, lon: float, alt: float) -> None:
+    """NaN means 'keep'; anything else must be a place on Earth at a flyable
+    altitude (the mission validator's range): an inf reaching the guidance
+    would be refused there as a task fault, i.e. an emergency landing."""
+    if not (math.isnan(lat) or -90.0 <= lat <= 90.0) or not (math.isnan(lon) or -180.0 <= lon <= 180.0):
+        raise InvalidParams("lat/lon out of range")
+    if not (math.isnan(alt) or ALT_RANGE_M[0] <= alt <= ALT_RANGE_M[1]):
+        raise InvalidParams("altitude out of range")
 
 
 def msg_is_int(msg) -> bool:

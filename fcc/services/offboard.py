@@ -9,6 +9,13 @@ where the vehicle is). Like PX4, OFFBOARD can only be entered while
 setpoints are flowing, and when they stop for OFB_TIMEOUT -- in the
 sender's own clock, so a wall-clock client at any speed-up is judged
 fairly -- the vehicle falls back to hold.
+
+A commanded component must be finite and within OFB_LIMIT (1e5: m, m/s,
+m/s^2, rad, rad/s); a setpoint with one beyond is dropped and counted
+(``rejected``), as a malformed message would be -- passed on, an inf would
+be refused by the control chain as a task fault, i.e. an emergency landing
+ordered by a bad packet. NaN in a commanded field means 'not commanded',
+as PX4 reads it.
 """
 from __future__ import annotations
 
@@ -27,6 +34,7 @@ PARAMS = (
     Param("OFB_TIMEOUT", 0.5, 0.05, 10.0, "Offboard setpoint timeout, in the sender's clock (s)"),
 )
 NAN = math.nan
+OFB_LIMIT = 1e5
 FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED)
 
 
@@ -60,6 +68,9 @@ class OffboardService:
         ax, ay, az = _pick(m, (64, 128, 256), (msg.afx, msg.afy, msg.afz))
         yaw, = _pick(m, (1024,), (msg.yaw,))
         yaw_rate, = _pick(m, (2048,), (msg.yaw_rate,))
+        if any(v == v and not abs(v) <= OFB_LIMIT for v in (x, y, z, vx, vy, vz, ax, ay, az, yaw, yaw_rate)):
+            self.rejected += 1
+            return
         if msg.coordinate_frame == mavlink.MAV_FRAME_BODY_NED:
             x, y = lld_to_ned(x, y, att.yaw)
             x, y, z = x + pos.x, y + pos.y, z + pos.z
