@@ -10,7 +10,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 UV     := .uv/bin/uv
-PYTEST := -m pytest -q -n 2 --dist worksteal
+PYTEST := -m pytest -q -n auto --maxprocesses 8 --dist worksteal
 
 .PHONY: fly test test-latest lock bench clean
 
