@@ -2,8 +2,9 @@
 
 Flies the nominal flights (the bundled square and survey missions, and a
 take-off / 20 s hover / landing on each vehicle) in SITL with ``python -m
-fcc --task-times``, which records every run's duration, and prints per task
-the runs, mean, p50, p99, p99.9 and max (microseconds) over all of them,
+fcc --task-times``, which records every run's thread CPU time (what the host
+stole is not the code's cost), and prints per task the p50, p99, p99.9 of
+those (microseconds) beside the runs, mean and max of the wall time,
 the budget in the task table, the overruns counted, and the budget the rule
 below asks for.
 
@@ -12,15 +13,11 @@ The budgets of fcc/app.py's task table are set from this output:
     budget = 2 x p99.9, rounded up to 10 us      (p99.9: the largest over the nominal flights)
 
 Twice, because the machines this runs on differ by ~2x in speed (README,
-'Speed'); p99.9 rather than the maximum, because the host stalls a run
-now and then whatever it does: one run in a thousand of the 1-2 us sysid,
-descent and leveller tasks takes 20-60 us, and the longest such stall seen
-in these flights was 370 us (a VM's interrupts and exits; thread CPU time
-shows them too, so no clock choice removes them). That is the scheduler's
-SCHED_STALL_US allowance (400 us): a run overruns when it exceeds its
-budget plus the allowance, which then says something real -- the code got
-slower, or the host stalled it worse than ever seen. The table's last
-column counts those.
+'Speed'); p99.9 rather than the maximum, because the host disturbs a run
+now and then whatever it does (fcc/scheduler.py: steal, counted as stalls;
+jitter charged to the thread, covered by SCHED_JITTER_US). The table's
+last columns count overruns and stalls; on a quiet machine a nominal
+flight has no overrun.
 
     python benchmarks/task_costs.py [--instance 7] [--flights square,survey,hover_quad_x,hover_x8]
 """
@@ -45,7 +42,7 @@ FLIGHTS = {
     "hover_quad_x": ("quad_x", None),
     "hover_x8": ("x8", None),
 }
-STATS = ("runs", "mean_us", "p50_us", "p99_us", "p999_us", "max_us", "budget_us", "overruns")
+STATS = ("runs", "mean_us", "p50_us", "p99_us", "p999_us", "max_us", "budget_us", "overruns", "stalls")
 
 
 def fly(name: str, instance: int) -> list[dict]:

@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a parameter for this run (not stored)")
     ap.add_argument("--task-times", action="store_true",
-                    help="record every task run's duration; the report gains p50/p99/p99.9 per task")
+                    help="record every task run's CPU time; the report gains p50/p99/p99.9 per task")
     ap.add_argument("--task-fault", action="append", default=[], metavar="TASK@T",
                     help="test hook: TASK raises on every run from sim time T s on (repeatable)")
     ap.add_argument("--task-slow", action="append", default=[], metavar="TASK=US",

@@ -100,7 +100,7 @@ class FlightControlComputer:
         inject(tasks, *self.injected)
         self.faults = TaskFaultMonitor(self.bus, tasks)
         self.scheduler = Scheduler(tasks, LOOP_HZ, on_fault=self.faults.record,
-                                   stall_us=int(self.params["SCHED_STALL_US"]))
+                                   jitter_us=int(self.params["SCHED_JITTER_US"]))
         self._stopped = [0.0] * self.mixer.mixer.n
         self.params.on_change(self._reconfigure)
 
@@ -146,25 +146,27 @@ class FlightControlComputer:
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority,
         what the vehicle does if the task raises -- fcc/task_faults.py). Budgets:
-        twice each task's p99.9 run time over the nominal flights
-        (benchmarks/task_costs.py, 2-core CI VM, 2026-12-17)."""
+        twice each task's p99.9 CPU time per run over the nominal flights
+        (benchmarks/task_costs.py, 2-core CI VM, 2026-12-17, the larger of
+        three runs). The gcs task's exceeds the 4 ms period: its bursts of
+        sends are what DESIGN.md's wall-clock GCS link is to take out of the loop."""
         log_hz = self.params["LOG_RATE_HZ"]
         r = Reaction
         return [
-            Task("estimator", self.estimator.update, 250, 340, 0, r.STOP),
-            Task("health", self.health.update, 10, 180, 5, r.LAND),
-            Task("commander", self.commander.update, 50, 130, 10, r.DESCEND),
-            Task("navigator", self.navigator.update, 10, 270, 20, r.DESCEND),
-            Task("position", self.position.update, 50, 150, 30, r.DESCEND),
-            Task("accel_ctrl", self.accel.update, 125, 130, 40, r.DESCEND),
-            Task("sysid", self.sysid.update, 250, 50, 45, r.DESCEND),
-            Task("descent", self.fallback.descend, 125, 70, 47, r.LEVEL),    # stands by: replaces the above
-            Task("attitude", self.attitude.update, 250, 110, 50, r.LEVEL),
-            Task("leveller", self.fallback.level, 250, 70, 55, r.STOP),      # stands by: replaces attitude
-            Task("mixer", self.mixer.update, 250, 140, 60, r.STOP),
-            Task("gcs", self.router.update, 50, 2460, 90, r.LAND),
-            *([Task("logger", self.logger.update, log_hz, 910, 95, r.WARN)] if log_hz > 0 else []),
-            Task("gc", _collect_garbage, 1, 1090, 99, r.WARN),
+            Task("estimator", self.estimator.update, 250, 610, 0, r.STOP),
+            Task("health", self.health.update, 10, 480, 5, r.LAND),
+            Task("commander", self.commander.update, 50, 300, 10, r.DESCEND),
+            Task("navigator", self.navigator.update, 10, 440, 20, r.DESCEND),
+            Task("position", self.position.update, 50, 360, 30, r.DESCEND),
+            Task("accel_ctrl", self.accel.update, 125, 280, 40, r.DESCEND),
+            Task("sysid", self.sysid.update, 250, 90, 45, r.DESCEND),
+            Task("descent", self.fallback.descend, 125, 110, 47, r.LEVEL),    # stands by: replaces the above
+            Task("attitude", self.attitude.update, 250, 190, 50, r.LEVEL),
+            Task("leveller", self.fallback.level, 250, 100, 55, r.STOP),      # stands by: replaces attitude
+            Task("mixer", self.mixer.update, 250, 230, 60, r.STOP),
+            Task("gcs", self.router.update, 50, 5530, 90, r.LAND),
+            *([Task("logger", self.logger.update, log_hz, 1370, 95, r.WARN)] if log_hz > 0 else []),
+            Task("gc", _collect_garbage, 1, 1220, 99, r.WARN),
         ]
 
     def _reconfigure(self, params, name) -> None:

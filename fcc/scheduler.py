@@ -11,7 +11,9 @@ Accounting, per task: runs, errors (exceptions, counted, the first few
 printed with their traceback, each handed to the ``on_fault`` hook -- the
 FCC's reaction, fcc/task_faults.py; the loop goes on, as a firmware fault
 handler would), overruns (a run took longer than its budget plus the
-host's stall allowance SCHED_STALL_US, see below),
+host's jitter allowance SCHED_JITTER_US, and not because the host stole
+the CPU: see below), stalls (runs over that limit only because the host
+stole the CPU),
 slips (the task was due but ran after the tick's time was already spent, so
 on hardware it would have run late), and the loop's load =
 busy time / loop period. ArduPilot sheds a task that doesn't fit the time
@@ -20,12 +22,19 @@ waits for us), so slipped tasks still run and are only counted -- shedding
 would make a run depend on the host's speed and break reproducibility.
 
 Budgets are the code's measured cost (benchmarks/task_costs.py: twice the
-p99.9 of each task over the nominal flights). SITL shares its host: now and
-then the host stalls whatever run is in progress (one run in a thousand of
-a 2 us task took 20-60 us, the longest 370 us, on the CI VMs; thread CPU
-time sees them too, so no clock removes them). SCHED_STALL_US is that
-allowance: a run overruns when it exceeds budget + allowance. On a
-real-time host it can be 0.
+p99.9 of each task over the nominal flights). SITL shares its host, which
+disturbs a run now and then in two ways, seen on the 2-core CI VM:
+- it takes the CPU away (a VM's steal: 0.8-3 ms in the middle of a 20 us
+  mixer run, a few times a flight). The thread's CPU time does not advance
+  meanwhile, so a run over its limit is checked against wall time minus the
+  CPU time the thread lost since the tick began; one that fits without it
+  is counted as a *stall*, not an overrun. A task that blocks (I/O inside
+  the loop) loses CPU time the same way and shows up there too.
+- it charges the thread for work not its own (interrupts, caches refilled
+  after a steal): one run in a thousand of a 2 us task took 20-60 us, and a
+  few runs a flight are several hundred us over their budget in CPU time
+  too. SCHED_JITTER_US is the allowance for that: a run overruns when it
+  exceeds budget + allowance (on a real-time host it can be 0).
 """
 from __future__ import annotations
 
@@ -33,14 +42,14 @@ import sys
 import traceback
 from array import array
 from dataclasses import dataclass
-from time import perf_counter_ns
+from time import perf_counter_ns, thread_time_ns
 from typing import Callable
 
 from fcc.params import Param
 
 PARAMS = (
-    Param("SCHED_STALL_US", 400, 0, 100000,
-          "Host stall allowance (us): a task run is an overrun beyond budget + this (0 on a real-time host)",
+    Param("SCHED_JITTER_US", 1000, 0, 100000,
+          "Host jitter allowance (us): a task run is an overrun beyond budget + this (0 on a real-time host)",
           integer=True),
 )
 
@@ -58,6 +67,7 @@ class Task:
     on_fault: int = 0
     runs: int = 0
     overruns: int = 0
+    stalls: int = 0
     slips: int = 0
     busy_ns: int = 0
     max_ns: int = 0
@@ -74,9 +84,9 @@ class Task:
 class Scheduler:
     """Runs the task table once per tick; see the module docstring."""
 
-    def __init__(self, tasks: list[Task], loop_hz: float, on_fault=None, stall_us: int = 0):
+    def __init__(self, tasks: list[Task], loop_hz: float, on_fault=None, jitter_us: int = 0):
         """``on_fault(task, now_us)`` is called after each exception a task raises;
-        ``stall_us``: the host stall allowance (SCHED_STALL_US)."""
+        ``jitter_us``: the host jitter allowance (SCHED_JITTER_US)."""
         self.loop_hz = float(loop_hz)
         self.on_fault = on_fault
         self.period_ns = int(1e9 / loop_hz)
@@ -86,7 +96,7 @@ class Scheduler:
             if task.rate_hz > loop_hz or abs(every - round(every)) > 1e-9:
                 raise ValueError(f"task {task.name}: {task.rate_hz} Hz does not divide the {loop_hz} Hz loop")
             task._every = int(round(every))
-            task._limit_ns = (task.budget_us + stall_us) * 1000
+            task._limit_ns = (task.budget_us + jitter_us) * 1000
         self.ticks = 0
         self.long_loops = 0
         self.busy_ns = 0
@@ -98,6 +108,7 @@ class Scheduler:
         """Run every task due at this tick (call once per IMU sample)."""
         tick = self.ticks
         start = perf_counter_ns()
+        ref = (start, thread_time_ns())      # (wall, thread CPU) time the steal is measured from
         deadline = start + self.period_ns
         for task in self.tasks:
             if tick % task._every:
@@ -115,13 +126,28 @@ class Scheduler:
             if took > task.max_ns:
                 task.max_ns = took
             if took > task._limit_ns:
-                task.overruns += 1
+                ref = self._over_limit(task, took, ref)
         busy = perf_counter_ns() - start
         self.busy_ns += busy
         if busy > 1.2 * self.period_ns:
             self.long_loops += 1
         self._update_load(busy)
         self.ticks = tick + 1
+
+    @staticmethod
+    def _over_limit(task: Task, took: int, ref: tuple[int, int]) -> tuple[int, int]:
+        """A run over its budget + allowance is an overrun -- unless the thread
+        lost the CPU meanwhile (wall minus thread CPU time since ``ref``: the
+        tick's start or the previous such check) and the run fits without
+        that: a stall. Returns the new reference, so a later run of the tick
+        is not excused by this one's loss."""
+        wall, cpu = perf_counter_ns(), thread_time_ns()
+        lost = (wall - ref[0]) - (cpu - ref[1])
+        if took - max(lost, 0) > task._limit_ns:
+            task.overruns += 1
+        else:
+            task.stalls += 1
+        return wall, cpu
 
     def _fault(self, task: Task, now_us: int) -> None:
         """Count a task's exception, print the first few with their traceback, tell the hook."""
@@ -142,9 +168,10 @@ class Scheduler:
             self._window_ticks = 0
 
     def record_run_times(self) -> None:
-        """Keep every run's duration (``Task.samples``), measured inside a
-        wrapper around ``fn`` so the wrapper itself is not in it: the data the
-        budgets of the task table are set from (benchmarks/task_costs.py)."""
+        """Keep every run's cost (``Task.samples``): thread CPU time, so time the
+        host stole is not in it, measured inside a wrapper around ``fn`` so the
+        wrapper itself is not either -- the data the budgets of the task table
+        are set from (benchmarks/task_costs.py)."""
         for task in self.tasks:
             task.samples = array("Q")
             task.fn = _recorded(task.fn, task.samples)
@@ -160,7 +187,7 @@ class Scheduler:
     def report(self) -> list[dict]:
         """Per-task statistics for telemetry and logs (with run-time quantiles when recorded)."""
         return [dict(name=t.name, rate_hz=t.rate_hz, budget_us=t.budget_us, priority=t.priority,
-                     runs=t.runs, overruns=t.overruns, slips=t.slips, errors=t.errors,
+                     runs=t.runs, overruns=t.overruns, stalls=t.stalls, slips=t.slips, errors=t.errors,
                      mean_us=round(t.mean_us, 2), max_us=round(t.max_ns / 1000.0, 1),
                      **(_quantiles_us(t.samples) if t.samples else {}))
                 for t in self.tasks]
@@ -177,11 +204,11 @@ class Scheduler:
 
 def _recorded(fn, samples: array):
     def run(now_us: int) -> None:
-        t0 = perf_counter_ns()
+        t0 = thread_time_ns()
         try:
             fn(now_us)
         finally:
-            samples.append(perf_counter_ns() - t0)
+            samples.append(thread_time_ns() - t0)
     return run
 
 

@@ -81,6 +81,21 @@ def test_a_slowed_task_is_counted_as_overrunning():
     assert by["log"].max_ns >= 300_000
 
 
+def test_a_run_that_loses_the_cpu_is_a_stall_not_an_overrun():
+    """Wall time the thread does not run (here: it sleeps, as in a VM's steal
+    or blocking I/O) is counted apart from the code's own cost."""
+    import time
+    tasks = [Task("sleepy", lambda now: time.sleep(0.002), 250, 100, 0),
+             Task("busy", lambda now: None, 250, 100, 5)]
+    inject(tasks, {}, {"busy": 2000})
+    sched = Scheduler(tasks, 250)
+    for k in range(10):
+        sched.tick(k * 4000)
+    sleepy, busy = sched.tasks
+    assert (sleepy.stalls, sleepy.overruns) == (10, 0)
+    assert (busy.stalls, busy.overruns) == (0, 10)
+
+
 def _fallback_bus():
     p = ParamStore(collect((model.PARAMS, land_detector.PARAMS, navigator.PARAMS, fl_accel.PARAMS,
                             attitude.PARAMS, commander.PARAMS)))
