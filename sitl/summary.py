@@ -50,6 +50,7 @@ def summarise(procs, plan, rec) -> dict:
             report = json.load(f)
         out["fcc"] = {k: report[k] for k in ("load", "long_loops", "hil_bad_frames", "task_faults")}
         out["fcc"]["overruns"] = sum(t["overruns"] for t in report["scheduler"])
+        out["fcc"]["stalls"] = sum(t["stalls"] for t in report["scheduler"])
     if not os.path.exists(procs.truth_path):
         out["ok"] = False
         out.setdefault("error", "no ground-truth log (simulator did not finish)")
@@ -107,7 +108,8 @@ def format_summary(s: dict) -> str:
         lines.append(f"  max tilt {s['max_tilt_deg']:.1f} deg")
     if "fcc" in s:
         f = s["fcc"]
-        lines.append(f"  FCC load {f['load']:.2f}, overruns {f['overruns']}, long loops {f['long_loops']}")
+        lines.append(f"  FCC load {f['load']:.2f}, overruns {f['overruns']} (host stalls {f['stalls']}), "
+                     f"long loops {f['long_loops']}")
         faults = f["task_faults"]
         if faults["errors"]:
             lines.append(f"  TASK FAULT: {faults['first']} raised ({faults['errors']} exceptions), "
