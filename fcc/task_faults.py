@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import os
 from enum import IntEnum
-from time import perf_counter_ns
+from time import thread_time_ns
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -114,7 +114,7 @@ class InjectedFault(RuntimeError):
 
 def inject(tasks, fail_at_s: dict, slow_us: dict) -> None:
     """Wrap task functions: ``fail_at_s`` {name: sim time s} raise InjectedFault
-    on every run from then on; ``slow_us`` {name: us} busy-wait that much longer
+    on every run from then on; ``slow_us`` {name: us} spin that much more CPU time
     on every run. Unknown task names are a ValueError naming the known ones."""
     by_name = {t.name: t for t in tasks}
     unknown = sorted((set(fail_at_s) | set(slow_us)) - set(by_name))
@@ -135,9 +135,11 @@ def _raising(fn, at_us: int, name: str):
 
 
 def _slowed(fn, extra_ns: int):
+    """Spins for ``extra_ns`` of the thread's CPU time: slower code, which the
+    scheduler must count as an overrun even if the host also preempts it."""
     def run(now_us: int) -> None:
         fn(now_us)
-        end = perf_counter_ns() + extra_ns
-        while perf_counter_ns() < end:
+        end = thread_time_ns() + extra_ns
+        while thread_time_ns() < end:
             pass
     return run
