@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import inst
-from fcc import commander, land_detector, model
+from fcc import commander, land_detector, model, scheduler
 from fcc.control import attitude, fallback, fl_accel
 from fcc.navigation import navigator
 from fcc.params import ParamStore, collect
@@ -94,6 +94,28 @@ def test_a_run_that_loses_the_cpu_is_a_stall_not_an_overrun():
     sleepy, busy = sched.tasks
     assert (sleepy.stalls, sleepy.overruns) == (10, 0)
     assert (busy.stalls, busy.overruns) == (0, 10)
+
+
+def test_a_preemption_at_the_tick_start_does_not_excuse_a_slow_run(monkeypatch):
+    """The kernel preempts a thread at a system call's exit, and reading the
+    thread's CPU clock is one: a 2 ms preemption at the tick's start (after
+    the CPU clock was read) lies before the run and must not make a 300 us
+    run of a 100 us task a stall. (Seen in a fresh clone's suite: 2 of 20.)"""
+    clock = {"wall": 0, "cpu": 0}
+
+    def cpu_read():                      # preempted on the way out of the call
+        value = clock["cpu"]
+        clock["wall"] += 2_000_000
+        return value
+
+    def run(now):
+        clock["wall"] += 300_000
+        clock["cpu"] += 300_000
+    monkeypatch.setattr(scheduler, "perf_counter_ns", lambda: clock["wall"])
+    monkeypatch.setattr(scheduler, "thread_time_ns", cpu_read)
+    sched = Scheduler([Task("slow", run, 250, 100, 0)], 250)
+    sched.tick(0)
+    assert (sched.tasks[0].overruns, sched.tasks[0].stalls) == (1, 0)
 
 
 def _fallback_bus():
