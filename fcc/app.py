@@ -219,6 +219,8 @@ class FlightControlComputer:
             "long_loops": self.scheduler.long_loops,
             "hil_bad_frames": self.link.bad_frames,
             "hil_bad_samples": self.link.bad_samples,
+            "estimator_rejected": {"attitude": self.estimator.att.rejected, "position": self.estimator.pos.rejected,
+                                   "observer": self.estimator.obs.rejected},
             "task_faults": {"reaction": self.faults.reaction.name, "errors": self.faults.errors,
                             "first": self.faults.first},
             "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.endpoints},

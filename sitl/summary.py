@@ -48,7 +48,8 @@ def summarise(procs, plan, rec) -> dict:
     if os.path.exists(procs.fcc_report):
         with open(procs.fcc_report) as f:
             report = json.load(f)
-        out["fcc"] = {k: report[k] for k in ("load", "long_loops", "hil_bad_frames", "task_faults")}
+        out["fcc"] = {k: report[k] for k in ("load", "long_loops", "hil_bad_frames", "hil_bad_samples",
+                                             "estimator_rejected", "task_faults")}
         out["fcc"]["overruns"] = sum(t["overruns"] for t in report["scheduler"])
         out["fcc"]["stalls"] = sum(t["stalls"] for t in report["scheduler"])
     if not os.path.exists(procs.truth_path):
@@ -110,6 +111,11 @@ def format_summary(s: dict) -> str:
         f = s["fcc"]
         lines.append(f"  FCC load {f['load']:.2f}, overruns {f['overruns']} (host stalls {f['stalls']}), "
                      f"long loops {f['long_loops']}")
+        refused = [f"{n} {k} estimator samples" for k, n in f["estimator_rejected"].items() if n]
+        if f["hil_bad_samples"]:
+            refused.insert(0, f"{f['hil_bad_samples']} simulator sample groups")
+        if refused:
+            lines.append("  refused as non-finite: " + ", ".join(refused))
         faults = f["task_faults"]
         if faults["errors"]:
             lines.append(f"  TASK FAULT: {faults['first']} raised ({faults['errors']} exceptions), "

@@ -68,3 +68,27 @@ def test_split_frames_corrupt_crc_and_garbage_are_handled():
         pos += k
     assert got == expected
     assert parser.bad_frames >= 7
+
+
+def test_a_non_finite_sensor_group_is_dropped_and_counted_the_tick_still_runs():
+    """A broken simulator's NaN gyro or inf pressure: that group's topic is not
+    published (it goes stale for the health monitor), the others are, and
+    the sample is still a tick of the loop."""
+    import math
+
+    from fcc.links.hil import SimLink
+    from fcc.topics import Bus, SensorBaro, SensorImu, SensorMag
+    bus = Bus()
+    link = SimLink(bus)
+    mav = _mav()
+    frame = mav.hil_sensor_encode(4000, 0.1, -0.2, -9.8, 0.01, math.nan, -0.03, 0.21, 0.01, 0.43,
+                                  955.9, 0.0, 488.0, 15.0, 0x1fff, 0).pack(mav)
+    msgs = list(StreamParser().parse(frame))
+    assert link._handle(msgs[0]) is True
+    assert bus.get(SensorImu) is None and bus.get(SensorMag).t_us == 4000 and bus.get(SensorBaro) is not None
+    assert link.bad_samples == 1
+    frame = mav.hil_sensor_encode(8000, 0.1, -0.2, -9.8, 0.01, 0.02, -0.03, 0.21, 0.01, 0.43,
+                                  math.inf, 0.0, 488.0, 15.0, 0x1fff, 0).pack(mav)
+    assert link._handle(list(StreamParser().parse(frame))[0]) is True
+    assert bus.get(SensorImu).t_us == 8000 and bus.get(SensorBaro).t_us == 4000
+    assert link.bad_samples == 2 and link.ticks == 2
