@@ -5,7 +5,11 @@ rate (IMU/estimator/attitude/mixer 250 Hz, FL 125 Hz, position 50 Hz,
 navigator 10 Hz, GCS 50 Hz, GCS lockstep 10 Hz), sensor noise on, and
 prints the real-time factor of the hover alone and of the whole flight.
 
-    python benchmarks/lockstep_speed.py [--no-pin] [--vehicle x8] [--profile]
+    python benchmarks/lockstep_speed.py [--no-pin] [--vehicle x8] [--profile] [--processes 1 2]
+
+Both SITL modes fly, one after the other in the same run: one process
+(simulator and FCC with a direct link, sitl/one_process.py) and two
+processes over TCP (the PX4 simulator API).
 
 ``--profile`` runs both processes under cProfile (slower) and prints where
 their time goes; ``--breakdown`` runs simulator and FCC in one process
@@ -83,23 +87,33 @@ def main() -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--instance", type=int, default=7)
     ap.add_argument("--breakdown", action="store_true")
+    ap.add_argument("--processes", type=int, nargs="+", choices=(1, 2), default=[1, 2],
+                    help="the modes to fly, one after the other (default both: 1 = one process, 2 = TCP)")
     args = ap.parse_args()
     if args.breakdown:
         breakdown(args.vehicle)
         return 0
+    for processes in args.processes:
+        if _fly(args, processes):
+            return 1
+    return 0
+
+
+def _fly(args, processes: int) -> int:
     run_dir = tempfile.mkdtemp(prefix="lockstep-bench-")
     cfg = SitlConfig(vehicle=args.vehicle, instance=args.instance, pin=not args.no_pin, run_dir=run_dir,
-                     profile=args.profile)
+                     profile=args.profile, processes=processes)
     s = run_flight(cfg, HoverPlan(takeoff_alt=10.0, hover_s=args.hover))
     if not s.get("ok"):
         print("flight failed:", s.get("error"))
         return 1
-    print(f"vehicle {args.vehicle}, pinned to one core: {not args.no_pin}, profiled: {args.profile}")
-    print(f"hover  {args.hover:.0f} s sim: {s['hover_speedup']:.1f}x real time")
-    print(f"flight {s['sim_time_s']:.1f} s sim in {s['wall_time_s']:.1f} s wall: {s['speedup']:.1f}x real time")
-    print(f"FCC load {s['fcc']['load']:.3f} of the 4 ms period, overruns {s['fcc']['overruns']}")
+    mode = "one process (direct link)" if processes == 1 else "two processes (TCP)"
+    print(f"vehicle {args.vehicle}, {mode}, pinned to one core: {not args.no_pin}, profiled: {args.profile}")
+    print(f"  hover  {args.hover:.0f} s sim: {s['hover_speedup']:.1f}x real time")
+    print(f"  flight {s['sim_time_s']:.1f} s sim in {s['wall_time_s']:.1f} s wall: {s['speedup']:.1f}x real time")
+    print(f"  FCC load {s['fcc']['load']:.3f} of the 4 ms period, overruns {s['fcc']['overruns']}")
     if args.profile:
-        for name in ("fcc", "sim_bridge"):
+        for name in ("sitl.one_process",) if processes == 1 else ("fcc", "sim_bridge"):
             print(f"\n=== {name}: top functions by own time ===")
             pstats.Stats(os.path.join(run_dir, f"{name}.prof")).sort_stats("tottime").print_stats(18)
     return 0

@@ -47,26 +47,25 @@ def _pairs(items, flag: str, sep: str = "=") -> dict:
     return out
 
 
-def _terminate(signum, frame):
+def terminate(signum, frame):
     raise SystemExit(0)
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, _terminate)
-    state_dir = args.state_dir or f"state/{args.instance}"
-    try:
-        fcc = FlightControlComputer(args.vehicle, instance=args.instance, state_dir=state_dir,
-                                    gcs_sync_hz=args.gcs_sync_hz, overrides=_pairs(args.param, "--param"),
-                                    task_faults=_pairs(args.task_fault, "--task-fault", "@"),
-                                    task_slow=_pairs(args.task_slow, "--task-slow"))
-    except (KeyError, ValueError, OSError) as exc:
-        print(f"fcc: {exc}", file=sys.stderr)
-        return 2
+def build(args) -> FlightControlComputer:
+    """The FCC the parsed arguments describe (KeyError, ValueError or OSError if they are bad)."""
+    fcc = FlightControlComputer(args.vehicle, instance=args.instance, state_dir=args.state_dir or f"state/{args.instance}",
+                                gcs_sync_hz=args.gcs_sync_hz, overrides=_pairs(args.param, "--param"),
+                                task_faults=_pairs(args.task_fault, "--task-fault", "@"),
+                                task_slow=_pairs(args.task_slow, "--task-slow"))
     if args.task_times:
         fcc.scheduler.record_run_times()
+    return fcc
+
+
+def fly(fcc: FlightControlComputer, args, sim_link=None) -> int:
+    """Run until the simulator goes away (or SIGTERM, Ctrl-C), then write the report and log."""
     try:
-        fcc.run()
+        fcc.run(sim_link)
     except ConnectionError as exc:
         print(f"fcc: {exc}", file=sys.stderr)
         return 1
@@ -75,6 +74,17 @@ def main(argv=None) -> int:
     finally:
         fcc.shutdown(args.report, args.log)
     return 0
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, terminate)
+    try:
+        fcc = build(args)
+    except (KeyError, ValueError, OSError) as exc:
+        print(f"fcc: {exc}", file=sys.stderr)
+        return 2
+    return fly(fcc, args)
 
 
 if __name__ == "__main__":

@@ -199,9 +199,13 @@ class FlightControlComputer:
             self._boot()
         return outputs, armed
 
-    def run(self) -> None:
-        """Connect to the simulator and fly until it goes away."""
-        self.link.connect()
+    def run(self, sim_link=None) -> None:
+        """Connect to the simulator (or use ``sim_link``, see SimLink.attach)
+        and fly until it goes away."""
+        if sim_link is None:
+            self.link.connect()
+        else:
+            self.link.attach(sim_link)
         gc.collect()
         gc.freeze()
         gc.disable()          # the gc task collects (module docstring)

@@ -66,25 +66,30 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def build_server(args) -> SimServer:
+    """The simulation and its server the parsed arguments describe (ValueError or OSError if bad)."""
+    sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate,
+                     battery=args.battery, faults=args.faults_json, world=args.world)
+    return SimServer(sim, instance=args.instance, speed=args.speed, truth_log=args.truth_log,
+                     max_sim_s=args.max_sim_s)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate,
-                         battery=args.battery, faults=args.faults_json, world=args.world)
+        server = build_server(args)
     except (ValueError, OSError) as exc:
         print(f"sim_bridge: {exc}", file=sys.stderr)
         return 2
-    server = SimServer(sim, instance=args.instance, speed=args.speed, truth_log=args.truth_log,
-                       max_sim_s=args.max_sim_s)
     srv = server.listen()
     if server.control:
         print(f"sim_bridge: fault control on udp:{server.host}:{server.control_port}", flush=True)
-    print(f"sim_bridge: {sim.vehicle.name} listening on tcp:{server.host}:{server.port}", flush=True)
+    print(f"sim_bridge: {server.sim.vehicle.name} listening on tcp:{server.host}:{server.port}", flush=True)
     try:
         server.serve(srv)
     except KeyboardInterrupt:
         pass
-    print(f"sim_bridge: stopped after {server.steps} steps ({sim.time_usec / 1e6:.1f} s sim)", flush=True)
+    print(f"sim_bridge: stopped after {server.steps} steps ({server.sim.time_usec / 1e6:.1f} s sim)", flush=True)
     return 0
 
 

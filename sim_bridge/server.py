@@ -106,22 +106,26 @@ class SimServer:
             self.vision_mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=VISION_COMPID)
 
     def listen(self) -> socket.socket:
-        """Bind the HIL TCP port and the fault-control UDP port (a busy UDP port only warns)."""
+        """Bind the HIL TCP port and the fault-control UDP port."""
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         srv.bind((self.host, self.port))
         srv.listen(1)
+        self.open_control()
+        return srv
+
+    def open_control(self) -> None:
+        """Bind the fault-control UDP port (a busy port only warns)."""
         control = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             control.bind((self.host, self.control_port))
         except OSError as exc:
             control.close()
             print(f"sim_bridge: no fault control (udp:{self.host}:{self.control_port}: {exc})", file=sys.stderr)
-            return srv
+            return
         control.setblocking(False)
         self.control = control
         self._next_poll = 0
-        return srv
 
     def serve(self, srv: socket.socket) -> None:
         """Accept one autopilot and run lockstep until it disconnects."""
@@ -132,34 +136,64 @@ class SimServer:
             self._run(conn)
         finally:
             conn.close()
-            if self.control:
-                self.control.close()
-            if self.vision:
-                self.vision.close()
-            if self.log:
-                self.log.write()
+            self.finish()
+
+    def finish(self) -> None:
+        """Close the side sockets and write the truth log (once the autopilot is gone)."""
+        if self.control:
+            self.control.close()
+            self.control = None
+        if self.vision:
+            self.vision.close()
+            self.vision = None
+        if self.log:
+            self.log.write()
+            self.log = None
 
     def _run(self, conn: socket.socket) -> None:
-        sim = self.sim
-        wall0 = time.monotonic()
-        conn.sendall(self._outgoing())
-        max_us = self.max_sim_s * 1e6
-        while sim.time_usec < max_us:
+        out = self.begin()
+        while out:
+            conn.sendall(out)
             controls = self._wait_actuators(conn)
             if controls is None:
                 return
-            sim.step(controls)
-            self.steps += 1
-            if self.log:
-                self.log.record()
-            if self.speed > 0:
-                lag = sim.time_usec / 1e6 / self.speed - (time.monotonic() - wall0)
-                if lag > 0:
-                    time.sleep(lag)
-            if self.steps >= self._next_poll:
-                self._next_poll = self.steps + self._poll_every
-                self.poll_control()
-            conn.sendall(self._outgoing())
+            out = self.advance(controls)
+
+    def begin(self) -> bytes:
+        """The first instant's messages; starts the pacing clock."""
+        self._wall0 = time.monotonic()
+        return self._outgoing()
+
+    def advance(self, controls) -> bytes:
+        """One lockstep step on the autopilot's actuator controls: the next
+        instant's messages, or b"" once max_sim_s is reached."""
+        sim = self.sim
+        if sim.time_usec >= self.max_sim_s * 1e6:
+            return b""
+        sim.step(controls)
+        self.steps += 1
+        if self.log:
+            self.log.record()
+        if self.speed > 0:
+            lag = sim.time_usec / 1e6 / self.speed - (time.monotonic() - self._wall0)
+            if lag > 0:
+                time.sleep(lag)
+        if self.steps >= self._next_poll:
+            self._next_poll = self.steps + self._poll_every
+            self.poll_control()
+        return self._outgoing()
+
+    def actuators(self, data: bytes):
+        """The controls of the last HIL_ACTUATOR_CONTROLS in ``data`` (None if
+        none), answering the commands that came with them."""
+        controls = None
+        for msg in self.parser.parse(data):
+            mid = msg.get_msgId()
+            if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                controls = msg.controls
+            elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+                self._command(msg)
+        return controls
 
     def _wait_actuators(self, conn: socket.socket):
         """Block until HIL_ACTUATOR_CONTROLS arrives; None when the link closes."""
@@ -170,13 +204,7 @@ class SimServer:
                 return None
             if not data:
                 return None
-            controls = None
-            for msg in self.parser.parse(data):
-                mid = msg.get_msgId()
-                if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
-                    controls = msg.controls
-                elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
-                    self._command(msg)
+            controls = self.actuators(data)
             if controls is not None:
                 return controls
 

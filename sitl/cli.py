@@ -47,6 +47,9 @@ def _common(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--no-noise", action="store_true", help="ideal sensors")
     ap.add_argument("--run-dir", default=None, help="folder for logs (default runs/<command>-<instance>)")
     ap.add_argument("--no-pin", action="store_true", help="don't pin sim and fcc to one CPU core")
+    ap.add_argument("--processes", type=int, choices=(1, 2), default=1,
+                    help="1: simulator and FCC in one process (direct link, fastest); "
+                         "2: two processes over TCP (the PX4 simulator API, as PX4 pairs with a simulator)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="FCC parameter override for this run, e.g. ACC_CTRL=1 (repeatable)")
 
@@ -58,7 +61,7 @@ def _config(args, command: str) -> SitlConfig:
     if args.turbulence:
         env["turbulence"] = {"w20": args.turbulence}
     return SitlConfig(vehicle=args.vehicle, instance=args.instance, seed=args.seed, env=env,
-                      sensors={"noise": not args.no_noise}, pin=not args.no_pin,
+                      sensors={"noise": not args.no_noise}, pin=not args.no_pin, processes=args.processes,
                       fcc_args=[a for p in args.param for a in ("--param", p)],
                       run_dir=args.run_dir or f"runs/{command}-{args.instance}")
 

@@ -1,6 +1,12 @@
-"""Start and stop the two SITL processes (sim_bridge, fcc) as real OS processes.
+"""Start and stop a SITL instance: simulator and FCC, in one OS process or two.
 
-Both always run in lockstep. With ``pin`` both are tied to one CPU core: in
+``processes`` 1 (the default): one child, ``python -m sitl.one_process``,
+runs both programs with the PX4 simulator API link between them as direct
+calls -- the same bytes, no sockets, about twice the speed in lockstep. Its
+output (both programs' lines) goes to fcc.log. ``processes`` 2: the
+simulator (``python -m sim_bridge``, sim_bridge.log) and the FCC (``python
+-m fcc``, fcc.log) as separate processes over TCP, as PX4 pairs with a
+simulator. Both modes always run in lockstep. With ``pin`` both are tied to one CPU core: in
 lockstep only one of them runs at any moment, and a hand-over between
 processes on the same core costs a context switch (about 9 us measured on
 the 2-core CI machines) where a cross-core wake-up costs about 80 us --
@@ -34,6 +40,7 @@ class SitlConfig:
     gcs_on_sim_clock: bool = False
     gcs_sync_hz: float = 10.0
     pin: bool = True
+    processes: int = 1          # 1: sim and FCC in one process (direct link); 2: two processes over TCP
     profile: bool = False      # run both under cProfile, .prof files in run_dir
     fcc_args: list = field(default_factory=list)
     sim_args: list = field(default_factory=list)      # extra python -m sim_bridge flags (battery, faults)
@@ -77,19 +84,26 @@ class SitlProcesses:
     def start(self) -> None:
         cfg = self.cfg
         cpu = _pin_cpu() if cfg.pin else None
-        sim_cmd = [*self._python("sim_bridge"), "--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
+        sim_args = ["--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
                    "--speed", "max" if cfg.speed <= 0 else str(cfg.speed), "--seed", str(cfg.seed),
                    "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
                    "--truth-log", self.truth_path, *cfg.sim_args]
-        fcc_cmd = [*self._python("fcc"), "--vehicle", cfg.airframe or cfg.vehicle, "--instance", str(cfg.instance),
+        fcc_args = ["--vehicle", cfg.airframe or cfg.vehicle, "--instance", str(cfg.instance),
                    "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report,
                    "--log", self.fcc_log,
                    *cfg.fcc_args]
         if cfg.gcs_on_sim_clock:
-            fcc_cmd += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]
-        self.sim = self._spawn(sim_cmd, "sim_bridge.log", cpu)
+            fcc_args += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]
+        if cfg.processes == 1:
+            self.sim = self.fcc = self._spawn([*self._python("sitl.one_process"), *sim_args, "--", *fcc_args],
+                                              "fcc.log", cpu)
+            self._wait_for_line(self.fcc, "in process", "fcc.log")
+            return
+        if cfg.processes != 2:
+            raise ValueError(f"processes must be 1 or 2, not {cfg.processes}")
+        self.sim = self._spawn([*self._python("sim_bridge"), *sim_args], "sim_bridge.log", cpu)
         self._wait_for_line(self.sim, "listening", "sim_bridge.log")
-        self.fcc = self._spawn(fcc_cmd, "fcc.log", cpu)
+        self.fcc = self._spawn([*self._python("fcc"), *fcc_args], "fcc.log", cpu)
 
     def _python(self, module: str) -> list:
         if self.cfg.profile:

@@ -1,4 +1,4 @@
-"""Helpers for tests that fly the real two-process SITL."""
+"""Helpers for tests that fly the real SITL (one process by default, two with processes=2)."""
 from __future__ import annotations
 
 import numpy as np

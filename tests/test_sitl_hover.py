@@ -1,4 +1,4 @@
-"""SITL flights through both processes, MAVLink all the way (issue 2 'must show').
+"""SITL flights, simulator and FCC in one process or two, MAVLink all the way (issue 2 'must show').
 
 Each flight: arm, take off to 10 m, hover 20 s sim time, land, disarm --
 scripted by a ground station on the simulated clock. Figures come from the
@@ -31,10 +31,12 @@ def test_hover_holds_within_half_a_metre_in_wind_and_gust(tmp_path):
     assert s["touchdown_distance_m"] <= 0.5
 
 
-def test_same_seed_gives_identical_ground_truth(tmp_path):
+def test_same_seed_gives_identical_ground_truth_in_one_process_or_two(tmp_path):
+    """The one-process mode's direct link carries the bytes TCP would, so it
+    flies the two-process flight bit for bit."""
     _, a = fly_hover(tmp_path, "a", inst(14), seed=7, hover_s=5.0)
-    _, b = fly_hover(tmp_path, "b", inst(14), seed=7, hover_s=5.0)
+    _, b = fly_hover(tmp_path, "b", inst(14), seed=7, hover_s=5.0, processes=2)
     _, c = fly_hover(tmp_path, "c", inst(14), seed=8, hover_s=5.0)
     assert a["t"].shape == b["t"].shape
-    assert np.array_equal(a["pos"], b["pos"]) and np.array_equal(a["quat"], b["quat"])
+    assert all(np.array_equal(a[k], b[k]) for k in a) and sorted(a) == sorted(b)
     assert not np.array_equal(a["pos"][: len(c["pos"])], c["pos"][: len(a["pos"])])

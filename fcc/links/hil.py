@@ -81,8 +81,14 @@ class SimLink:
                 time.sleep(0.1)
         self.sock.settimeout(None)
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.attach(self.sock)
+
+    def attach(self, sock) -> None:
+        """Use ``sock`` (a connected socket, or anything with its ``recv`` and
+        ``sendall``: sitl.one_process's direct link) and say hello on it."""
+        self.sock = sock
         hb = self.mav.heartbeat_encode(self.mav_type, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
-        self.sock.sendall(hb.pack(self.mav))
+        sock.sendall(hb.pack(self.mav))
 
     def run(self, on_tick, should_stop=lambda: False) -> None:
         """Receive until the simulator closes; one ``on_tick(now_us)`` per IMU sample.
