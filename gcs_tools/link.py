@@ -30,6 +30,9 @@ from gcs_tools.errors import GcsError  # noqa: E402
 GCS_PORT = 14550                 # where PX4-style autopilots send ground-station traffic
 BACKLOG = 1000
 PROBE_S = 1.0
+# messages only an autopilot sends: the first of them names the vehicle on the link
+VEHICLE_ONLY = ("HEARTBEAT", "SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
+                "LOCAL_POSITION_NED", "EXTENDED_SYS_STATE", "GPS_RAW_INT", "VFR_HUD", "BATTERY_STATUS")
 SOURCE_SYSTEM, SOURCE_COMPONENT = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
@@ -73,20 +76,28 @@ class Link:
         return link
 
     def wait_vehicle(self, url: str, timeout_s: float) -> None:
-        """Take the first vehicle (a HEARTBEAT that is not a ground station's)
-        as the target. Each silent second we PING all systems: on a link we
-        open towards the vehicle (udpout) it only learns where we are when we
-        speak (a udpin link with no peer yet sends nothing)."""
+        """Take the first vehicle as the target and get its HEARTBEAT (autopilot
+        type). We PING at once and each silent second: on a link we open
+        towards the vehicle (udpout) it only learns where we are when we speak
+        (a udpin link with no peer yet sends nothing). The first message only a
+        vehicle sends names it; unless that was its HEARTBEAT we ask for one
+        (REQUEST_MESSAGE) rather than wait up to a second for the 1 Hz one."""
         deadline = time.monotonic() + timeout_s
-        while (left := deadline - time.monotonic()) > 0:
-            hb = self.recv("HEARTBEAT", min(left, PROBE_S), lambda m: m.type != mavlink.MAV_TYPE_GCS, any_source=True)
-            if hb is not None:
-                break
+        not_gcs = lambda m: m.get_type() != "HEARTBEAT" or m.type != mavlink.MAV_TYPE_GCS  # noqa: E731
+        first = None
+        while first is None and (left := deadline - time.monotonic()) > 0:
             self.send(mavlink.MAVLink_ping_message(int(time.time() * 1e6), 0, 0, 0))
-        else:
+            first = self.recv(VEHICLE_ONLY, min(left, PROBE_S), not_gcs, any_source=True)
+        if first is None:
+            raise GcsError(f"no vehicle heartbeat on {url} within {timeout_s:g} s")
+        self.target_system, self.target_component = first.get_srcSystem(), first.get_srcComponent()
+        hb = first if first.get_type() == "HEARTBEAT" else None
+        if hb is None:
+            self.send(self.command_msg(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HEARTBEAT))
+            hb = self.recv("HEARTBEAT", max(deadline - time.monotonic(), 0.0))
+        if hb is None:
             raise GcsError(f"no vehicle heartbeat on {url} within {timeout_s:g} s")
         self.heartbeat = hb
-        self.target_system, self.target_component = hb.get_srcSystem(), hb.get_srcComponent()
 
     def send(self, msg) -> None:
         self.mav.send(msg)
