@@ -83,12 +83,14 @@ def test_a_slowed_task_is_counted_as_overrunning():
 
 def test_a_run_that_loses_the_cpu_is_a_stall_not_an_overrun():
     """Wall time the thread does not run (here: it sleeps, as in a VM's steal
-    or blocking I/O) is counted apart from the code's own cost."""
+    or blocking I/O) is counted apart from the code's own cost. With the
+    host's jitter allowance, as in flight: without it one 2 ms sleep in ten
+    was once charged over 100 us of CPU time on a busy machine."""
     import time
     tasks = [Task("sleepy", lambda now: time.sleep(0.002), 250, 100, 0),
              Task("busy", lambda now: None, 250, 100, 5)]
     inject(tasks, {}, {"busy": 2000})
-    sched = Scheduler(tasks, 250)
+    sched = Scheduler(tasks, 250, jitter_us=500)
     for k in range(10):
         sched.tick(k * 4000)
     sleepy, busy = sched.tasks
