@@ -24,7 +24,7 @@ from fcc import modes
 from fcc.land_detector import LandDetector
 from fcc.params import Param
 from fcc.task_faults import Reaction
-from fcc.topics import (AttitudeSetpoint, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
+from fcc.topics import (AttitudeSetpoint, FallbackState, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
                         OffboardSetpoint, SensorBattery, SensorGps, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
@@ -237,6 +237,9 @@ class Commander:
         vz = pos.vz if pos else 0.0
         ref = self.bus.get(TrajectorySetpoint)
         landed = self.land_detector.update(now_us, self.armed, thrust, vz, ref.vz if ref else 0.0)
+        fallback = self.bus.get(FallbackState) if self._fallback_flies() else None
+        if fallback is not None:     # its detector knows the take-over's braking is no touchdown
+            landed = fallback.landed
         if self.home is None:
             self._home_here()
         self._mission_home()

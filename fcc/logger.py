@@ -17,8 +17,8 @@ from array import array
 import numpy as np
 
 from fcc.params import Param
-from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, HealthStatus,
-                        SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint, VehicleAttitude,
+from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, FallbackState,
+                        HealthStatus, SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 
 PARAMS = (
@@ -26,7 +26,8 @@ PARAMS = (
 )
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
-          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault)
+          AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault,
+          FallbackState)
 
 
 def _number(value) -> float:

@@ -199,6 +199,14 @@ class TaskFault(Msg):
     __slots__ = ("t_us", "failed", "reaction", "errors", "unhealthy", "task")
 
 
+class FallbackState(Msg):
+    """The fallback descent (fcc/control/fallback.py) while it flies: ``landed``,
+    its own land detector's verdict -- fed only once the vehicle descends, so
+    the braking at the take-over is no touchdown. The commander's landed state
+    and disarm follow it then."""
+    __slots__ = ("t_us", "landed")
+
+
 class Mission(Msg):
     """The stored mission (mission_type 0): ``items`` is a tuple of
     fcc.mission.items.MissionItem, seq 0 first; ``version`` changes whenever

@@ -16,6 +16,7 @@ import pytest
 
 from conftest import inst
 from fcc import commander, land_detector, model, scheduler
+from fcc.app import PARAM_GROUPS
 from fcc.control import attitude, fallback, fl_accel
 from fcc.navigation import navigator
 from fcc.params import ParamStore, collect
@@ -167,6 +168,32 @@ def test_fallback_speeding_up_from_a_hover_is_not_a_touchdown():
     assert bus.get(AttitudeSetpoint).active
 
 
+def test_commander_takes_the_fallbacks_landed_verdict_braking_at_altitude_is_no_touchdown():
+    """Regression (SITL, task_fault_position): at the take-over the reference
+    descends while the vehicle still holds its height; the commander's own
+    detector called that 'hit ground' -- 'Landing detected' 0.6 s after the
+    fault, ON_GROUND in mid-air, a disarm had it lasted 2 s. It follows the
+    fallback's verdict while the fallback flies."""
+    bus, fb, u_hover = _fallback_bus()
+    cmd = commander.Commander(bus, ParamStore(collect(PARAM_GROUPS)))
+    cmd.armed, cmd.home = True, (0.0, 0.0, 0.0, 0.0)
+    cmd.land_detector.landed = False
+    t = 0
+    for k in range(500):                          # 4 s at 10 m, not yet descending
+        _position(bus, 0.0)
+        fb.descend(t)
+        cmd.update(t)
+        t += 8000
+    assert cmd.armed and bus.get(VehicleStatus).landed_state != commander.ON_GROUND
+    assert "Landing detected" not in [text for _, text in bus.drain_events()]
+    for vz in [fb.v_land] * 100 + [0.0] * 500:    # descends, then stands on the ground
+        _position(bus, vz)
+        fb.descend(t)
+        cmd.update(t)
+        t += 8000
+    assert not cmd.armed
+
+
 def _after(truth, t_s):
     return np.searchsorted(truth["t"], t_s)
 
@@ -187,6 +214,9 @@ def test_control_task_fault_in_flight_lands_level_where_it_happened(tmp_path, na
     assert log["TaskFault.reaction"][-1] == reaction and log["TaskFault.errors"][-1] > 0
     critical = [text for _, sev, text in summary["events"] if sev <= 2]
     assert sum("task failed" in text for text in critical) == 1
+    landings = [t for t, _, text in summary["events"] if text == "Landing detected"]
+    on_ground = truth["t"][np.argmax(truth["on_ground"][i:]) + i]
+    assert len(landings) == 1 and landings[0] >= on_ground       # told once, and only on the ground
 
 
 def test_mixer_fault_in_flight_stops_the_motors_at_once(tmp_path):

@@ -48,8 +48,8 @@ from fcc.control.pid import clamp
 from fcc.land_detector import LandDetector
 from fcc.model import G, ned_to_lld
 from fcc.task_faults import Reaction
-from fcc.topics import (ActuatorControls, AttitudeSetpoint, SysIdStatus, TaskFault, TrajectorySetpoint,
-                        VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from fcc.topics import (ActuatorControls, AttitudeSetpoint, FallbackState, SysIdStatus, TaskFault,
+                        TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 
 K_V = 1.5                    # 1/s, vertical speed loop
 W = 0.7                      # rad/s, horizontal hold (critically damped PD)
@@ -99,6 +99,7 @@ class FallbackModule:
         self.bus.publish(TrajectorySetpoint(t_us=now_us, x=NAN, y=NAN, z=NAN, vx=0.0, vy=0.0, vz=self.v_land,
                                             ax=0.0, ay=0.0, az=0.0, yaw=NAN, yaw_rate=0.0, xtrack=0.0))
         self.bus.publish(SysIdStatus(t_us=now_us, axis=0, signal=0, active=False, value=0.0))
+        self.bus.publish(FallbackState(t_us=now_us, landed=self.landed))
 
     def _start(self) -> None:
         """The hover throttle from the acceleration loop's last setpoint; landed
