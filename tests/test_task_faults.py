@@ -235,7 +235,7 @@ def test_mixer_fault_in_flight_stops_the_motors_at_once(tmp_path):
 
 def test_a_slowed_task_in_the_running_fcc_is_counted_as_overrunning(sitl_factory, tmp_path):
     """--task-slow navigator=2000: each navigator run costs 2 ms more than its
-    budget (270 us) plus the host allowance (400 us); the FCC's report counts
+    budget (440 us) plus the host allowance (SCHED_JITTER_US, 1000 us); the report counts
     every one of them as an overrun. Waits for 5 s of FCC time (ATTITUDE's
     time_boot_ms), then stops the FCC, which writes the report."""
     import json
