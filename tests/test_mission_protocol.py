@@ -173,7 +173,7 @@ def test_every_nack_has_its_exact_code_and_keeps_the_old_mission(sitl_factory):
     assert upload(conn, GOOD) == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
     results = {name: upload(conn, [GOOD[0], msg]) for name, msg, _ in NACKS}
     assert results == {name: code for name, _, code in NACKS}
-    conn.mav.send(C.MAVLink_mission_count_message(1, 1, 1001, 0))
+    conn.mav.send(C.MAVLink_mission_count_message(1, 1, 10001, 0))
     assert expect(conn, "MISSION_ACK").type == C.MAV_MISSION_NO_SPACE
     conn.mav.send(C.MAVLink_mission_write_partial_list_message(1, 1, 0, 1, 0))
     assert expect(conn, "MISSION_ACK").type == C.MAV_MISSION_UNSUPPORTED

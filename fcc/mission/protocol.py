@@ -74,8 +74,9 @@ from fcc.services.telemetry import Stream  # noqa: E402
 from fcc.topics import Mission, MissionSetCurrent, MissionStatus, VehicleStatus  # noqa: E402
 
 C = mavlink
-MIS_MAX_ITEMS = Param("MIS_MAX_ITEMS", 1000, 1, 65535,
-                      "Most items a mission may have; a larger upload is refused with MAV_MISSION_NO_SPACE",
+MIS_MAX_ITEMS = Param("MIS_MAX_ITEMS", 10000, 1, 65535,
+                      "Most items a mission may have; a larger upload is refused with MAV_MISSION_NO_SPACE "
+                      "(PX4 SITL's CONFIG_NUM_MISSION_ITMES_SUPPORTED, 10000)",
                       integer=True)
 PARAMS = (MIS_MAX_ITEMS,)
 
