@@ -165,6 +165,7 @@ class FlightControlComputer:
             Task("leveller", self.fallback.level, 250, 100, 55, r.STOP),      # stands by: replaces attitude
             Task("mixer", self.mixer.update, 250, 230, 60, r.STOP),
             Task("gcs", self.router.update, 50, 5530, 90, r.LAND),
+            Task("streams", self.router.send_streams, 250, 300, 91, r.LAND),
             *([Task("logger", self.logger.update, log_hz, 1370, 95, r.WARN)] if log_hz > 0 else []),
             Task("gc", _collect_garbage, 1, 1220, 99, r.WARN),
         ]
@@ -203,6 +204,7 @@ class FlightControlComputer:
         """Connect to the simulator (or use ``sim_link``, see SimLink.attach)
         and fly until it goes away."""
         if sim_link is None:
+            self.link.idle = lambda sock: self.serve_ground_stations(None, wake=sock)
             self.link.connect()
         else:
             self.link.attach(sim_link)
@@ -213,6 +215,10 @@ class FlightControlComputer:
             self.link.run(self._tick)
         finally:
             gc.enable()
+
+    def serve_ground_stations(self, timeout_s: float | None, wake=None) -> None:
+        """While waiting for the simulator: answer real ground stations at once (Router.serve)."""
+        self.router.serve(timeout_s, wake)
 
     def report(self) -> dict:
         return {

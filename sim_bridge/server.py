@@ -95,6 +95,7 @@ class SimServer:
         self._next_truth_us = 0
         self.log = TruthLog(truth_log, sim, truth_rate_hz) if truth_log else None
         self.steps = 0
+        self.pause = time.sleep      # the pacing wait (sitl.one_process serves ground stations in it)
         self.control_port = CONTROL_BASE_PORT + instance
         self.control = None
         self._poll_every = max(1, round(sim.rate_hz * CONTROL_POLL_S))
@@ -177,7 +178,7 @@ class SimServer:
         if self.speed > 0:
             lag = sim.time_usec / 1e6 / self.speed - (time.monotonic() - self._wall0)
             if lag > 0:
-                time.sleep(lag)
+                self.pause(lag)
         if self.steps >= self._next_poll:
             self._next_poll = self.steps + self._poll_every
             self.poll_control()

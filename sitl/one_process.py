@@ -76,6 +76,7 @@ def main(argv=None) -> int:
         print(f"sitl.one_process: {exc}", file=sys.stderr)
         return 2
     server.open_control()
+    server.pause = fcc.serve_ground_stations      # the pacing wait answers ground stations
     if server.control:
         print(f"sim_bridge: fault control on udp:{server.host}:{server.control_port}", flush=True)
     print(f"sim_bridge: {server.sim.vehicle.name} in process with the FCC", flush=True)

@@ -72,6 +72,7 @@ class GcsEndpoint:
         self.gcs_heartbeat_us = None      # last GCS HEARTBEAT, in this endpoint's clock (link-loss timing)
         self.sync_period_us = 0
         self._next_sync_us = 0
+        self.on_wall_clock = clock is wall_clock_us    # served as messages arrive (Router.serve)
 
     def now_us(self) -> int:
         return self.clock()

@@ -67,6 +67,7 @@ class SimLink:
         self._seq = 0
         self._controls = [0.0] * 16
         self.bad_samples = 0
+        self.idle = None             # idle(sock): the wait for the simulator's next frames (FCC: serve GCS)
 
     def connect(self, timeout_s: float = 30.0) -> None:
         """Connect, retrying while the simulator starts (PX4 does the same)."""
@@ -98,6 +99,8 @@ class SimLink:
         recv = self.sock.recv
         parse = self.parser.parse
         while not should_stop():
+            if self.idle is not None:
+                self.idle(self.sock)
             try:
                 data = recv(65536)
             except (ConnectionError, OSError):

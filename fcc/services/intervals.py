@@ -3,8 +3,9 @@
 Per the MAVLink devguide (services/message_interval): intervals are per
 link, in microseconds of the requester's clock (0 = default, -1 = off);
 REQUEST_MESSAGE sends one instance now, on the link that asked. Both are
-acknowledged; messages this FCC cannot produce are refused (DENIED) with a
-STATUSTEXT, so a client knows rather than waits.
+acknowledged; messages this FCC cannot produce, and intervals shorter than
+the 250 Hz loop's 4 ms, are refused (DENIED) with a STATUSTEXT, so a client
+knows rather than waits.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 REQUEST_AUTOPILOT_CAPABILITIES = 520
+MIN_INTERVAL_US = 4000       # streams are sent by the 250 Hz loop
 
 
 class IntervalService:
@@ -33,6 +35,8 @@ class IntervalService:
         stream = self.streams.get(int(c.param1))
         if stream is None:
             return False, f"message {int(c.param1)} is not streamed"
+        if 0 < c.param2 < MIN_INTERVAL_US:
+            return False, f"interval {c.param2:g} us < {MIN_INTERVAL_US} us (250 Hz)"
         stream.set_interval(ep, int(c.param2))
         return True, ""
 

@@ -1,15 +1,28 @@
 """Routes ground-station traffic: endpoints in, services' answers out.
 
-One scheduler task: drain every endpoint, hand each message to the service
-registered for its type, send the telemetry streams that are due on each
-endpoint's own clock, and turn queued events into STATUSTEXT. After the
-tick the main loop holds the GCS-lockstep barrier when it is due, so a
-scripted ground station decides on the telemetry of this very instant. Messages addressed to another system or
-component are counted and dropped.
+Two scheduler tasks: ``update`` (50 Hz) drains every endpoint, hands each
+message to the service registered for its type, runs the protocol timers
+and turns queued events into STATUSTEXT; ``send_streams`` (250 Hz, the
+loop rate, so a client may ask for up to 250 Hz) sends the telemetry
+streams due on each endpoint's own clock. After the tick the main loop holds
+the GCS-lockstep barrier when it is due, so a scripted ground station
+decides on the telemetry of this very instant. Messages addressed to another
+system or component are counted and dropped.
+
+Wall time (DESIGN.md 'Time'): whenever the FCC waits for the simulator --
+the pacing at speed 1 or 10, or the simulator's step in two-process mode --
+``serve`` answers the wall-clock endpoints' messages as they arrive, so a
+mission upload, a parameter list or a command is answered within a
+millisecond or two, not at the next 50 Hz tick of simulated time. Between
+ticks, in the main thread: flight logic sees the change at its next tick,
+as it would from the 50 Hz task. Sim-clock endpoints (scripted ground
+stations) are served only by the ticks, which keeps them reproducible.
 """
 from __future__ import annotations
 
+import select
 import sys
+import time
 import traceback
 
 from fcc.links.gcs import GcsEndpoint
@@ -46,12 +59,36 @@ class Router:
                 self.dispatch(msg, ep)
         for tick in self.tickers:
             tick(now_us)
+        for severity, text in self.bus.drain_events():
+            self.broadcast_text(severity, text)
+
+    def send_streams(self, now_us: int) -> None:
         for ep in self.endpoints:
             now = ep.now_us()
             for stream in self.streams:
                 stream.send_if_due(ep, now)
-        for severity, text in self.bus.drain_events():
-            self.broadcast_text(severity, text)
+
+    def serve(self, timeout_s: float | None, wake=None) -> None:
+        """Answer the wall-clock endpoints' messages as they arrive, for
+        ``timeout_s`` (None: no limit) or until ``wake`` (a socket) is readable."""
+        eps = {ep.sock: ep for ep in self.endpoints if ep.on_wall_clock}
+        socks = [*eps, wake] if wake is not None else list(eps)
+        if not socks:
+            if timeout_s:
+                time.sleep(timeout_s)
+            return
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                return
+            ready, _, _ = select.select(socks, [], [], left)
+            for sock in ready:
+                ep = eps.get(sock)
+                for msg in ep.poll() if ep is not None else ():
+                    self.dispatch(msg, ep)
+            if wake is not None and wake in ready:
+                return
 
     def hold_barriers(self, now_us: int) -> None:
         """GCS lockstep: wait for sim-clock ground stations whose barrier is due.

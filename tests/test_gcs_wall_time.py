@@ -1,0 +1,65 @@
+"""The ground-station link answers in wall time, however the lockstep is paced.
+
+At speed 1 a real ground station's messages are served as they arrive
+(fcc/services/router.py, Router.serve), not once per 50 Hz GCS tick of
+simulated time: a 500-item mission upload, which the tick-bound design took
+10 s of FCC time for (one MISSION_REQUEST per tick), takes a fraction of a
+second. Streams run at the rate asked, up to the loop's 250 Hz, measured
+on the FCC's own clock (ATTITUDE.time_boot_ms); faster is refused.
+"""
+import pytest
+from pymavlink.dialects.v20 import common as C
+
+from conftest import inst, mavlink_client
+from test_mission_protocol import GOOD, upload
+
+GCS_PORT = 14550
+
+
+def _fcc_ms(conn) -> int:
+    m = conn.recv_match(type="ATTITUDE", blocking=True, timeout=10)
+    assert m is not None, "no ATTITUDE"
+    return m.time_boot_ms
+
+
+def _interval(conn, msg_id: int, interval_us: float) -> int:
+    conn.mav.command_long_send(1, 1, C.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us, 0, 0, 0, 0, 0)
+    ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5,
+                          condition=f"COMMAND_ACK.command == {C.MAV_CMD_SET_MESSAGE_INTERVAL}")
+    assert ack is not None, "no COMMAND_ACK"
+    return ack.result
+
+
+@pytest.fixture
+def gcs_at_speed_1(sitl_factory):
+    n = inst(90)
+    sitl_factory(n, speed=1.0)
+    conn = mavlink_client(n, GCS_PORT, sysid=250)
+    assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=60), "no heartbeat"
+    yield conn
+    conn.close()
+
+
+def test_a_500_item_upload_is_not_paced_by_the_50_hz_gcs_task(gcs_at_speed_1):
+    conn = gcs_at_speed_1
+    items = [GOOD[0]] + [C.MAVLink_mission_item_int_message(1, 1, seq, 6, 16, 0, 1, 0, 0, 0, float("nan"),
+                                                            473977420 + seq, 85455940, 10.0, 0)
+                         for seq in range(1, 500)]
+    before = _fcc_ms(conn)
+    assert upload(conn, items) == C.MAV_MISSION_ACCEPTED
+    after = _fcc_ms(conn)
+    assert after - before < 2000        # tick-bound: 500 requests at 50 Hz = 10 000 ms
+
+
+def test_attitude_at_200_hz_on_the_fccs_clock_and_faster_than_the_loop_refused(gcs_at_speed_1):
+    conn = gcs_at_speed_1
+    assert _interval(conn, C.MAVLINK_MSG_ID_ATTITUDE, 5000) == C.MAV_RESULT_ACCEPTED
+    first = _fcc_ms(conn)
+    stamps = []
+    while not stamps or stamps[-1] - first < 2000:   # the first 2 s of FCC time after the change settles
+        stamps.append(_fcc_ms(conn))
+    stamps = [t for t in stamps if t - first >= 500]
+    rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000)
+    assert rate == pytest.approx(200, rel=0.05)
+    assert _interval(conn, C.MAVLINK_MSG_ID_ATTITUDE, 1000) == C.MAV_RESULT_DENIED
+    assert _interval(conn, C.MAVLINK_MSG_ID_ATTITUDE, 0) == C.MAV_RESULT_ACCEPTED     # back to the default
