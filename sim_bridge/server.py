@@ -9,7 +9,9 @@ the IMU sample is what clocks the autopilot's loop, so everything of the
 same instant is already in its buffer. The autopilot answers with
 HIL_ACTUATOR_CONTROLS and only then does the simulator step: lockstep.
 Every actuator message steps it, lockstep flag or not (a non-lockstep
-autopilot then simply runs at the simulator's pace).
+autopilot then simply runs at the simulator's pace). Before the first one
+the simulator free-runs at 1 / FREE_RUN_S, and the first frames are
+stamped one period after 0 (see ``begin``).
 
 BATTERY_STATUS (msg 147, as a smart battery / power module would send it):
 id 0, function ALL, type LIPO, temperature INT16_MAX (unknown), voltages[]
@@ -68,6 +70,8 @@ CONTROL_POLL_S = 0.05        # sim seconds between polls of the fault-control so
 HIL_STATE_QUATERNION = 115
 UINT16_MAX, INT16_MAX, INT32_MAX = 65535, 32767, 2**31 - 1
 CELL_SLOTS, CELL_EXT_SLOTS = 10, 4
+IDLE_CONTROLS = (0.0,) * 16
+FREE_RUN_S = 0.2             # wall seconds without controls before a free-running step (before lockstep)
 
 
 class _Sink:
@@ -152,6 +156,7 @@ class SimServer:
             self.log = None
 
     def _run(self, conn: socket.socket) -> None:
+        conn.settimeout(FREE_RUN_S)          # until the autopilot's first controls (_wait_actuators)
         out = self.begin()
         while out:
             conn.sendall(out)
@@ -161,9 +166,11 @@ class SimServer:
             out = self.advance(controls)
 
     def begin(self) -> bytes:
-        """The first instant's messages; starts the pacing clock."""
+        """Starts the pacing clock; the first frames come one step in, at
+        time_usec = one period: PX4 rejects an IMU sample stamped 0 ('gyro
+        timestamp error') and then waits for the next one."""
         self._wall0 = time.monotonic()
-        return self._outgoing()
+        return self.advance(IDLE_CONTROLS)
 
     def advance(self, controls) -> bytes:
         """One lockstep step on the autopilot's actuator controls: the next
@@ -197,16 +204,23 @@ class SimServer:
         return controls
 
     def _wait_actuators(self, conn: socket.socket):
-        """Block until HIL_ACTUATOR_CONTROLS arrives; None when the link closes."""
+        """Block until HIL_ACTUATOR_CONTROLS arrives; None when the link closes.
+        Until the first one the simulator free-runs, as PX4's simulators do:
+        with no controls within FREE_RUN_S it steps on idle controls (PX4
+        answers only once its sensor pipeline has run on a few samples;
+        an autopilot that answers every frame, like ours, never sees this)."""
         while True:
             try:
                 data = conn.recv(4096)
+            except socket.timeout:
+                return IDLE_CONTROLS
             except ConnectionError:
                 return None
             if not data:
                 return None
             controls = self.actuators(data)
             if controls is not None:
+                conn.settimeout(None)
                 return controls
 
     @property

@@ -283,7 +283,7 @@ def test_server_applies_runtime_fault_in_lockstep():
         conn.close()
         thread.join(5.0)
     assert json.loads(reply.recvfrom(4096)[0])["ok"]
-    assert flags[-1][0] == 2_000_000 and len(flags) == 501            # every step, to the end
+    assert flags[0][0] == 4000 and flags[-1][0] == 2_000_000 and len(flags) == 500   # every step: one period .. end
     stop_us = next(t for t, f in flags if f & S.FLAGS_IMU == 0)
     assert 1_000_000 < stop_us <= 1_100_000                           # polled within CONTROL_POLL_S
     assert all(f & S.FLAGS_IMU == 0 for t, f in flags if t >= stop_us)

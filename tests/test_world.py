@@ -451,9 +451,9 @@ def test_server_sends_landing_target_over_udp():
         pass
     finally:
         rx.close()
-    assert len(targets) == 11                                             # t = 0 .. 0.5 s at 20 Hz
+    assert len(targets) == 11                                             # t = 0.004 .. 0.5 s at 20 Hz (the first frames one period in)
     m = targets[0]
-    assert m.get_type() == "LANDING_TARGET" and m.get_srcComponent() == 191 and m.time_usec == 0
+    assert m.get_type() == "LANDING_TARGET" and m.get_srcComponent() == 191 and m.time_usec == 4000
     assert (m.frame, m.type, m.position_valid) == (mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
                                                    mavlink.LANDING_TARGET_TYPE_VISION_FIDUCIAL, 1)
     assert (m.x, m.y, m.z) == pytest.approx((0.0, 0.0, 9.5), abs=0.5) and m.distance == pytest.approx(9.5, abs=0.5)
