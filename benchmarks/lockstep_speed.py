@@ -9,7 +9,8 @@ prints the real-time factor of the hover alone and of the whole flight.
 
 Both SITL modes fly, one after the other in the same run: one process
 (simulator and FCC with a direct link, sitl/one_process.py) and two
-processes over TCP (the PX4 simulator API).
+processes over TCP (the PX4 simulator API). With PX4_BUILD set, PX4 SIH
+(speed factor 100) hovers in the same run and the ratios are printed.
 
 ``--profile`` runs both processes under cProfile (slower) and prints where
 their time goes; ``--breakdown`` runs simulator and FCC in one process
@@ -31,6 +32,7 @@ from sitl.flight import HoverPlan, run_flight  # noqa: E402
 from sitl.processes import SitlConfig  # noqa: E402
 
 PERIOD_US = 4000
+PX4_PEER = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tools", "px4-peer", "start_px4.sh")
 
 
 class _Capture:
@@ -93,10 +95,51 @@ def main() -> int:
     if args.breakdown:
         breakdown(args.vehicle)
         return 0
+    results = {}
     for processes in args.processes:
-        if _fly(args, processes):
+        results[processes] = _fly(args, processes)
+        if results[processes] is None:
             return 1
+    if os.environ.get("PX4_BUILD"):
+        px4 = px4_sih_speed(os.environ["PX4_BUILD"], args.hover)
+        print(f"PX4 SIH (speed factor 100), hovering: {px4:.1f}x real time")
+        for processes, ours in results.items():
+            print(f"  ratio ours / PX4, {processes} process(es): {ours / px4:.2f}")
     return 0
+
+
+def px4_sih_speed(build: str, seconds: float, instance: int = 8) -> float:
+    """PX4 SIH's real-time factor at speed factor 100 after a take-off to a
+    hover: its boot clock (SYSTEM_TIME.time_boot_ms) against the wall clock
+    over ``seconds`` of sim time."""
+    import subprocess
+    import time
+
+    from pymavlink import mavutil
+    env = dict(os.environ, PX4_BUILD=build, MODE="sih", SPEED="100", INSTANCE=str(instance))
+    pid = int(subprocess.run(["bash", PX4_PEER], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{14540 + instance}", source_system=250)
+    try:
+        hb = conn.wait_heartbeat(timeout=60)
+        target = (hb.get_srcSystem(), hb.get_srcComponent())
+        for _ in range(100):          # arm and take off once the estimator is ready
+            conn.mav.command_long_send(*target, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
+            if ack is not None and ack.result == 0:
+                break
+        conn.mav.command_long_send(*target, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, float("nan"),
+                                   float("nan"), float("nan"), 10.0)
+        t0 = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
+        w0 = time.monotonic()
+        while True:
+            m = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
+            if (m.time_boot_ms - t0.time_boot_ms) / 1000 >= seconds:
+                return (m.time_boot_ms - t0.time_boot_ms) / 1000 / (time.monotonic() - w0)
+    finally:
+        conn.close()
+        subprocess.run(["kill", "-INT", str(pid)], check=False)
+        time.sleep(3)
+        subprocess.run(["kill", "-KILL", str(pid)], check=False, capture_output=True)
 
 
 def _fly(args, processes: int) -> int:
@@ -106,7 +149,7 @@ def _fly(args, processes: int) -> int:
     s = run_flight(cfg, HoverPlan(takeoff_alt=10.0, hover_s=args.hover))
     if not s.get("ok"):
         print("flight failed:", s.get("error"))
-        return 1
+        return None
     mode = "one process (direct link)" if processes == 1 else "two processes (TCP)"
     print(f"vehicle {args.vehicle}, {mode}, pinned to one core: {not args.no_pin}, profiled: {args.profile}")
     print(f"  hover  {args.hover:.0f} s sim: {s['hover_speedup']:.1f}x real time")
@@ -116,7 +159,7 @@ def _fly(args, processes: int) -> int:
         for name in ("sitl.one_process",) if processes == 1 else ("fcc", "sim_bridge"):
             print(f"\n=== {name}: top functions by own time ===")
             pstats.Stats(os.path.join(run_dir, f"{name}.prof")).sort_stats("tottime").print_stats(18)
-    return 0
+    return s["hover_speedup"]
 
 
 if __name__ == "__main__":

@@ -35,6 +35,9 @@ disturbs a run now and then in two ways, seen on the 2-core CI VM:
   few runs a flight are several hundred us over their budget in CPU time
   too. SCHED_JITTER_US is the allowance for that: a run overruns when it
   exceeds budget + allowance (on a real-time host it can be 0).
+A task's first run is not judged: it builds caches and first messages
+(the streams task's first run, every stream due at once and built for the
+first time, took 1.4 ms against ~20 us later).
 """
 from __future__ import annotations
 
@@ -125,7 +128,7 @@ class Scheduler:
             task.busy_ns += took
             if took > task.max_ns:
                 task.max_ns = took
-            if took > task._limit_ns:
+            if took > task._limit_ns and task.runs > 1:     # a first run (cold caches) is not judged
                 ref = self._over_limit(task, took, ref)
         busy = perf_counter_ns() - start
         self.busy_ns += busy

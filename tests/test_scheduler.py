@@ -45,8 +45,8 @@ def test_overrun_counted_when_a_task_exceeds_its_budget():
     for k in range(25):
         s.tick(k * 4000)
     pos = next(t for t in s.tasks if t.name == "position")
-    assert pos.runs == 5 and pos.overruns == 5
-    assert s.overruns == 5
+    assert pos.runs == 5 and pos.overruns == 4          # every run but the first (not judged: cold caches)
+    assert s.overruns == 4
     assert "position" in s.table()
 
 

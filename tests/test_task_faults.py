@@ -78,7 +78,7 @@ def test_a_slowed_task_is_counted_as_overrunning():
     for k in range(20):
         sched.tick(k * 4000)
     by = {t.name: t for t in tasks}
-    assert by["log"].overruns == by["log"].runs == 20
+    assert by["log"].overruns == by["log"].runs - 1 == 19       # the first run is not judged
     assert by["log"].max_ns >= 300_000
 
 
@@ -95,8 +95,8 @@ def test_a_run_that_loses_the_cpu_is_a_stall_not_an_overrun():
     for k in range(10):
         sched.tick(k * 4000)
     sleepy, busy = sched.tasks
-    assert (sleepy.stalls, sleepy.overruns) == (10, 0)
-    assert (busy.stalls, busy.overruns) == (0, 10)
+    assert (sleepy.stalls, sleepy.overruns) == (9, 0)            # the first run is not judged
+    assert (busy.stalls, busy.overruns) == (0, 9)
 
 
 def test_a_preemption_at_the_tick_start_does_not_excuse_a_slow_run(monkeypatch):
@@ -117,7 +117,8 @@ def test_a_preemption_at_the_tick_start_does_not_excuse_a_slow_run(monkeypatch):
     monkeypatch.setattr(scheduler, "perf_counter_ns", lambda: clock["wall"])
     monkeypatch.setattr(scheduler, "thread_time_ns", cpu_read)
     sched = Scheduler([Task("slow", run, 250, 100, 0)], 250)
-    sched.tick(0)
+    sched.tick(0)                        # a first run is not judged
+    sched.tick(4000)
     assert (sched.tasks[0].overruns, sched.tasks[0].stalls) == (1, 0)
 
 
@@ -249,4 +250,4 @@ def test_a_slowed_task_in_the_running_fcc_is_counted_as_overrunning(sitl_factory
     procs.stop()
     rows = {r["name"]: r for r in json.loads((tmp_path / "slow" / "fcc_report.json").read_text())["scheduler"]}
     nav = rows["navigator"]
-    assert nav["runs"] >= 50 and nav["overruns"] == nav["runs"] and nav["mean_us"] > 2000
+    assert nav["runs"] >= 50 and nav["overruns"] == nav["runs"] - 1 and nav["mean_us"] > 2000   # all but the first
