@@ -53,6 +53,10 @@ def breakdown(vehicle: str, sim_s: float = 40.0) -> None:
     fcc.link.sock = _Capture()
     cost = dict.fromkeys(("sim decode", "fcc decode", "fcc tasks", "fcc encode", "sim step+sensors+encode"), 0.0)
     data, n = server._outgoing(), int(sim_s * 1e6 / PERIOD_US)
+    import gc
+    gc.collect()
+    gc.freeze()          # as FlightControlComputer.run does: the 1 Hz gc task then sees only new objects
+    gc.disable()
     for k in range(n):
         if k == 500:
             fcc.commander.arm(force=True)
