@@ -73,6 +73,7 @@ class GcsEndpoint:
         self.sync_period_us = 0
         self._next_sync_us = 0
         self.on_wall_clock = clock is wall_clock_us    # served as messages arrive (Router.serve)
+        self.next_stream_us = 0                         # when a stream is next due here (Router.send_streams)
 
     def now_us(self) -> int:
         return self.clock()

@@ -63,10 +63,13 @@ class Router:
             self.broadcast_text(severity, text)
 
     def send_streams(self, now_us: int) -> None:
+        """Streams due on each endpoint's clock; an endpoint is skipped until
+        its earliest stream is due (most 4 ms ticks send nothing)."""
         for ep in self.endpoints:
             now = ep.now_us()
-            for stream in self.streams:
-                stream.send_if_due(ep, now)
+            if now < ep.next_stream_us:
+                continue
+            ep.next_stream_us = min(stream.send_if_due(ep, now) for stream in self.streams)
 
     def serve(self, timeout_s: float | None, wake=None) -> None:
         """Answer the wall-clock endpoints' messages as they arrive, for

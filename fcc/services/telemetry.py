@@ -63,19 +63,23 @@ class Stream:
         """SET_MESSAGE_INTERVAL semantics: 0 = default rate, -1 = off."""
         self._period[ep] = self.default_us if interval_us == 0 else max(0, interval_us)
         self._next[ep] = ep.now_us()
+        ep.next_stream_us = 0            # the router looks at every stream again
 
-    def send_if_due(self, ep, now: int) -> None:
-        """``now``: the endpoint's clock (read once per endpoint per GCS task run)."""
+    def send_if_due(self, ep, now: int) -> float:
+        """``now``: the endpoint's clock (read once per endpoint per run of
+        the streams task). Returns when this stream is next due (inf: off)."""
         period = self._period.get(ep, self.default_us)
         if period <= 0:
-            return
+            return math.inf
         due = self._next.get(ep, 0)
         if now < due:
-            return
-        self._next[ep] = due + period if now - due < period else now + period
+            return due
+        due = due + period if now - due < period else now + period
+        self._next[ep] = due
         msg = self.build()
         if msg is not None:
             ep.send(msg)
+        return due
 
 
 class Telemetry:
