@@ -19,6 +19,8 @@ import threading
 import time
 from types import SimpleNamespace
 
+import pytest
+
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
@@ -391,13 +393,15 @@ def _timed_upload(instance, msgs, loss, seed=1, timeout_s=TIMEOUT_S):
     return result, elapsed, relay.dropped
 
 
-def test_500_items_through_a_link_losing_20_percent_each_way(sitl_factory, capsys):
+@pytest.mark.parametrize("speed, number", [(0.0, 43), (1.0, 46)])
+def test_500_items_through_a_link_losing_20_percent_each_way(sitl_factory, capsys, speed, number):
     """The client re-sends after 20 ms instead of the devguide's 250 ms (its
     give-up time stays 1.5 s): at 20 % loss a third of the round trips fail,
     and 250 ms per failure would make 500 items take a minute. The FCC keeps
-    its own 250 ms re-request timer."""
-    n = inst(43)
-    procs = sitl_factory(n)
+    its own 250 ms re-request timer. Free-running and at speed 1, where the
+    link is served as messages arrive."""
+    n = inst(number)
+    procs = sitl_factory(n, speed=speed)
     clean = _grid(500, 10.0)
     lossy = _grid(500, 20.0)
     result, t_clean, _ = _timed_upload(n, clean, loss=0.0)
@@ -405,7 +409,7 @@ def test_500_items_through_a_link_losing_20_percent_each_way(sitl_factory, capsy
     result, t_lossy, dropped = _timed_upload(n, lossy, loss=0.2, timeout_s=0.02)
     assert result == C.MAV_MISSION_ACCEPTED, procs.log_tail("fcc.log")
     with capsys.disabled():
-        print(f"\n500-item upload: {t_clean:.2f} s without loss, {t_lossy:.2f} s at 20 % loss each way "
+        print(f"\n500-item upload, speed {speed:g}: {t_clean:.2f} s without loss, {t_lossy:.2f} s at 20 % loss each way "
               f"({dropped} datagrams dropped)")
     conn = connect(n)
     assert same(download(conn), stored(lossy))
