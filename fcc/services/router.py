@@ -88,8 +88,9 @@ class Router:
             ready, _, _ = select.select(socks, [], [], left)
             for sock in ready:
                 ep = eps.get(sock)
-                for msg in ep.poll() if ep is not None else ():
-                    self.dispatch(msg, ep)
+                if ep is not None:
+                    for msg in ep.poll():
+                        self.dispatch(msg, ep)
             if wake is not None and wake in ready:
                 return
 
