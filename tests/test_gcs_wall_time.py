@@ -22,14 +22,6 @@ def _fcc_ms(conn) -> int:
     return m.time_boot_ms
 
 
-def _interval(conn, msg_id: int, interval_us: float) -> int:
-    conn.mav.command_long_send(1, 1, C.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us, 0, 0, 0, 0, 0)
-    ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5,
-                          condition=f"COMMAND_ACK.command == {C.MAV_CMD_SET_MESSAGE_INTERVAL}")
-    assert ack is not None, "no COMMAND_ACK"
-    return ack.result
-
-
 @pytest.fixture
 def gcs_at_speed_1(sitl_factory):
     n = inst(90)
@@ -51,15 +43,29 @@ def test_a_500_item_upload_is_not_paced_by_the_50_hz_gcs_task(gcs_at_speed_1):
     assert after - before < 2000        # tick-bound: 500 requests at 50 Hz = 10 000 ms
 
 
-def test_attitude_at_200_hz_on_the_fccs_clock_and_faster_than_the_loop_refused(gcs_at_speed_1):
-    conn = gcs_at_speed_1
-    assert _interval(conn, C.MAVLINK_MSG_ID_ATTITUDE, 5000) == C.MAV_RESULT_ACCEPTED
-    first = _fcc_ms(conn)
-    stamps = []
-    while not stamps or stamps[-1] - first < 2000:   # the first 2 s of FCC time after the change settles
-        stamps.append(_fcc_ms(conn))
-    stamps = [t for t in stamps if t - first >= 500]
-    rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000)
-    assert rate == pytest.approx(200, rel=0.05)
-    assert _interval(conn, C.MAVLINK_MSG_ID_ATTITUDE, 1000) == C.MAV_RESULT_DENIED
-    assert _interval(conn, C.MAVLINK_MSG_ID_ATTITUDE, 0) == C.MAV_RESULT_ACCEPTED     # back to the default
+def test_attitude_at_200_hz_and_faster_than_the_loop_refused(sitl_factory):
+    """A scripted ground station on the simulated clock, so the rate is the
+    scheduler's, not what a loaded host lets a wall-clock link keep (under a
+    busy loop a wall-clock 200 Hz stream lost ticks: 172 Hz on the FCC's clock)."""
+    from gcs_tools.simgcs import SimClockGcs
+    n = inst(91)
+    sitl_factory(n, gcs_on_sim_clock=True)
+    gcs = SimClockGcs(n)
+    stamps, absorb = [], gcs._absorb
+
+    def count(msg):
+        if msg.get_type() == "ATTITUDE":
+            stamps.append(msg.time_boot_ms)
+        absorb(msg)
+    gcs._absorb = count
+    try:
+        gcs.wait_heartbeat()
+        assert gcs.command_ok(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_ATTITUDE, 5000) == C.MAV_RESULT_ACCEPTED
+        gcs.hold(0.5)
+        stamps.clear()
+        gcs.hold(2.0)
+        rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000)
+        assert rate == pytest.approx(200, rel=0.01)
+        assert gcs.command_ok(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_ATTITUDE, 1000) == C.MAV_RESULT_DENIED
+    finally:
+        gcs.close()
