@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -27,8 +26,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
+from sitl.px4_peer import BENCH_INSTANCE, px4_peer  # noqa: E402
 
-PX4_PEER = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tools", "px4-peer", "start_px4.sh")
 ATTITUDE_ID = 30
 
 
@@ -115,15 +114,8 @@ def ours(args) -> dict:
 
 
 def px4(build: str, instance: int) -> dict:
-    env = dict(os.environ, PX4_BUILD=build, MODE="sih", SPEED="1", INSTANCE=str(instance))
-    pid = int(subprocess.run(["bash", PX4_PEER], env=env, capture_output=True, text=True,
-                             check=True).stdout.split()[-1])
-    try:
-        return measure(14540 + instance, 14550 + instance)
-    finally:
-        subprocess.run(["kill", "-INT", str(pid)], check=False)
-        time.sleep(5)
-        subprocess.run(["kill", "-KILL", str(pid)], check=False, capture_output=True)
+    with px4_peer(build, "sih", instance, speed=1):
+        return measure(14540 + instance, 14550)       # PX4's GCS link sends to 14550 whatever the instance
 
 
 def main() -> int:
@@ -134,7 +126,7 @@ def main() -> int:
     args = ap.parse_args()
     rows = {"this project": ours(args)}
     if os.environ.get("PX4_BUILD"):
-        rows["PX4 SITL (SIH)"] = px4(os.environ["PX4_BUILD"], args.instance + 1)
+        rows["PX4 SITL (SIH)"] = px4(os.environ["PX4_BUILD"], BENCH_INSTANCE)
     print(f"ground-station transfers, sitl run --speed {args.speed:g}, {args.processes} process(es)")
     print(f"{'':<16}{'500 items':>11}{'2000 items':>12}{'params':>16}{'ATTITUDE @200':>15}")
     for name, r in rows.items():

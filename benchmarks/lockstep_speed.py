@@ -32,7 +32,6 @@ from sitl.flight import HoverPlan, run_flight  # noqa: E402
 from sitl.processes import SitlConfig  # noqa: E402
 
 PERIOD_US = 4000
-PX4_PEER = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tools", "px4-peer", "start_px4.sh")
 
 
 class _Capture:
@@ -112,38 +111,36 @@ def main() -> int:
     return 0
 
 
-def px4_sih_speed(build: str, seconds: float, instance: int = 8) -> float:
+def px4_sih_speed(build: str, seconds: float) -> float:
     """PX4 SIH's real-time factor at speed factor 100 after a take-off to a
     hover: its boot clock (SYSTEM_TIME.time_boot_ms) against the wall clock
     over ``seconds`` of sim time."""
-    import subprocess
     import time
 
     from pymavlink import mavutil
-    env = dict(os.environ, PX4_BUILD=build, MODE="sih", SPEED="100", INSTANCE=str(instance))
-    pid = int(subprocess.run(["bash", PX4_PEER], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{14540 + instance}", source_system=250)
-    try:
-        hb = conn.wait_heartbeat(timeout=60)
-        target = (hb.get_srcSystem(), hb.get_srcComponent())
-        for _ in range(100):          # arm and take off once the estimator is ready
-            conn.mav.command_long_send(*target, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
-            if ack is not None and ack.result == 0:
-                break
-        conn.mav.command_long_send(*target, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, float("nan"),
-                                   float("nan"), float("nan"), 10.0)
-        t0 = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
-        w0 = time.monotonic()
-        while True:
-            m = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
-            if (m.time_boot_ms - t0.time_boot_ms) / 1000 >= seconds:
-                return (m.time_boot_ms - t0.time_boot_ms) / 1000 / (time.monotonic() - w0)
-    finally:
-        conn.close()
-        subprocess.run(["kill", "-INT", str(pid)], check=False)
-        time.sleep(3)
-        subprocess.run(["kill", "-KILL", str(pid)], check=False, capture_output=True)
+
+    from sitl.px4_peer import BENCH_INSTANCE, px4_peer
+    with px4_peer(build, "sih", BENCH_INSTANCE, speed=100):
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{14540 + BENCH_INSTANCE}", source_system=250)
+        try:
+            hb = conn.wait_heartbeat(timeout=60)
+            target = (hb.get_srcSystem(), hb.get_srcComponent())
+            for _ in range(100):          # arm and take off once the estimator is ready
+                conn.mav.command_long_send(*target, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0,
+                                           0, 0)
+                ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
+                if ack is not None and ack.result == 0:
+                    break
+            conn.mav.command_long_send(*target, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, float("nan"),
+                                       float("nan"), float("nan"), 10.0)
+            t0 = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
+            w0 = time.monotonic()
+            while True:
+                m = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
+                if (m.time_boot_ms - t0.time_boot_ms) / 1000 >= seconds:
+                    return (m.time_boot_ms - t0.time_boot_ms) / 1000 / (time.monotonic() - w0)
+        finally:
+            conn.close()
 
 
 def _fly(args, processes: int) -> int:

@@ -20,13 +20,12 @@ import time
 import numpy as np
 import pytest
 
+from sitl import px4_peer
+
 
 BUILD = os.environ.get("PX4_BUILD")
-START = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tools", "px4-peer", "start_px4.sh")
 pytestmark = pytest.mark.skipif(not BUILD, reason="PX4_BUILD not set (see ../shared/tools/px4-peer)")
 N_TO_M = 111_320.0
-# PX4's rcS sends offboard traffic to 14540 + instance only for instances 0-9; no test of ours uses 9
-PX4_INSTANCE = 9
 
 
 def _wait(condition, timeout_s: float, what: str):
@@ -47,16 +46,12 @@ class _Px4OnSim:
         self.sim = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--vehicle", "quad_x", "--speed", "1",
                                      "--instance", str(n), "--truth-log", str(self.truth)],
                                     stdout=open(tmp_path / "sim_bridge.log", "w"), stderr=subprocess.STDOUT)
-        env = dict(os.environ, MODE="none", INSTANCE=str(n), WORKDIR=str(tmp_path / "px4"))
-        out = subprocess.run(["bash", START], env=env, capture_output=True, text=True, check=True).stdout
-        self.pid = int(out.split()[-1])
+        self.pid = px4_peer.start(BUILD, "none", n, workdir=str(tmp_path / "px4"))
 
     def stop(self) -> None:
-        """PX4 first (start_px4.sh: INT, then KILL); the simulator then writes its truth log and exits."""
-        if self.pid:
-            subprocess.run(["kill", "-INT", str(self.pid)], check=False)
-            time.sleep(3)
-            subprocess.run(["kill", "-KILL", str(self.pid)], check=False, capture_output=True)
+        """PX4 first; the simulator then writes its truth log and exits."""
+        if self.pid is not None:
+            px4_peer.stop(self.pid)
             self.pid = None
         try:
             self.sim.wait(30)
@@ -66,7 +61,7 @@ class _Px4OnSim:
 
 @pytest.fixture
 def px4_on_sim(tmp_path):
-    pair = _Px4OnSim(tmp_path, PX4_INSTANCE)
+    pair = _Px4OnSim(tmp_path, px4_peer.TEST_INSTANCE)
     yield pair
     pair.stop()
 
