@@ -32,7 +32,6 @@ from fcc.services.telemetry import statustext
 class Router:
     def __init__(self, endpoints: list[GcsEndpoint], bus, sysid: int = 1, compid: int = 1):
         self.endpoints = endpoints
-        self._wall = {ep.sock: ep for ep in endpoints if ep.on_wall_clock}     # what ``serve`` answers
         self.bus = bus
         self.sysid = sysid
         self.compid = compid
@@ -75,7 +74,7 @@ class Router:
     def serve(self, timeout_s: float | None, wake=None) -> None:
         """Answer the wall-clock endpoints' messages as they arrive, for
         ``timeout_s`` (None: no limit) or until ``wake`` (a socket) is readable."""
-        eps = self._wall
+        eps = {ep.sock: ep for ep in self.endpoints if ep.on_wall_clock}
         socks = [*eps, wake] if wake is not None else list(eps)
         if not socks:
             if timeout_s:
