@@ -26,7 +26,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
-from sitl.px4_peer import BENCH_INSTANCE, px4_peer  # noqa: E402
+from sitl.px4_peer import BENCH_INSTANCE, gcs_port, px4_peer  # noqa: E402
 
 ATTITUDE_ID = 30
 
@@ -115,7 +115,7 @@ def ours(args) -> dict:
 
 def px4(build: str, instance: int) -> dict:
     with px4_peer(build, "sih", instance, speed=1):
-        return measure(14540 + instance, 14550)       # PX4's GCS link sends to 14550 whatever the instance
+        return measure(14540 + instance, gcs_port(instance))
 
 
 def main() -> int:
