@@ -3,7 +3,7 @@
 It is an ordinary MAVLink client of the FCC on the API port (where MAVSDK
 or a PX4 companion would connect), on the simulated clock (GCS lockstep,
 gcs_tools.simgcs), plus a UDP socket on which the simulator's camera
-delivers LANDING_TARGET detections (sim_bridge VISION_BASE_PORT + instance).
+delivers LANDING_TARGET detections (vocab.ports.SIM_VISION + instance).
 It takes off, enters OFFBOARD, lands on the marker by Eq. 32
 (companion.landing), disarms, writes its log (``--log``, .npz) and prints
 one JSON line with the outcome.
@@ -24,9 +24,8 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from companion.landing import LandingGains, LandingLaw  # noqa: E402
 from companion.marker_filter import MarkerFilter  # noqa: E402
-from fcc import modes  # noqa: E402
 from gcs_tools.simgcs import MASK_ACCEL, MASK_POSITION, GcsTimeout, SimClockGcs  # noqa: E402
-from sim_bridge.server import VISION_BASE_PORT  # noqa: E402
+from vocab import modes, ports  # noqa: E402
 
 LOCAL_POSITION_HZ = 50.0
 TOUCHDOWN_S = 1.0            # descending, on the deck and not sinking this long: landed (our own check)
@@ -40,7 +39,7 @@ class Camera:
 
     def __init__(self, instance: int):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", VISION_BASE_PORT + instance))
+        self.sock.bind(("127.0.0.1", ports.SIM_VISION + instance))
         self.sock.setblocking(False)
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True

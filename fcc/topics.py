@@ -209,7 +209,7 @@ class FallbackState(Msg):
 
 class Mission(Msg):
     """The stored mission (mission_type 0): ``items`` is a tuple of
-    fcc.mission.items.MissionItem, seq 0 first; ``version`` changes whenever
+    vocab.mission_items.MissionItem, seq 0 first; ``version`` changes whenever
     a new mission is accepted or the mission is cleared."""
     __slots__ = ("t_us", "items", "version")
 

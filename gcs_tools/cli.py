@@ -43,13 +43,13 @@ import os
 import sys
 import time
 
-from fcc import modes
 from gcs_tools import missionfile, report, sysid_client
 from gcs_tools.errors import FileFormatError, GcsError
 from gcs_tools.link import Link, default_url, enum_name, mavlink as C, mavutil
 from gcs_tools.mission_client import MissionClient, command_name
 from gcs_tools.param_client import ParamClient, ParamFileError, read_file, write_file
-from sitl.mission_eval import expected_reached
+from gcs_tools.mission_eval import expected_reached
+from vocab import modes
 
 VEHICLE_TIMEOUT_S = 10.0
 HOME_TIMEOUT_S = 1.0

@@ -19,9 +19,9 @@ import math
 import os
 from dataclasses import replace
 
-from fcc.mission.items import FRAME_GLOBAL_REL, FRAME_MISSION, MissionItem, mavlink as C
 from gcs_tools import missionfile
-from sim_bridge.sensors import DEFAULT_HOME, ned_to_geodetic
+from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
+from vocab.mission_items import FRAME_GLOBAL_REL, FRAME_MISSION, MissionItem, mavlink as C
 
 HOME = missionfile.Home(round(DEFAULT_HOME[0] * 1e7), round(DEFAULT_HOME[1] * 1e7), DEFAULT_HOME[2])
 CRUISE_M_S = 5.0

@@ -26,8 +26,8 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_tools.errors import GcsError  # noqa: E402
+from vocab import ports  # noqa: E402
 
-GCS_PORT = 14550                 # where PX4-style autopilots send ground-station traffic
 BACKLOG = 1000
 PROBE_S = 1.0
 # messages only an autopilot sends: the first of them names the vehicle on the link
@@ -38,7 +38,7 @@ SOURCE_SYSTEM, SOURCE_COMPONENT = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 def default_url(instance: int = 0) -> str:
     """Listen where instance ``instance`` of the SITL sends (14550 + instance)."""
-    return f"udpin:127.0.0.1:{GCS_PORT + instance}"
+    return f"udpin:127.0.0.1:{ports.GCS + instance}"
 
 
 def _names(types) -> set:

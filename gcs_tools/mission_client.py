@@ -21,9 +21,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from fcc.mission.items import MissionItem, mavlink as C
 from gcs_tools.errors import GcsError
 from gcs_tools.link import enum_name
+from vocab.mission_items import MissionItem, mavlink as C
 
 MISSION_MESSAGES = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
                     "MISSION_ITEM_INT", "MISSION_ITEM")

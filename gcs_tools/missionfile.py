@@ -1,7 +1,7 @@
 """Mission files: QGC WPL 110 (``.waypoints``) and QGroundControl ``.plan``.
 
 ``read(path)`` gives a :class:`MissionPlan`: the items as the FCC takes them
-on the wire (``fcc.mission.items.MissionItem``, MISSION_ITEM_INT: seq 0 is
+on the wire (``vocab.mission_items.MissionItem``, MISSION_ITEM_INT: seq 0 is
 the first real item, x/y integers -- degE7 in the global frames, metres x
 1e4 in LOCAL_NED and MISSION, as ``MissionItem.from_msg`` scales them) and
 the file's home position, if it has one. ``write(path, items, home)`` picks
@@ -58,8 +58,8 @@ from decimal import Decimal, InvalidOperation
 
 import numpy as np
 
-from fcc.mission.items import FRAME_GLOBAL, FRAME_LOCAL_NED, FRAME_MISSION, MissionItem, mavlink
 from gcs_tools.errors import FileFormatError
+from vocab.mission_items import FRAME_GLOBAL, FRAME_LOCAL_NED, FRAME_MISSION, MissionItem, mavlink
 
 WPL_HEADER = "QGC WPL 110"
 WPL_COLUMNS = ("INDEX", "CURRENT", "FRAME", "COMMAND", "P1", "P2", "P3", "P4", "LAT", "LON", "ALT",

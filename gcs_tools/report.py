@@ -10,8 +10,8 @@ is the simulator's, so both share one time axis, in seconds.
 Cross-track and acceleration-tracking figures come from the log (they
 judge the controller against what it knew); path length and touchdowns
 need the truth and are left out without it. The planned path is placed
-with the spherical model both the FCC (fcc/estimation/position.py) and the
-simulator (sim_bridge/sensors.py) use: about the simulator's home when the
+with the spherical model of vocab/geodesy.py, which the FCC and the
+simulator both use: about the simulator's home when the
 truth is drawn, about the FCC's reference point (its first GPS fix) when
 only the estimate is.
 """
@@ -22,13 +22,12 @@ import zipfile
 
 import numpy as np
 
-from fcc import modes
-from fcc.mission.items import FRAME_LOCAL_NED, GLOBAL_FRAMES, mavlink as C
 from gcs_tools import missionfile
 from gcs_tools.errors import GcsError
-from sim_bridge.sensors import DEFAULT_HOME
-from sitl.mission_eval import expected_reached, planned_points
-from sitl.summary import max_tilt_deg
+from gcs_tools.mission_eval import expected_reached, max_tilt_deg, planned_points
+from vocab import modes
+from vocab.geodesy import DEFAULT_HOME
+from vocab.mission_items import FRAME_LOCAL_NED, GLOBAL_FRAMES, mavlink as C
 
 FCC_LOG, TRUTH_LOG, REPORT = "fcc_log.npz", "truth.npz", "report.png"
 ON_GROUND = C.MAV_LANDED_STATE_ON_GROUND

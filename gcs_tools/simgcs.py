@@ -23,9 +23,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import modes  # noqa: E402
+from vocab import modes, ports  # noqa: E402
 
-API_PORT = 14540
 WALL_GUARD_S = 60.0
 # POSITION_TARGET_TYPEMASK (a set bit = ignore): what an offboard setpoint commands, yaw always
 MASK_ACCEL = 1 | 2 | 4 | 8 | 16 | 32 | 2048           # acceleration only
@@ -38,7 +37,7 @@ class GcsTimeout(RuntimeError):
 
 class SimClockGcs:
     def __init__(self, instance: int = 0, sysid: int = 255, compid: int = 190):
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{API_PORT + instance}",
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.API + instance}",
                                                source_system=sysid, source_component=compid)
         self.mav = self.conn.mav
         self.sim_ns = 0

@@ -15,16 +15,7 @@ import sys
 
 from sim_bridge.server import SimServer
 from sim_bridge.simulation import Simulation
-
-
-def parse_speed(text: str) -> float:
-    """'max' (free-running) -> 0, otherwise a positive real-time factor."""
-    if text == "max":
-        return 0.0
-    value = float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError("speed must be > 0 or 'max'")
-    return value
+from vocab.pacing import parse_speed
 
 
 def _json(text: str, kind: type):

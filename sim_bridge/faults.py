@@ -49,9 +49,9 @@ import bisect
 import math
 from dataclasses import dataclass, field, replace
 
-from sim_bridge.sensors import (EARTH_RADIUS, FLAGS_BARO, FLAGS_IMU, FLAGS_MAG, GpsSample, NormalStream,
-                                SensorSample)
+from sim_bridge.sensors import FLAGS_BARO, FLAGS_IMU, FLAGS_MAG, GpsSample, NormalStream, SensorSample
 from sim_bridge.table import REQUIRED, Table
+from vocab.geodesy import EARTH_RADIUS
 
 TARGETS = ("gps", "mag", "baro", "imu")
 KINDS = {                                  # kind -> its own fields, in order

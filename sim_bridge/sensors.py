@@ -53,9 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_bridge.dynamics import ned_to_body
+from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
 
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)   # PX4 SITL default home (Zurich), AMSL m
-EARTH_RADIUS = 6378137.0                      # m, WGS-84 equatorial radius used as a sphere
 # Earth field at home, gauss NED: total 0.480 G, inclination 63.6 deg, declination +3.2 deg
 # (WMM values for Zurich, 2020s, rounded) -> (F cosI cosD, F cosI sinD, F sinI).
 MAG_FIELD_NED = (0.2131, 0.0119, 0.4299)
@@ -139,20 +138,6 @@ def isa_altitude_m(pressure_pa: float) -> float:
 def isa_temperature_c(alt_m: float) -> float:
     """ISA troposphere temperature: 15 degC - 6.5 K/km."""
     return 15.0 - 0.0065 * alt_m
-
-
-def ned_to_geodetic(home, n: float, e: float, d: float):
-    """(lat_deg, lon_deg, alt_m) of a NED offset from home (spherical, linearised at home)."""
-    lat0, lon0, alt0 = home
-    return (lat0 + math.degrees(n / EARTH_RADIUS),
-            lon0 + math.degrees(e / (EARTH_RADIUS * math.cos(math.radians(lat0)))), alt0 - d)
-
-
-def geodetic_to_ned(home, lat_deg: float, lon_deg: float, alt_m: float):
-    """Exact inverse of :func:`ned_to_geodetic`."""
-    lat0, lon0, alt0 = home
-    return (math.radians(lat_deg - lat0) * EARTH_RADIUS,
-            math.radians(lon_deg - lon0) * EARTH_RADIUS * math.cos(math.radians(lat0)), alt0 - alt_m)
 
 
 class _Schedule:

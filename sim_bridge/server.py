@@ -31,7 +31,7 @@ gcs_link faults are refused there: the launcher owns that link.
 
 Vision (only with a world that has a platform, sim_bridge/world.py): each
 camera detection goes out as LANDING_TARGET (msg 149) in a UDP datagram to
-127.0.0.1:4760 + instance (VISION_BASE_PORT), fire-and-forget (nobody need
+127.0.0.1:4760 + instance (vocab.ports.SIM_VISION), fire-and-forget (nobody need
 listen), before that step's HIL_SENSOR. It comes from the vision computer
 (sysid 1, compid 191 MAV_COMP_ID_ONBOARD_COMPUTER, its own sequence):
 time_usec = sim time, target_num 0, frame MAV_FRAME_LOCAL_OFFSET_NED (NED axes, origin
@@ -56,14 +56,11 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-import mavhil  # noqa: E402
 from sim_bridge.battery import BatterySample  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402
 from sim_bridge.truth_log import TruthLog  # noqa: E402
+from vocab import hil_codec, ports  # noqa: E402
 
-BASE_PORT = 4560
-CONTROL_BASE_PORT = 4660
-VISION_BASE_PORT = 4760
 VISION_HOST = "127.0.0.1"
 VISION_COMPID = 191          # MAV_COMP_ID_ONBOARD_COMPUTER: the vision computer
 CONTROL_POLL_S = 0.05        # sim seconds between polls of the fault-control socket
@@ -88,23 +85,23 @@ class SimServer:
                  host: str = "127.0.0.1", truth_log: str | None = None,
                  truth_rate_hz: float = 50.0, max_sim_s: float = math.inf):
         self.sim = sim
-        self.port = BASE_PORT + instance
+        self.port = ports.SIM_TCP + instance
         self.host = host
         self.speed = speed
         self.max_sim_s = max_sim_s
         self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=51)
-        self.parser = mavhil.StreamParser()
+        self.parser = hil_codec.StreamParser()
         self._seq = 0
         self.truth_interval_us = 0
         self._next_truth_us = 0
         self.log = TruthLog(truth_log, sim, truth_rate_hz) if truth_log else None
         self.steps = 0
         self.pause = time.sleep      # the pacing wait (sitl.one_process serves ground stations in it)
-        self.control_port = CONTROL_BASE_PORT + instance
+        self.control_port = ports.SIM_CONTROL + instance
         self.control = None
         self._poll_every = max(1, round(sim.rate_hz * CONTROL_POLL_S))
         self._next_poll = math.inf
-        self.vision_addr = (VISION_HOST, VISION_BASE_PORT + instance)
+        self.vision_addr = (VISION_HOST, ports.SIM_VISION + instance)
         self.vision = None
         if sim.world is not None and sim.world.camera is not None:
             self.vision = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -267,7 +264,7 @@ class SimServer:
         out = []
         gps = sim.gps_sample()
         if gps is not None:
-            out.append(mavhil.HIL_GPS.encode(
+            out.append(hil_codec.HIL_GPS.encode(
                 self._next_seq(), 1, 51, gps.time_usec, gps.fix_type, gps.lat, gps.lon, gps.alt, gps.eph,
                 gps.epv, gps.vel, gps.vn, gps.ve, gps.vd, gps.cog, gps.satellites_visible, 0, 0))
         if self.truth_interval_us and sim.time_usec >= self._next_truth_us:
@@ -279,7 +276,7 @@ class SimServer:
         if battery is not None:
             out.append(battery_status_msg(mav, battery).pack(mav))
         s = sim.sensor_sample()
-        out.append(mavhil.HIL_SENSOR.encode(
+        out.append(hil_codec.HIL_SENSOR.encode(
             self._next_seq(), 1, 51, s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
             s.xmag, s.ymag, s.zmag, s.abs_pressure, 0.0, s.pressure_alt, s.temperature, s.fields_updated, 0))
         return b"".join(out)

@@ -49,9 +49,10 @@ from sim_bridge.battery import Battery, BatterySample, isa_density
 from sim_bridge.dynamics import Multirotor
 from sim_bridge.environment import Environment
 from sim_bridge.faults import Fault, FaultSchedule, SensorFaults
-from sim_bridge.sensors import DEFAULT_HOME, GpsSample, SensorSample, Sensors, ned_to_geodetic
+from sim_bridge.sensors import GpsSample, SensorSample, Sensors
 from sim_bridge.vehicle import VehicleDef, load_vehicle, override_battery
 from sim_bridge.world import LandingTarget, World, parse_world
+from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
 
 __all__ = ["Simulation", "SensorSample", "GpsSample", "TruthSample", "BatterySample"]
 

@@ -18,14 +18,14 @@ import signal
 import socket
 import sys
 
-from sim_bridge.__main__ import parse_speed
-from sim_bridge.server import CONTROL_BASE_PORT
 from gcs_tools import missionfile
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig, SitlProcesses
 from sitl.scenario_run import run_scenario
 from sitl.experiments.report import format_experiment
 from sitl.summary import format_summary
+from vocab import ports
+from vocab.pacing import parse_speed
 
 
 def _gust(text: str) -> dict:
@@ -102,11 +102,11 @@ def cmd_fault(args) -> int:
     spec = {"kind": args.kind, **dict(_field(f) for f in args.fields)}
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.settimeout(3.0)
-        sock.sendto(json.dumps({"fault": spec}).encode(), ("127.0.0.1", CONTROL_BASE_PORT + args.instance))
+        sock.sendto(json.dumps({"fault": spec}).encode(), ("127.0.0.1", ports.SIM_CONTROL + args.instance))
         try:
             reply = json.loads(sock.recv(65536))
         except (socket.timeout, ConnectionRefusedError):
-            print(f"sitl fault: no simulator answered on udp:{CONTROL_BASE_PORT + args.instance}", file=sys.stderr)
+            print(f"sitl fault: no simulator answered on udp:{ports.SIM_CONTROL + args.instance}", file=sys.stderr)
             return 1
     print(json.dumps(reply))
     return 0 if reply.get("ok") else 1

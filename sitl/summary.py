@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from sitl.mission_eval import evaluate
+from gcs_tools.mission_eval import evaluate, max_tilt_deg
 
 
 def _window(t, t0, t1):
@@ -33,12 +33,6 @@ def hover_errors(truth, t0: float, t1: float, origin, altitude: float) -> dict:
         "hover_rms_altitude_m": float(np.sqrt(np.mean(dz ** 2))),
         "hover_max_altitude_m": float(np.abs(dz).max()),
     }
-
-
-def max_tilt_deg(truth) -> float:
-    roll, pitch = truth["euler"][:, 0], truth["euler"][:, 1]
-    tilt = np.degrees(np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0)))
-    return float(tilt.max()) if len(tilt) else 0.0
 
 
 def summarise(procs, plan, rec) -> dict:

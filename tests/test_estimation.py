@@ -16,9 +16,10 @@ import pytest
 from fcc.estimation import position as pos_mod
 from fcc.estimation.accel_observer import PARAMS as OBS_PARAMS, AccelObserver, measured_accel
 from fcc.estimation.attitude import AttitudeEstimator, quat_from_euler
-from fcc.estimation.position import PositionEstimator, global_from_local, local_from_global
+from fcc.estimation.position import PositionEstimator
 from fcc.model import G, PARAMS as MODEL_PARAMS, thrust_accel
 from fcc.params import collect
+from vocab.geodesy import geodetic_to_ned, ned_to_geodetic
 
 DT = 0.004
 ACC_SD = 1.86e-3 / math.sqrt(DT)
@@ -190,10 +191,10 @@ def fly_position(est, seconds, traj, gps_sd=0.05, baro_sd=0.1, delay=0.1, accel_
             n, e, d = noisy(rng, pd, gps_sd)
             if glitch and glitch[0] <= t < glitch[1]:
                 n += glitch[2]
-            lat, lon, alt = global_from_local(n, e, pd[2] + rng.gauss(0.0, 0.15), *REF)
+            lat, lon, alt = ned_to_geodetic(REF, n, e, pd[2] + rng.gauss(0.0, 0.15))
             est.update_gps(t_us, lat, lon, alt, *noisy(rng, vd, 0.05), 3)
         if est.ref_lat is not None:
-            truth = est.local_from_global(*global_from_local(*p, *REF))
+            truth = est.local_from_global(*ned_to_geodetic(REF, *p))
             out.append((t, est.x - truth[0], est.y - truth[1], est.z - truth[2]))
     return out
 
@@ -234,11 +235,11 @@ def test_gps_delay_compensation_removes_lag_bias():
 
 def test_reference_point_and_conversions_round_trip():
     for lat, lon, alt in ((REF[0] + 1e-3, REF[1] - 2e-3, 512.3), (-33.9, 151.2, 3.0)):
-        x, y, z = local_from_global(lat, lon, alt, *REF)
-        assert global_from_local(x, y, z, *REF) == pytest.approx((lat, lon, alt), abs=1e-9)
-    x, y, z = local_from_global(REF[0] + 1e-5, REF[1] + 1e-5, REF[2] - 2.0, *REF)
+        x, y, z = geodetic_to_ned(REF, lat, lon, alt)
+        assert ned_to_geodetic(REF, x, y, z) == pytest.approx((lat, lon, alt), abs=1e-9)
+    x, y, z = geodetic_to_ned(REF, REF[0] + 1e-5, REF[1] + 1e-5, REF[2] - 2.0)
     assert (x, y, z) == pytest.approx((1.11319, 1.11319 * math.cos(math.radians(REF[0])), 2.0), rel=1e-4)
-    assert local_from_global(0.0, -179.9999, 0.0, 0.0, 179.9999, 0.0)[1] == pytest.approx(22.26, abs=0.01)
+    assert geodetic_to_ned((0.0, 179.9999, 0.0), 0.0, -179.9999, 0.0)[1] == pytest.approx(22.26, abs=0.01)
 
     est = PositionEstimator()
     est.predict(0.0, 0.0, 0.0, DT)
@@ -336,7 +337,7 @@ def test_coupled_attitude_position_through_manoeuvres():
         if k % 25 == 0:
             pd = truth(t - 0.1)[0]
             v = (5 * w * math.cos(w * (t - 0.1)), 5 * w * math.cos(2 * w * (t - 0.1)), 0.0)
-            lat, lon, alt = global_from_local(*noisy(rng, pd, 0.05), *REF)
+            lat, lon, alt = ned_to_geodetic(REF, *noisy(rng, pd, 0.05))
             est.update_gps(round(t * 1e6), lat, lon, alt, *noisy(rng, v, 0.05), 3)
         if t > 15.0:
             tilts.append(errors_deg(q, att)[0])

@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 
 from conftest import inst
-from fcc.links.gcs import GCS_PORT, LOCAL_GCS_PORT
 from gcs_tools import example_missions, missionfile
 from gcs_tools.cli import main
 from gcs_tools.link import Link, default_url
 from gcs_tools.mission_client import MissionClient, MissionError
-from sim_bridge.sensors import DEFAULT_HOME
+from vocab import ports
+from vocab.geodesy import DEFAULT_HOME
 
 VEHICLE_WAIT_S = "30"          # the first command waits for the SITL to come up
 GCS = str(Path(sys.executable).with_name("gcs"))
@@ -133,7 +133,7 @@ def test_monitor_prints_count_lines(sitl_factory, capsys):
     assert rc == 0 and len(lines) == 3
     assert all(line.split()[1] == "disarmed" for line in lines)
     assert "GPS 3D" in lines[-1] and " alt " in lines[-1] and "gs " in lines[-1]
-    towards_fcc = f"udpout:127.0.0.1:{LOCAL_GCS_PORT + n}"      # the vehicle learns our address from a PING
+    towards_fcc = f"udpout:127.0.0.1:{ports.LOCAL_GCS + n}"      # the vehicle learns our address from a PING
     assert main(["monitor", "--count", "1", "--connect", towards_fcc, "--timeout", "10"]) == 0
     assert "disarmed" in capsys.readouterr().out
 
@@ -148,7 +148,7 @@ def test_console_script_user_errors_are_one_line(tmp_path):
     run = subprocess.run([GCS, "--instance", nobody, "--timeout", "0.5", "clear"], capture_output=True, text=True,
                          timeout=60)
     one_line_error(run.returncode, run.stderr,
-                   f"no vehicle heartbeat on udpin:127.0.0.1:{GCS_PORT + int(nobody)} within 0.5 s")
+                   f"no vehicle heartbeat on udpin:127.0.0.1:{ports.GCS + int(nobody)} within 0.5 s")
     run = subprocess.run([GCS, "download", str(tmp_path / "out.kml"), "--instance", nobody, "--timeout", "0.5"],
                          capture_output=True, text=True, timeout=60)
     one_line_error(run.returncode, run.stderr, "out.kml: unknown mission file type")

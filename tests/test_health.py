@@ -73,7 +73,7 @@ def test_gps_and_imu_loss_and_the_fence():
 def test_emergency_return_then_a_ground_station_takes_over():
     """Link loss starts the emergency return once; when the link is back the
     ground station's mode change is obeyed and the emergency does not restart."""
-    from fcc import modes
+    from vocab import modes
     from fcc.commander import Commander
     bus = Bus()
     p = ParamStore(collect(PARAM_GROUPS))

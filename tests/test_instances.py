@@ -6,13 +6,11 @@ import os
 import pytest
 from conftest import INSTANCE_STRIDE, MAX_WORKERS, inst
 
-from fcc.links import gcs, hil
-from sim_bridge import server
 from sitl.processes import _pin_cpu
+from vocab import ports as link_ports
 
 # every port an instance N opens or is sent to, as its offset from N
-BASES = (server.BASE_PORT, server.CONTROL_BASE_PORT, server.VISION_BASE_PORT, hil.BASE_PORT,
-         gcs.API_PORT, gcs.GCS_PORT, gcs.LOCAL_API_PORT, gcs.LOCAL_GCS_PORT)
+BASES = tuple(value for name, value in vars(link_ports).items() if name.isupper())
 
 
 def ports(worker: int) -> set:

@@ -13,9 +13,10 @@ import pytest
 from pymavlink import mavutil
 
 from conftest import inst
-from fcc.mission.items import MissionItem
-from gcs_tools.link import GCS_PORT, Link, default_url
+from gcs_tools.link import Link, default_url
 from gcs_tools.mission_client import MissionClient, MissionError
+from vocab import ports
+from vocab.mission_items import MissionItem
 
 C = mavutil.mavlink
 INSTANCE = inst(69)
@@ -31,7 +32,7 @@ class FakeVehicle(threading.Thread):
 
     def __init__(self, drop_counts=0, nack=None, silent=False):
         super().__init__(daemon=True)
-        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{GCS_PORT + INSTANCE}", source_system=1,
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{ports.GCS + INSTANCE}", source_system=1,
                                                source_component=1)
         self.drop_counts, self.nack, self.silent = drop_counts, nack, silent
         self.counts_seen = 0

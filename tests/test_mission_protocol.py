@@ -26,12 +26,13 @@ from pymavlink import mavutil  # noqa: E402
 
 from conftest import inst, mavlink_client  # noqa: E402
 from mavproxy_driver import STARTUP_S, MavProxy  # noqa: E402
-from fcc.links.gcs import API_PORT, GCS_PORT, LOCAL_API_PORT, LinkStats  # noqa: E402
-from fcc.mission.items import MissionItem  # noqa: E402
+from fcc.links.gcs import LinkStats  # noqa: E402
 from fcc.mission.protocol import ITEM_TIMEOUT_US, MAX_RETRIES, MissionService  # noqa: E402
 from fcc.mission.store import MissionStore  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.topics import Bus, Mission  # noqa: E402
+from vocab import ports  # noqa: E402
+from vocab.mission_items import MissionItem  # noqa: E402
 
 C = mavutil.mavlink
 TIMEOUT_S = 0.25           # devguide: mission item timeout
@@ -71,7 +72,7 @@ GOOD = [item(0, C.MAV_CMD_NAV_TAKEOFF, p=(0.0, 0.0, 0.0, NAN), x=0, y=0, z=10.0)
 
 # -- client side of the protocol --
 
-def connect(instance: int, port_base: int = API_PORT, sysid: int = 245):
+def connect(instance: int, port_base: int = ports.API, sysid: int = 245):
     conn = mavlink_client(instance, port_base, sysid)
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=30), "no heartbeat from the FCC"
     return conn
@@ -193,7 +194,7 @@ def _request(conn, seq=None):
 
 
 def _denied_while_another_client_uploads(conn, instance):
-    other = connect(instance, GCS_PORT, sysid=246)
+    other = connect(instance, ports.GCS, sysid=246)
     drain(conn)
     conn.mav.send(C.MAVLink_mission_count_message(1, 1, 2, 0))
     _request(conn, 0)
@@ -321,8 +322,8 @@ class LossyRelay:
     the client talks to ``port``."""
 
     def __init__(self, instance: int, loss: float, seed: int = 1):
-        self.fcc_addr = ("127.0.0.1", LOCAL_API_PORT + instance)
-        self.fcc_side = self._socket(API_PORT + instance)
+        self.fcc_addr = ("127.0.0.1", ports.LOCAL_API + instance)
+        self.fcc_side = self._socket(ports.API + instance)
         self.client_side = self._socket(0)
         self.port = self.client_side.getsockname()[1]
         self.client_addr = None
@@ -448,7 +449,7 @@ def test_mavproxy_wp_load_and_list(sitl_factory, tmp_path):
     sitl_factory(n)
     wpl = tmp_path / "mission.waypoints"
     _wpl_file(wpl)
-    mp = MavProxy(GCS_PORT + n, tmp_path)
+    mp = MavProxy(ports.GCS + n, tmp_path)
     try:
         mp.wait_for(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
         since = mp.send(f"wp load {wpl}")

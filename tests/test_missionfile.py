@@ -12,9 +12,9 @@ import math
 import pytest
 from pymavlink import mavwp
 
-from fcc.mission.items import MissionItem
 from gcs_tools import example_missions, missionfile
 from gcs_tools.missionfile import Home, MissionFileError, float32
+from vocab.mission_items import MissionItem
 
 C = missionfile.mavlink
 NAN = math.nan

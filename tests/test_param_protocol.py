@@ -23,11 +23,12 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from conftest import inst, mavlink_client  # noqa: E402
 from mavproxy_driver import STARTUP_S, MavProxy  # noqa: E402
 from fcc.app import PARAM_GROUPS, FlightControlComputer  # noqa: E402
-from fcc.links.gcs import GCS_PORT, LinkStats  # noqa: E402
+from fcc.links.gcs import LinkStats  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402
 from fcc.services import params as service  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
+from vocab import ports  # noqa: E402
 
 TABLE = collect(PARAM_GROUPS)
 NAMES = sorted(TABLE)
@@ -338,7 +339,7 @@ def test_value_survives_an_fcc_restart(sitl_factory, tmp_path):
 
 def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
     procs = sitl_factory(inst(39))
-    mp = MavProxy(GCS_PORT + procs.cfg.instance, tmp_path)
+    mp = MavProxy(ports.GCS + procs.cfg.instance, tmp_path)
     try:
         mp.expect(r"online system 1", timeout_s=STARTUP_S)
         since = mp.send("param fetch")

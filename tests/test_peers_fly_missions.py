@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from conftest import inst, mavlink_client
-from fcc.links.gcs import GCS_PORT
 from gcs_tools import missionfile
 from mavproxy_driver import STARTUP_S, MavProxy
 from test_mavsdk import Client, wait_until
+from vocab import ports
 
 MISSION_MODE = (4 << 16) | (4 << 24)          # PX4 custom_mode AUTO.MISSION, as `mode N` takes it
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
@@ -40,7 +40,7 @@ def test_mavproxy_loads_arms_and_flies_the_square(sitl_factory, tmp_path):
     n = inst(27)
     sitl_factory(n)
     watch = mavlink_client(n)                  # API port: watches the flight while MAVProxy flies it
-    mp = MavProxy(GCS_PORT + n, tmp_path)
+    mp = MavProxy(ports.GCS + n, tmp_path)
     try:
         mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
         since = mp.send(f"wp load {MISSIONS / 'square.waypoints'}")

@@ -8,7 +8,6 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-import mavhil  # noqa: E402
 from conftest import inst  # noqa: E402
 from sim_bridge.battery import OCV_TABLE, Battery, BatterySample, cell_ocv, isa_density, pack_current  # noqa: E402
 from sim_bridge.dynamics import G  # noqa: E402
@@ -16,6 +15,7 @@ from sim_bridge.server import SimServer, battery_status_msg  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402
 from sim_bridge.truth_log import TruthLog  # noqa: E402
 from sim_bridge.vehicle import VEHICLES_DIR, BatteryDef, load_vehicle, override_battery  # noqa: E402
+from vocab import hil_codec  # noqa: E402
 
 
 def hover_thrusts(vdef):
@@ -139,7 +139,7 @@ def test_battery_updates_in_flight_and_reports_at_10_hz():
 
 
 def decode(data: bytes):
-    return mavhil.StreamParser().parse(data)
+    return hil_codec.StreamParser().parse(data)
 
 
 def test_battery_status_encoding():

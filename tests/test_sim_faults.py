@@ -8,14 +8,15 @@ import time
 
 import pytest
 
-import mavhil
 from conftest import inst
 from sim_bridge import sensors as S
 from sim_bridge.__main__ import build_parser
 from sim_bridge.faults import Fault, FaultSchedule, parse_fault
 from sim_bridge.scenario import bundled, load_scenario
-from sim_bridge.server import CONTROL_BASE_PORT, SimServer
+from sim_bridge.server import SimServer
 from sim_bridge.simulation import Simulation
+from vocab import hil_codec, ports
+from vocab.geodesy import EARTH_RADIUS
 
 RATE = 250
 STEP_US = 4000
@@ -154,7 +155,7 @@ def test_gps_fix_loss_and_noise():
     noisy = [g for _, g in between(out, 1.0, 21.0) if g]
     assert all(g.fix_type == 3 and g.satellites_visible == 12 for g in good)
     assert len(lost) == 5 and all((g.fix_type, g.satellites_visible, g.lat, g.eph) == (1, 0, 0, 65535) for g in lost)
-    north = [(g.lat - good[0].lat) * 1e-7 * math.pi / 180 * S.EARTH_RADIUS for g in noisy]
+    north = [(g.lat - good[0].lat) * 1e-7 * math.pi / 180 * EARTH_RADIUS for g in noisy]
     assert statistics.pstdev(north) == pytest.approx(5.0, rel=0.2)
     assert noisy[0].fix_type == 3 and noisy[0].eph == 500
 
@@ -234,7 +235,7 @@ def test_udp_fault_commands():
     server = SimServer(Simulation("quad_x"), instance=inst(80))
     srv = server.listen()
     try:
-        assert server.control_port == CONTROL_BASE_PORT + inst(80)
+        assert server.control_port == ports.SIM_CONTROL + inst(80)
         client = udp_request(server.control_port, {"fault": {"kind": "sensor_stop", "target": "mag"}})
         udp_request(server.control_port, b"{not json", client)
         udp_request(server.control_port, {"fault": {"kind": "gcs_link"}}, client)
@@ -262,7 +263,7 @@ def test_server_applies_runtime_fault_in_lockstep():
     thread = threading.Thread(target=server.serve, args=(srv,), daemon=True)
     thread.start()
     conn = socket.create_connection(("127.0.0.1", server.port), timeout=5.0)
-    parser, flags, sent = mavhil.StreamParser(), [], False
+    parser, flags, sent = hil_codec.StreamParser(), [], False
     try:
         while True:
             try:
@@ -278,7 +279,7 @@ def test_server_applies_runtime_fault_in_lockstep():
                 if msg.time_usec >= 1_000_000 and not sent:
                     reply = udp_request(server.control_port, {"fault": {"kind": "sensor_stop", "target": "imu"}})
                     sent = True
-                conn.sendall(mavhil.HIL_ACTUATOR_CONTROLS.encode(0, 1, 1, msg.time_usec, [0.0] * 16, 0, 1))
+                conn.sendall(hil_codec.HIL_ACTUATOR_CONTROLS.encode(0, 1, 1, msg.time_usec, [0.0] * 16, 0, 1))
     finally:
         conn.close()
         thread.join(5.0)

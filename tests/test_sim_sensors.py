@@ -6,8 +6,9 @@ import pytest
 
 from sim_bridge import sensors as S
 from sim_bridge.dynamics import G, ned_to_body, quat_from_euler
-from sim_bridge.sensors import Sensors, geodetic_to_ned, isa_pressure_pa, ned_to_geodetic
+from sim_bridge.sensors import Sensors, isa_pressure_pa
 from sim_bridge.simulation import GpsSample, SensorSample, Simulation, TruthSample
+from vocab.geodesy import geodetic_to_ned, ned_to_geodetic
 
 RATE = 250
 LEVEL = (1.0, 0.0, 0.0, 0.0)

@@ -13,18 +13,18 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-import mavhil  # noqa: E402
 from conftest import inst  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
 from fcc.topics import Bus, GripperCommand  # noqa: E402
 from sim_bridge.__main__ import build_parser  # noqa: E402
 from sim_bridge.dynamics import G, quat_from_euler, quat_to_euler  # noqa: E402
 from sim_bridge.scenario import load_scenario  # noqa: E402
-from sim_bridge.server import VISION_BASE_PORT, SimServer  # noqa: E402
+from sim_bridge.server import SimServer  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402
 from sim_bridge.truth_log import TruthLog  # noqa: E402
 from sim_bridge.vehicle import VEHICLES_DIR, load_vehicle  # noqa: E402
 from sim_bridge.world import Camera, CameraConfig, Platform, PlatformConfig, parse_world  # noqa: E402
+from vocab import hil_codec, ports  # noqa: E402
 
 RATE = 250
 DECK_Z = -0.5
@@ -406,7 +406,7 @@ def test_fcc_puts_the_gripper_on_the_channel_after_the_motors():
     bus = Bus()
     link = SimLink(bus)
     link.sock = _Capture()
-    parser = mavhil.StreamParser()
+    parser = hil_codec.StreamParser()
 
     def channel(n_motors):
         link._send_actuators([0.5] * n_motors, True)
@@ -422,7 +422,7 @@ def test_fcc_puts_the_gripper_on_the_channel_after_the_motors():
 def test_server_sends_landing_target_over_udp():
     """A fake autopilot answers 0.5 s of HIL_SENSOR; LANDING_TARGET arrives on UDP 4760 + 90."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", VISION_BASE_PORT + inst(90)))
+    rx.bind(("127.0.0.1", ports.SIM_VISION + inst(90)))
     rx.settimeout(5.0)
     sim = Simulation("quad_x", world={"platform": {"speed": 0.0}, "camera": {"dropout": 0.0}})
     sim.body.reset(position=(0.0, 0.0, -10.0))
@@ -431,18 +431,18 @@ def test_server_sends_landing_target_over_udp():
     thread = threading.Thread(target=server.serve, args=(srv,), daemon=True)
     thread.start()
     conn = socket.create_connection(("127.0.0.1", server.port), timeout=5.0)
-    parser = mavhil.StreamParser()
+    parser = hil_codec.StreamParser()
     try:
         while data := conn.recv(65536):
             for msg in parser.parse(data):
                 if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
-                    conn.sendall(mavhil.HIL_ACTUATOR_CONTROLS.encode(0, 1, 1, msg.time_usec, OFF16, 0, 1))
+                    conn.sendall(hil_codec.HIL_ACTUATOR_CONTROLS.encode(0, 1, 1, msg.time_usec, OFF16, 0, 1))
     except ConnectionResetError:
         pass
     finally:
         conn.close()
         thread.join(5.0)
-    rx_parser, targets = mavhil.StreamParser(), []
+    rx_parser, targets = hil_codec.StreamParser(), []
     rx.settimeout(0.2)
     try:
         while True:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 
-from fcc import modes
 from fcc.commander import ON_GROUND
 from fcc.control import attitude, ffpid_accel, fl_accel, mixer, position
 from fcc.control.attitude import AttitudeController
@@ -35,6 +34,7 @@ from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
                         NavTarget, OffboardSetpoint, SensorImu, SysIdStatus, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
+from vocab import modes
 
 DRAG_V_TAU = 0.5      # s, low-pass of the drag-measured air velocity (accelerometer noise / C is large)
 DRAG_OFFSET_TAU = 10.0  # s, learning the drag velocity's offset (accelerometer bias, wind) while GPS is good

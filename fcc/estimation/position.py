@@ -45,7 +45,7 @@ standard deviations of its steady-state innovation is rejected; after
 EKF_TIMEOUT s of rejections the horizontal state is reset to the GPS.
 
 Reference point: the first fix with fix_type >= 3 sets ref_lat/ref_lon/
-ref_alt; local NED about it uses a sphere of radius 6378137 m:
+ref_alt; local NED about it is vocab.geodesy's sphere of radius 6378137 m:
 north = dlat R, east = dlon R cos(ref_lat), down = -(alt - ref_alt), the
 model the simulator uses. At that fix the local origin moves to the
 vehicle (x, y, z := v * delay) and the baro offset is re-taken so that
@@ -77,6 +77,7 @@ import scipy.linalg
 
 from fcc.finite import DT_MAX, DT_MIN, clamp_dt
 from fcc.params import Param
+from vocab.geodesy import geodetic_to_ned, ned_to_geodetic
 
 PARAMS = (
     Param("EKF_ACC_NSD", 0.05, 1e-4, 10.0,
@@ -103,26 +104,11 @@ PARAMS = (
           "GPS rejected this long resets the horizontal state."),
 )
 
-EARTH_R = 6378137.0
 _BUF_N = 256                    # predict steps kept: 1.02 s at 250 Hz
 _RESYNC_US = 5e5
 _AXES = (("x", "vx", "bx", "_cx", "_cvx"), ("y", "vy", "by", "_cy", "_cvy"),
          ("z", "vz", "bz", "_cz", "_cvz"))
 _A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]])
-
-
-def local_from_global(lat, lon, alt, ref_lat, ref_lon, ref_alt):
-    """(deg, deg, m AMSL) -> local NED (m) about the reference, spherical earth."""
-    dlon = (lon - ref_lon + 180.0) % 360.0 - 180.0
-    return (math.radians(lat - ref_lat) * EARTH_R,
-            math.radians(dlon) * EARTH_R * math.cos(math.radians(ref_lat)),
-            ref_alt - alt)
-
-
-def global_from_local(x, y, z, ref_lat, ref_lon, ref_alt):
-    """Local NED (m) about the reference -> (lat deg, lon deg, alt m AMSL)."""
-    lon = ref_lon + math.degrees(y / (EARTH_R * math.cos(math.radians(ref_lat))))
-    return ref_lat + math.degrees(x / EARTH_R), (lon + 180.0) % 360.0 - 180.0, ref_alt - z
 
 
 def steady_state_gain(t, q_acc, q_bias, h, r):
@@ -350,7 +336,7 @@ class PositionEstimator:
         return True
 
     def local_from_global(self, lat, lon, alt):
-        return local_from_global(lat, lon, alt, self.ref_lat, self.ref_lon, self.ref_alt)
+        return geodetic_to_ned((self.ref_lat, self.ref_lon, self.ref_alt), lat, lon, alt)
 
     def global_from_local(self, x, y, z):
-        return global_from_local(x, y, z, self.ref_lat, self.ref_lon, self.ref_alt)
+        return ned_to_geodetic((self.ref_lat, self.ref_lon, self.ref_alt), x, y, z)

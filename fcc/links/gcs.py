@@ -26,10 +26,8 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-GCS_PORT = 14550
-API_PORT = 14540
-LOCAL_GCS_PORT = 18570
-LOCAL_API_PORT = 14580
+from vocab import ports  # noqa: E402
+
 SYNC_RESEND_S = 0.5
 SYNC_GIVE_UP_S = 30.0
 
@@ -177,6 +175,6 @@ def default_endpoints(instance: int, mav: mavlink.MAVLink, sim_clock, gcs_on_sim
     """
     api_clock = sim_clock if gcs_on_sim_clock else wall_clock_us
     return [
-        GcsEndpoint("gcs", LOCAL_GCS_PORT + instance, GCS_PORT + instance, mav, wall_clock_us),
-        GcsEndpoint("api", LOCAL_API_PORT + instance, API_PORT + instance, mav, api_clock),
+        GcsEndpoint("gcs", ports.LOCAL_GCS + instance, ports.GCS + instance, mav, wall_clock_us),
+        GcsEndpoint("api", ports.LOCAL_API + instance, ports.API + instance, mav, api_clock),
     ]

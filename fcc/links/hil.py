@@ -34,10 +34,9 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-import mavhil  # noqa: E402
 from fcc.topics import GripperCommand, SensorBaro, SensorBattery, SensorGps, SensorImu, SensorMag  # noqa: E402
+from vocab import hil_codec, ports  # noqa: E402
 
-BASE_PORT = 4560
 ACCEL_GYRO = 0x3F
 MAG = 0x1C0
 BARO = 0x200 | 0x800 | 0x1000
@@ -57,9 +56,9 @@ class SimLink:
 
     def __init__(self, bus, instance: int = 0, host: str = "127.0.0.1", mav_type: int = 2):
         self.bus = bus
-        self.addr = (host, BASE_PORT + instance)
+        self.addr = (host, ports.SIM_TCP + instance)
         self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
-        self.parser = mavhil.StreamParser()
+        self.parser = hil_codec.StreamParser()
         self.mav_type = mav_type
         self.sock = None
         self.now_us = 0
@@ -169,7 +168,7 @@ class SimLink:
             grip = self.bus.get(GripperCommand)
             controls[n] = 1.0 if grip is not None and grip.action == GRIPPER_GRAB else 0.0
         self._seq = (self._seq + 1) & 0xFF
-        self.sock.sendall(mavhil.HIL_ACTUATOR_CONTROLS.encode(
+        self.sock.sendall(hil_codec.HIL_ACTUATOR_CONTROLS.encode(
             self._seq, 1, 1, self.now_us, controls, MODE_ARMED if armed else 0, FLAG_LOCKSTEP))
 
     def close(self) -> None:

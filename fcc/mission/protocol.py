@@ -66,12 +66,12 @@ from dataclasses import dataclass, field
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import modes  # noqa: E402
 from fcc.commander import SEV_WARNING  # noqa: E402
 from fcc.mission.validate import ACCEPTED, from_wire  # noqa: E402
 from fcc.params import Param  # noqa: E402
 from fcc.services.telemetry import Stream  # noqa: E402
 from fcc.topics import Mission, MissionSetCurrent, MissionStatus, VehicleStatus  # noqa: E402
+from vocab import modes  # noqa: E402
 
 C = mavlink
 MIS_MAX_ITEMS = Param("MIS_MAX_ITEMS", 10000, 1, 65535,

@@ -18,8 +18,8 @@ import os
 import sys
 import tempfile
 
-from fcc.mission.items import MissionItem
 from fcc.mission.validate import ACCEPTED, validate
+from vocab.mission_items import MissionItem
 
 
 class MissionStore:

@@ -85,7 +85,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc.control import sysid  # noqa: E402
-from fcc.mission.items import (FRAME_LOCAL_NED, FRAME_MISSION, GLOBAL_FRAMES, RELATIVE_FRAMES,  # noqa: E402
+from vocab.mission_items import (FRAME_LOCAL_NED, FRAME_MISSION, GLOBAL_FRAMES, RELATIVE_FRAMES,  # noqa: E402
                                MissionItem)
 
 C = mavlink

@@ -22,9 +22,9 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc.estimation.position import local_from_global  # noqa: E402
-from fcc.mission.items import FRAME_LOCAL_NED, GLOBAL_FRAMES, RELATIVE_FRAMES  # noqa: E402
 from fcc.navigation.behaviours import Goto, Land, Rtl, Takeoff, corner  # noqa: E402
+from vocab.geodesy import geodetic_to_ned  # noqa: E402
+from vocab.mission_items import FRAME_LOCAL_NED, GLOBAL_FRAMES, RELATIVE_FRAMES  # noqa: E402
 
 C = mavlink
 END_HOLD, END_LAND, END_RTL = 0, 1, 2
@@ -43,7 +43,7 @@ def local_point(item, pos, status):
         z = pos.z
     if item.x == 0 and item.y == 0:
         return math.nan, math.nan, z
-    x, y, _ = local_from_global(item.lat_deg, item.lon_deg, pos.ref_alt, pos.ref_lat, pos.ref_lon, pos.ref_alt)
+    x, y, _ = geodetic_to_ned((pos.ref_lat, pos.ref_lon, pos.ref_alt), item.lat_deg, item.lon_deg, pos.ref_alt)
     return x, y, z
 
 

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import math
 
-from fcc import modes
 from fcc.commander import ON_GROUND
 from fcc.navigation.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
 from fcc.navigation.mission import MissionRunner
 from fcc.params import Param
 from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, MissionStatus, NavRequest,
                         NavTarget, SysIdRequest, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from vocab import modes
 
 PARAMS = (
     Param("NAV_CRUISE", 5.0, 0.5, 20.0, "Horizontal cruise speed (m/s)"),

@@ -12,13 +12,13 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import modes  # noqa: E402
 from fcc.commander import SEV_WARNING  # noqa: E402
-from fcc.estimation.position import local_from_global  # noqa: E402
 from fcc.mission.validate import ALT_RANGE_M, MAX_SPEED_M_S  # noqa: E402
 from fcc.services.telemetry import statustext  # noqa: E402
 from fcc.control import sysid  # noqa: E402
 from fcc.topics import GripperCommand, SysIdRequest, VehicleLocalPosition, VehicleStatus  # noqa: E402
+from vocab import modes  # noqa: E402
+from vocab.geodesy import geodetic_to_ned  # noqa: E402
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -148,7 +148,7 @@ class CommandService:
         _check_position(lat, lon, alt)
         if math.isnan(lat) or math.isnan(lon):
             return math.nan, math.nan, z
-        x, y, _ = local_from_global(lat, lon, pos.ref_alt, pos.ref_lat, pos.ref_lon, pos.ref_alt)
+        x, y, _ = geodetic_to_ned((pos.ref_lat, pos.ref_lon, pos.ref_alt), lat, lon, pos.ref_alt)
         return x, y, z
 
     def _reposition(self, c, ep):

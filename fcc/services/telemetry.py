@@ -14,11 +14,11 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import modes  # noqa: E402
-from fcc.estimation.position import global_from_local  # noqa: E402
 from fcc.topics import (ActuatorControls, AttitudeSetpoint, NavTarget, SensorBaro, SensorBattery,  # noqa: E402
                         SensorGps, SensorImu, SensorMag, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
+from vocab import modes  # noqa: E402
+from vocab.geodesy import ned_to_geodetic  # noqa: E402
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 BASE_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -187,7 +187,7 @@ class Telemetry:
 
     def _global(self, x, y, z):
         p = self.bus.get(VehicleLocalPosition)
-        return global_from_local(x, y, z, p.ref_lat, p.ref_lon, p.ref_alt)
+        return ned_to_geodetic((p.ref_lat, p.ref_lon, p.ref_alt), x, y, z)
 
     def _position(self):
         """(local position, status) when a global position exists, else None."""

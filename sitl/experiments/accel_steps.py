@@ -39,13 +39,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fcc import modes
 from gcs_tools.simgcs import MASK_ACCEL, MASK_POSITION, SimClockGcs
 from sim_bridge.table import Table
 from sitl.experiments.plots import accel_steps_figure, observer_figure
 from sitl.experiments.signals import AXES, in_windows, true_accel_lld
 from sitl.flight import FlightRecord, run_flight
 from sitl.processes import SitlConfig
+from vocab import modes
 
 CONTROLLERS = {"FL": 0, "FF-PID": 1}       # ACC_CTRL values
 SYNC_HZ = 50.0                  # the command stream's rate: GCS-lockstep barriers per sim second

@@ -18,8 +18,8 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc.mission.items import FRAME_LOCAL_NED  # noqa: E402
-from sim_bridge.sensors import DEFAULT_HOME, geodetic_to_ned  # noqa: E402
+from vocab.mission_items import FRAME_LOCAL_NED  # noqa: E402
+from vocab.geodesy import DEFAULT_HOME, geodetic_to_ned  # noqa: E402
 
 C = mavlink
 NAV_WITH_POSITION = (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME, C.MAV_CMD_NAV_LOITER_UNLIM,
@@ -132,3 +132,9 @@ def evaluate(truth, items, rec, origin) -> dict:
         out["land_error_m"] = float(math.hypot(end[0] - target[0], end[1] - target[1]))
     return out
 
+
+def max_tilt_deg(truth) -> float:
+    """The largest tilt from level (deg) in a truth log, from roll and pitch."""
+    roll, pitch = truth["euler"][:, 0], truth["euler"][:, 1]
+    tilt = np.degrees(np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0)))
+    return float(tilt.max()) if len(tilt) else 0.0

@@ -5,7 +5,7 @@ import random
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from mavhil import HIL_ACTUATOR_CONTROLS, HIL_SENSOR, StreamParser  # noqa: E402
+from vocab.hil_codec import HIL_ACTUATOR_CONTROLS, HIL_SENSOR, StreamParser  # noqa: E402
 
 
 class _Sink:

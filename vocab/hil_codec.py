@@ -6,7 +6,7 @@ generic codec spends ~7-14 us per message on that (parser state machine,
 message objects); these few types are framed here with one precompiled
 ``struct`` each and the CRC from ``fastcrc`` -- measured ~1-2 us. Formats,
 field order and CRC_EXTRA are taken from pymavlink's own message classes,
-so the wire bytes are identical (tests/test_mavhil.py checks both ways).
+so the wire bytes are identical (tests/test_hil_codec.py checks both ways).
 Every other message, MAVLink 1, and signed frames fall back to pymavlink.
 """
 from __future__ import annotations

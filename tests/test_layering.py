@@ -1,0 +1,74 @@
+"""One direction of dependency between the programs (README, 'Where things are').
+
+The FCC and the simulator talk to each other and to every tool through
+MAVLink; what they must agree on is the small shared package ``vocab``.
+So: ``vocab`` imports none of the programs; ``fcc`` and ``sim_bridge``
+import only ``vocab`` of them; the ground-station tools and the vision
+computer use the vehicle through MAVLink, never the FCC's or the
+simulator's modules; nothing imports the launcher ``sitl``, which composes
+the programs (its one-process mode runs their ``__main__``s) and so may
+import any of them.
+
+``TUNE_CROSSINGS`` are the design tools' remaining reads of FCC and
+simulator modules (airframe and vehicle files, parameter tables) -- named
+here one by one so that no new crossing slips in while they are moved out.
+"""
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+PROGRAMS = ("vocab", "fcc", "sim_bridge", "gcs_tools", "companion", "sitl")
+ALLOWED = {
+    "vocab": set(),
+    "fcc": {"vocab"},
+    "sim_bridge": {"vocab"},
+    "gcs_tools": {"vocab"},
+    "companion": {"vocab", "gcs_tools"},
+    "sitl": set(PROGRAMS),
+}
+TUNE_CROSSINGS = {
+    ("gcs_tools/tune/design.py", "fcc.control.attitude"),
+    ("gcs_tools/tune/dragfit.py", "fcc.model"),
+    ("gcs_tools/tune/paramfile.py", "fcc.app"),
+    ("gcs_tools/tune/paramfile.py", "fcc.params"),
+    ("gcs_tools/tune/pipeline.py", "fcc.airframes"),
+    ("gcs_tools/tune/pipeline.py", "fcc.control.sysid"),
+    ("gcs_tools/tune/pipeline.py", "sim_bridge.vehicle"),
+    ("gcs_tools/tune/truth.py", "fcc.airframes"),
+    ("gcs_tools/tune/truth.py", "fcc.control.mixer"),
+    ("gcs_tools/tune/truth.py", "sim_bridge.vehicle"),
+}
+
+
+def imports(package: str):
+    """(file, imported module) for every absolute import of another program in ``package``."""
+    for path in sorted((ROOT / package).rglob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                top = name.split(".")[0]
+                if top in PROGRAMS and top != package:
+                    yield path.relative_to(ROOT).as_posix(), name
+
+
+@pytest.mark.parametrize("package", PROGRAMS)
+def test_imports_follow_the_layering(package):
+    crossings = [(f, m) for f, m in imports(package)
+                 if m.split(".")[0] not in ALLOWED[package] and (f, m) not in TUNE_CROSSINGS]
+    assert crossings == [], f"{package} reaches into another program: {crossings}"
+
+
+def test_the_named_tune_crossings_still_exist():
+    """A crossing moved out is struck off the list, so the list never hides a new one."""
+    found = set(imports("gcs_tools"))
+    assert TUNE_CROSSINGS <= found, f"no longer imported, remove from TUNE_CROSSINGS: {TUNE_CROSSINGS - found}"
