@@ -21,17 +21,19 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import commander, guidance, health, land_detector, logger, model, scheduler  # noqa: E402
+from fcc import commander, health, land_detector, logger, model, scheduler  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
-from fcc.control import cascade, sysid  # noqa: E402
-from fcc.control.fallback import FallbackModule  # noqa: E402
+from fcc.control import sysid  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
 from fcc.mission import protocol as mission_protocol  # noqa: E402
 from fcc.mission.protocol import MissionService  # noqa: E402
 from fcc.mission.store import MissionStore  # noqa: E402
+from fcc.multirotor import guidance  # noqa: E402
+from fcc.multirotor.control import cascade  # noqa: E402
+from fcc.multirotor.control.fallback import FallbackModule  # noqa: E402
 from fcc.navigation import navigator  # noqa: E402
 from fcc.navigation.navigator import Navigator  # noqa: E402
 from fcc.params import ParamStore, collect  # noqa: E402

@@ -135,7 +135,7 @@ class Commander:
         return True, ""
 
     def _fallback_flies(self) -> bool:
-        """A failed control task: fcc/control/fallback.py flies the landing."""
+        """A failed control task: fcc/multirotor/control/fallback.py flies the landing."""
         fault = self.bus.get(TaskFault)
         return fault is not None and fault.reaction >= Reaction.DESCEND
 

@@ -9,7 +9,7 @@ of each task makes it a failed task:
   what the task provides, :data:`UNHEALTHY`);
 - the reaction of its row in the task table (the ``on_fault`` column,
   fcc/app.py), carried out by the commander (mode, failsafe, disarm), the
-  fallback control tasks (fcc/control/fallback.py) and the main loop
+  fallback control tasks (fcc/multirotor/control/fallback.py) and the main loop
   (motor outputs).
 
 A failed task stays failed until reboot, like a PX4 failsafe: code that

@@ -200,7 +200,7 @@ class TaskFault(Msg):
 
 
 class FallbackState(Msg):
-    """The fallback descent (fcc/control/fallback.py) while it flies: ``landed``,
+    """The fallback descent (fcc/multirotor/control/fallback.py) while it flies: ``landed``,
     its own land detector's verdict -- fed only once the vehicle descends, so
     the braking at the take-over is no touchdown. The commander's landed state
     and disarm follow it then."""

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.dynamics import ned_to_body
+from sim_bridge.dynamics.frames import ned_to_body
 from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
 
 # Earth field at home, gauss NED: total 0.480 G, inclination 63.6 deg, declination +3.2 deg

@@ -46,7 +46,7 @@ import math
 from dataclasses import dataclass
 
 from sim_bridge.battery import Battery, BatterySample, isa_density
-from sim_bridge.dynamics import Multirotor
+from sim_bridge.dynamics.multirotor import Multirotor
 from sim_bridge.environment import Environment
 from sim_bridge.faults import Fault, FaultSchedule, SensorFaults
 from sim_bridge.sensors import GpsSample, SensorSample, Sensors

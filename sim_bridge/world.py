@@ -38,7 +38,7 @@ ends at 0, so there is no jerk spike -- and the speed is constant after. A
 straight path keeps heading_deg; a curve is a circle of radius_m through
 start_ned, tangent to heading_deg, run forever, with yaw rate speed / radius.
 The deck is a rectangle along the heading and turns with it. As a contact
-surface (sim_bridge/dynamics.py) it is the highest surface under the CG
+surface (sim_bridge/dynamics/contact.py) it is the highest surface under the CG
 point inside its footprint: z = -deck_height_m, velocity and acceleration
 the deck's rigid-body ones at that point (the centre's, plus yaw rate x
 offset and their derivatives); the ground elsewhere. A vehicle that lands on it rides it, and falls off when
@@ -70,7 +70,7 @@ the object falls ballistically from there with the vehicle's CG velocity,
 no drag, to the ground (z = 0; decks are not considered) and rests there:
 no bounce, no slide. The magnet face is the vehicle's lowest point (on the
 X8 it is at the gear's feet: the vehicle's contact clearance,
-sim_bridge/dynamics.py, is offset_m), and a held object's base is while it
+sim_bridge/dynamics/multirotor.py, is offset_m), and a held object's base is while it
 is held (clearance offset_m + height_m): a vehicle that sinks with its
 payload stands on it instead of pushing it into the ground (the clearance
 is taken vertical: tilt is not considered). Otherwise
@@ -84,7 +84,8 @@ import random
 from collections import namedtuple
 from dataclasses import dataclass
 
-from sim_bridge.dynamics import GROUND, G, Surface, ned_to_body
+from sim_bridge.dynamics.contact import GROUND, Surface
+from sim_bridge.dynamics.frames import G, ned_to_body
 from sim_bridge.table import Table
 from sim_bridge.vehicle import GripperDef, VehicleDef
 

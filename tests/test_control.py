@@ -7,9 +7,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from fcc import guidance, model
+from fcc import model
+from fcc.multirotor import guidance
 from fcc.airframes import AirframeError, load_airframe
-from fcc.control import attitude, ffpid_accel, fl_accel, mixer, position
+from fcc.multirotor.control import attitude, ffpid_accel, fl_accel, mixer, position
 from fcc.control.pid import FFPI, PID
 from fcc.finite import NonFiniteInput
 from fcc.params import ParamStore, collect

@@ -8,7 +8,7 @@ ground station received (sitl.scenario_run).
 - critical_battery: lands where it is. geofence: RTL. imu_loss: critical
   failure, motors stopped.
 - gps_loss: lands in place on attitude + baro, within 3 m of where the
-  landing began (drag-measured velocity damped, see fcc/control/cascade.py).
+  landing began (drag-measured velocity damped, see fcc/multirotor/control/cascade.py).
 """
 import numpy as np
 import pytest

@@ -9,6 +9,12 @@ simulator's modules; nothing imports the launcher ``sitl``, which composes
 the programs (its one-process mode runs their ``__main__``s) and so may
 import any of them.
 
+Inside the FCC, the vehicle classes (``fcc/multirotor``, one folder per
+class) sit over what every class shares: no shared module imports a class
+folder except the FCC's wiring (fcc/app.py), which picks the class, and the
+``CLASS_CROSSINGS`` named below (the navigator still builds the multirotor's
+behaviours itself; the fixed-wing class makes that a per-class choice).
+
 ``TUNE_CROSSINGS`` are the design tools' remaining reads of FCC and
 simulator modules (airframe and vehicle files, parameter tables) -- named
 here one by one so that no new crossing slips in while they are moved out.
@@ -31,7 +37,7 @@ ALLOWED = {
     "sitl": set(PROGRAMS),
 }
 TUNE_CROSSINGS = {
-    ("gcs_tools/tune/design.py", "fcc.control.attitude"),
+    ("gcs_tools/tune/design.py", "fcc.multirotor.control.attitude"),
     ("gcs_tools/tune/dragfit.py", "fcc.model"),
     ("gcs_tools/tune/paramfile.py", "fcc.app"),
     ("gcs_tools/tune/paramfile.py", "fcc.params"),
@@ -39,13 +45,27 @@ TUNE_CROSSINGS = {
     ("gcs_tools/tune/pipeline.py", "fcc.control.sysid"),
     ("gcs_tools/tune/pipeline.py", "sim_bridge.vehicle"),
     ("gcs_tools/tune/truth.py", "fcc.airframes"),
-    ("gcs_tools/tune/truth.py", "fcc.control.mixer"),
+    ("gcs_tools/tune/truth.py", "fcc.multirotor.control.mixer"),
     ("gcs_tools/tune/truth.py", "sim_bridge.vehicle"),
+}
+
+CLASS_FOLDERS = ("fcc.multirotor",)
+CLASS_CROSSINGS = {
+    ("fcc/navigation/navigator.py", "fcc.multirotor.behaviours"),
+    ("fcc/navigation/mission.py", "fcc.multirotor.behaviours"),
 }
 
 
 def imports(package: str):
     """(file, imported module) for every absolute import of another program in ``package``."""
+    for file, name in module_imports(package):
+        top = name.split(".")[0]
+        if top in PROGRAMS and top != package:
+            yield file, name
+
+
+def module_imports(package: str):
+    """(file, imported module) for every absolute import in ``package``."""
     for path in sorted((ROOT / package).rglob("*.py")):
         tree = ast.parse(path.read_text(), str(path))
         for node in ast.walk(tree):
@@ -56,9 +76,7 @@ def imports(package: str):
             else:
                 continue
             for name in names:
-                top = name.split(".")[0]
-                if top in PROGRAMS and top != package:
-                    yield path.relative_to(ROOT).as_posix(), name
+                yield path.relative_to(ROOT).as_posix(), name
 
 
 @pytest.mark.parametrize("package", PROGRAMS)
@@ -72,3 +90,12 @@ def test_the_named_tune_crossings_still_exist():
     """A crossing moved out is struck off the list, so the list never hides a new one."""
     found = set(imports("gcs_tools"))
     assert TUNE_CROSSINGS <= found, f"no longer imported, remove from TUNE_CROSSINGS: {TUNE_CROSSINGS - found}"
+
+
+def test_shared_fcc_modules_do_not_reach_into_a_vehicle_class():
+    folders = tuple(c.replace(".", "/") + "/" for c in CLASS_FOLDERS)
+    shared = [(f, m) for f, m in module_imports("fcc") if not f.startswith(folders)]
+    crossings = [(f, m) for f, m in shared if m.startswith(CLASS_FOLDERS) and f != "fcc/app.py"
+                 and (f, m) not in CLASS_CROSSINGS]
+    assert crossings == [], f"shared FCC modules import a vehicle class: {crossings}"
+    assert CLASS_CROSSINGS <= set(shared), "a named crossing is gone: strike it off CLASS_CROSSINGS"

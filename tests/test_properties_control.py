@@ -27,17 +27,18 @@ from hypothesis import strategies as st
 from property_support import (BAD, DT, FINITE, INF, MODERATE, NAN, Huge, all_finite, huge, param_values,
                               same_state, snapshot, store)
 
-from fcc import guidance, model
+from fcc import model
+from fcc.multirotor import guidance
 from fcc.airframes import FOLDER, load_airframe
-from fcc.control import attitude, ffpid_accel, fl_accel, mixer, position
-from fcc.control.attitude import AttitudeController
-from fcc.control.ffpid_accel import FFPIDAccelController
-from fcc.control.fl_accel import FLAccelController
-from fcc.control.mixer import Mixer
+from fcc.multirotor.control import attitude, ffpid_accel, fl_accel, mixer, position
+from fcc.multirotor.control.attitude import AttitudeController
+from fcc.multirotor.control.ffpid_accel import FFPIDAccelController
+from fcc.multirotor.control.fl_accel import FLAccelController
+from fcc.multirotor.control.mixer import Mixer
 from fcc.control.pid import FFPI, PID, clamp
-from fcc.control.position import PositionController
+from fcc.multirotor.control.position import PositionController
 from fcc.finite import NonFiniteInput
-from fcc.guidance import Reference
+from fcc.multirotor.guidance import Reference
 from fcc.topics import NavTarget
 
 AIRFRAMES = sorted(os.path.basename(f)[:-5] for f in glob.glob(os.path.join(FOLDER, "*.toml")))

@@ -1,4 +1,4 @@
-"""Rigid-body, motor, drag and ground-contact behaviour of sim_bridge.dynamics.
+"""Rigid-body, motor, drag and ground-contact behaviour of sim_bridge.dynamics.multirotor.
 
 Sign conventions checked here (FRD body, NED world): a positive roll rate p
 rolls the right side down, positive pitch rate q raises the nose, positive yaw
@@ -11,7 +11,8 @@ import math
 
 import pytest
 
-from sim_bridge.dynamics import G, Multirotor, quat_from_euler
+from sim_bridge.dynamics.frames import G, quat_from_euler
+from sim_bridge.dynamics.multirotor import Multirotor
 from sim_bridge.vehicle import VEHICLES_DIR, load_vehicle, parse_vehicle
 
 DT = 1 / 250

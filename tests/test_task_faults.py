@@ -17,7 +17,7 @@ import pytest
 from conftest import inst
 from fcc import commander, land_detector, model, scheduler
 from fcc.app import PARAM_GROUPS
-from fcc.control import attitude, fallback, fl_accel
+from fcc.multirotor.control import attitude, fallback, fl_accel
 from fcc.navigation import navigator
 from fcc.params import ParamStore, collect
 from fcc.scheduler import Scheduler, Task

@@ -8,8 +8,8 @@ import pytest
 from scipy import optimize
 
 from fcc.airframes import load_airframe
-from fcc.control import fl_accel
-from fcc.control.position import PositionController
+from fcc.multirotor.control import fl_accel
+from fcc.multirotor.control.position import PositionController
 from fcc.estimation.accel_observer import AccelObserver
 from fcc.params import ParamStore, collect
 from gcs_tools.param_client import read_file

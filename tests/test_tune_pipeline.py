@@ -2,7 +2,7 @@
 
 The log is what the identification flight writes (fcc/logger.py at 250 Hz,
 fcc/control/sysid.py excitations, ``param.*`` at the end): the FCC's own
-attitude controller (fcc/control/attitude.py, the airframe's gains) flies the
+attitude controller (fcc/multirotor/control/attitude.py, the airframe's gains) flies the
 rate-stabilised quad_x -- the Table 7 structures with the coefficients
 gcs_tools.tune.truth derives from sim_bridge/vehicles/quad_x.toml and the
 MIX_RATE_* gains (roll/pitch second order, yaw first order), a trim torque
@@ -29,7 +29,7 @@ from conftest import inst
 from fcc.airframes import load_airframe
 from fcc.app import PARAM_GROUPS
 from fcc.control import sysid as fcc_sysid
-from fcc.control.attitude import AttitudeController
+from fcc.multirotor.control.attitude import AttitudeController
 from fcc.model import G, thrust_accel
 from fcc.params import ParamStore, collect
 from gcs_tools.cli import main

@@ -102,11 +102,11 @@ def test_bad_input_refused():
 
 
 def sim_log(vehicle, axis, amplitude, t_end=30.0):
-    """The simulator's rigid body (sim_bridge.dynamics) flown open loop through the FCC's
+    """The simulator's rigid body (sim_bridge.dynamics.multirotor) flown open loop through the FCC's
     mixer with its rate feedback, high up (no ground in reach), one axis excited."""
     from fcc.airframes import load_airframe
-    from fcc.control.mixer import Mixer
-    from sim_bridge.dynamics import Multirotor
+    from fcc.multirotor.control.mixer import Mixer
+    from sim_bridge.dynamics.multirotor import Multirotor
     from sim_bridge.vehicle import load_vehicle
     from test_control import params
     p = params(vehicle)

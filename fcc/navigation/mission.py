@@ -1,6 +1,6 @@
 """Mission runner: executes the stored mission item by item.
 
-NAV items become behaviours (fcc.navigation.behaviours); DO_ and
+NAV items become behaviours (fcc.multirotor.behaviours); DO_ and
 CONDITION_ items act at once (or wait, for CONDITION_DELAY) and the runner
 moves on; DO_SET_HOME and DO_GRIPPER are handed to the navigator as
 ``actions``, which it publishes for the commander and the payload. Each item reached is reported (MissionStatus.reached and
@@ -22,7 +22,7 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc.navigation.behaviours import Goto, Land, Rtl, Takeoff, corner  # noqa: E402
+from fcc.multirotor.behaviours import Goto, Land, Rtl, Takeoff, corner  # noqa: E402
 from vocab.geodesy import geodetic_to_ned  # noqa: E402
 from vocab.mission_items import FRAME_LOCAL_NED, GLOBAL_FRAMES, RELATIVE_FRAMES  # noqa: E402
 

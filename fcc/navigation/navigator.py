@@ -1,6 +1,6 @@
 """Navigator: turns the commander's mode into a target for guidance.
 
-Mode -> behaviour (fcc.navigation.behaviours): TAKEOFF climbs to the take-off
+Mode -> behaviour (fcc.multirotor.behaviours): TAKEOFF climbs to the take-off
 altitude above home and reports ``reached``; LOITER holds (after a take-off
 the take-off point, after a reposition the requested point, otherwise where
 the mode began); LAND descends where it is; RTL returns home and lands;
@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from fcc.commander import ON_GROUND
-from fcc.navigation.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
+from fcc.multirotor.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
 from fcc.navigation.mission import MissionRunner
 from fcc.params import Param
 from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, MissionStatus, NavRequest,

@@ -349,7 +349,7 @@ def _default_box(h, kind):
     wb = float(ct.bandwidth(ct.tf(num, den)))
     if not math.isfinite(wb):
         wb = float(np.min(np.abs(np.roots(den))))
-    from fcc.control.attitude import PARAMS as ATT_PARAMS
+    from fcc.multirotor.control.attitude import PARAMS as ATT_PARAMS
     fcc_max = {q.name: q.max for q in ATT_PARAMS}
     if kind == "pid":
         hi = np.array([2.0 * wb / g0, 2.0 * wb / g0, 2.0 / g0])
@@ -504,7 +504,7 @@ def fl_closed_loop(kp: float, ki: float, ff: float):
 def fl_pi_gains(bandwidth: float, ki_ratio: float = 0.0, ff: float = 0.1, exact: bool = False):
     """Eq. 22: CL ~ K_P/(s + K_P), so K_P = bandwidth (rad/s); K_I = ki_ratio K_P,
     F_f = ff. The seed wants K_I and F_f "well below" K_P; the FCC's defaults
-    (fcc/control/fl_accel.py) are K_I = 0, F_f = 0.1/s -- the leaky integral's slow
+    (fcc/multirotor/control/fl_accel.py) are K_I = 0, F_f = 0.1/s -- the leaky integral's slow
     tail showed as a steady-state error in SITL -- and with K_I = 0 Eq. 21 is
     exactly K_P/(s + K_P). ``exact``: K_P solved so that Eq. 21's -3 dB bandwidth
     is the target (differs from K_P only when K_I > 0). Returns (K_P, K_I, F_f)."""

@@ -1,7 +1,7 @@
 """The tuning result as FCC parameters, and the files the FCC and the ground tools load.
 
 ``fcc_params`` maps the designs onto the FCC's parameter names and units
-(the ``Param`` declarations of fcc/model.py, fcc/control/*.py,
+(the ``Param`` declarations of fcc/model.py, fcc/control/*.py, fcc/multirotor/control/*.py,
 fcc/estimation/accel_observer.py):
 
     MDL_C_THR, MDL_C_LON/LAT/DOWN    Step 4 (Appendix B), m/s^2 per unit throttle, 1/s

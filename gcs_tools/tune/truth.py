@@ -37,7 +37,7 @@ import math
 import numpy as np
 
 from fcc.airframes import load_airframe
-from fcc.control.mixer import allocation
+from fcc.multirotor.control.mixer import allocation
 from sim_bridge.vehicle import load_vehicle
 
 __all__ = ["axis_constants", "true_rate_model", "true_drag", "true_thrust_model", "compare",

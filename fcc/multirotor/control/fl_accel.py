@@ -59,7 +59,7 @@ the horizontal part, direction kept, to tilt <= FL_TILT_MAX and |thrust| <=
 T_max (vertical first with a horizontal margin, like PX4's MPC). The
 conversion to angles clamps sin(phi_cmd) as well as sin(theta_cmd) to
 sin(FL_TILT_MAX): a vector that did not come through the limit (the
-GPS-lost drag damping of fcc.control.cascade) is held to the tilt limit too.
+GPS-lost drag damping of fcc.multirotor.control.cascade) is held to the tilt limit too.
 
 Totality (fcc/finite.py), shared with the FF-PID controller: the PIDs and
 the thrust integrator must refuse together, so ``update`` checks its inputs

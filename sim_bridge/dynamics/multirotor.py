@@ -67,50 +67,12 @@ there (sim_bridge/world.py).
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 
+from sim_bridge.dynamics.contact import GROUND, Surface, Touchdown
+from sim_bridge.dynamics.frames import G, ned_to_body, quat_from_euler, quat_to_euler, yawed
 from sim_bridge.vehicle import VehicleDef
 
-G = 9.80665
-Touchdown = namedtuple("Touchdown", "time_s v_down")
-# A contact surface under the CG point: the NED z the resting CG takes, the horizontal velocity
-# (m/s) and acceleration (m/s^2) of the surface at that point, its yaw rate (rad/s, about NED down).
-Surface = namedtuple("Surface", "z vn ve an ae yaw_rate")
-GROUND = Surface(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 LEVEL_SNAP_RAD = 1e-7   # roll/pitch below this are set to exactly 0 while resting
-
-
-def ned_to_body(q, x: float, y: float, z: float):
-    """R(q)^T [x, y, z]: a NED vector expressed in body axes."""
-    qw, qx, qy, qz = q
-    return ((1 - 2 * (qy * qy + qz * qz)) * x + 2 * (qx * qy + qw * qz) * y + 2 * (qx * qz - qw * qy) * z,
-            2 * (qx * qy - qw * qz) * x + (1 - 2 * (qx * qx + qz * qz)) * y + 2 * (qy * qz + qw * qx) * z,
-            2 * (qx * qz + qw * qy) * x + 2 * (qy * qz - qw * qx) * y + (1 - 2 * (qx * qx + qy * qy)) * z)
-
-
-def quat_to_euler(q):
-    """(roll, pitch, yaw) in rad, ZYX (yaw-pitch-roll) convention."""
-    qw, qx, qy, qz = q
-    sp = 2 * (qw * qy - qz * qx)
-    return (math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)),
-            math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp)),
-            math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
-
-
-def quat_from_euler(roll: float, pitch: float, yaw: float):
-    """Quaternion (w, x, y, z) of ZYX Euler angles (rad)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-def yawed(q, angle: float):
-    """q turned by ``angle`` (rad) about NED down: q_z(angle) * q."""
-    qw, qx, qy, qz = q
-    c, s = math.cos(0.5 * angle), math.sin(0.5 * angle)
-    return (c * qw - s * qz, c * qx - s * qy, c * qy + s * qx, c * qz + s * qw)
 
 
 def _axpy(s, k, h):

@@ -16,7 +16,7 @@ acceleration is not measured):
     delta_rud = K_FF r_cmd + (K_P + K_I/(s + F_f)) (r_cmd - r)
 
 These loops sit on the mixer's angular-rate feedback (the seed's rate-
-stabilised vehicle, fcc.control.mixer). Default gains are the quad's, from
+stabilised vehicle, fcc.multirotor.control.mixer). Default gains are the quad's, from
 the loop design in docs/control_design.md (rate loop 10 rad/s in the mixer,
 the angle PID's D adds 0.6x that rate gain, K_P = 4 rad/s x total rate gain:
 attitude bandwidth ~9 rad/s, phase margin >= 45 deg at the motor input with

@@ -14,15 +14,15 @@ so with the model of Eq. 2-4 and no drag a = u; hover is u_thr = g/C_thr
 leaky integral, whose DC gain is finite (K_I/F_f): a held command keeps a
 steady-state error -- the result of the seed's Fig. 8. Wind term, limits and
 the thrust-vector -> roll/pitch/throttle conversion are those of the FL
-controller (:class:`fcc.control.fl_accel.ThrustVectorMap`, FL_TILT_MAX,
+controller (:class:`fcc.multirotor.control.fl_accel.ThrustVectorMap`, FL_TILT_MAX,
 FL_THR_MIN/MAX, FL_WIND_COMP), so the two are interchangeable; so is the
 totality contract (inputs checked by ``ThrustVectorMap._check_inputs`` before
 any PID moves, NonFiniteInput with the state unchanged, outputs within the
-tilt and throttle limits; see fcc.control.fl_accel).
+tilt and throttle limits; see fcc.multirotor.control.fl_accel).
 """
 from __future__ import annotations
 
-from fcc.control.fl_accel import ThrustVectorMap
+from fcc.multirotor.control.fl_accel import ThrustVectorMap
 from fcc.control.pid import FFPI
 from fcc.model import G
 from fcc.params import Param
@@ -43,7 +43,7 @@ PARAMS = (
 
 
 class FFPIDAccelController(ThrustVectorMap):
-    """Same interface as :class:`fcc.control.fl_accel.FLAccelController`:
+    """Same interface as :class:`fcc.multirotor.control.fl_accel.FLAccelController`:
     ``update(acmd_lon, acmd_lat, acmd_down, a_lon, a_lat, a_down, roll, pitch,
     r, dt, wind_lon=0, wind_lat=0) -> (roll_cmd, pitch_cmd, u_thr)``
     (``r`` unused: no integrator, nothing to rotate)."""

@@ -3,7 +3,7 @@
     NavTarget --PositionModule--> AccelSetpoint --AccelModule--> AttitudeSetpoint
       --AttitudeModule--> ActuatorControls --MixerModule--> motor outputs
 
-- PositionModule (50 Hz): guidance reference (fcc.guidance) tracked by the
+- PositionModule (50 Hz): guidance reference (fcc.multirotor.guidance) tracked by the
   position PD of Eq. 33-34; acceleration command rotated into lon/lat/down.
 - AccelModule (125 Hz): the FL controller (section 2.2) or, with
   ACC_CTRL = 1, the FF-PID baseline of section 4.1, on the Luenberger-
@@ -22,13 +22,13 @@ from __future__ import annotations
 import math
 
 from fcc.commander import ON_GROUND
-from fcc.control import attitude, ffpid_accel, fl_accel, mixer, position
-from fcc.control.attitude import AttitudeController
-from fcc.control.ffpid_accel import FFPIDAccelController
-from fcc.control.fl_accel import FLAccelController
-from fcc.control.mixer import Mixer
-from fcc.control.position import PositionController
-from fcc.guidance import Reference, cross_track
+from fcc.multirotor.control import attitude, ffpid_accel, fl_accel, mixer, position
+from fcc.multirotor.control.attitude import AttitudeController
+from fcc.multirotor.control.ffpid_accel import FFPIDAccelController
+from fcc.multirotor.control.fl_accel import FLAccelController
+from fcc.multirotor.control.mixer import Mixer
+from fcc.multirotor.control.position import PositionController
+from fcc.multirotor.guidance import Reference, cross_track
 from fcc.model import G, ned_to_lld
 from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
