@@ -243,7 +243,12 @@ def load_vehicle(name_or_path: str | Path) -> VehicleDef:
     if not path.is_file():
         known = ", ".join(sorted(f.stem for f in VEHICLES_DIR.glob("*.toml")))
         raise ValueError(f"{path}: no such vehicle file (known vehicles: {known})")
-    return parse_vehicle(_read_with_base(path, ()), path)
+    data = _read_with_base(path, ())
+    if data.get("class", "multirotor") != "multirotor":
+        raise ValueError(f"{path}: a {data['class']} vehicle: its model is sim_bridge/dynamics/{data['class']}.py, "
+                         "which the simulator does not fly yet (multirotors only)")
+    data.pop("class", None)
+    return parse_vehicle(data, path)
 
 
 def _read_with_base(path: Path, seen: tuple) -> dict:

@@ -1,0 +1,301 @@
+"""Six-degree-of-freedom fixed-wing aircraft from stability-axis coefficients (seed 001, Sec. II-III).
+
+Frames and state as the multirotor's (sim_bridge/dynamics/multirotor.py): NED
+world, FRD body, ``q`` body -> NED, ``omega = (p, q, r)``. The air-relative
+velocity in body axes, ``(u, v, w) = R^T (v_ned - wind)``, gives
+
+    V = |(u, v, w)|,   alpha = atan2(w, u),   beta = asin(v / V)
+
+and, with the dynamic pressure qbar = rho(h) V^2 / 2 and the rates made
+dimensionless (p b/2V, q c/2V, r b/2V), the seed's linear coefficients:
+
+    C_D = C_D0 + C_Dalpha alpha
+    C_Y = C_Ybeta beta + C_Yp pb/2V + C_Yr rb/2V + C_Yda da + C_Ydr dr
+    C_L = C_L0 + C_Lalpha alpha + C_Lq qc/2V + C_Lde de
+    C_l = C_l0 + C_lbeta beta + C_lp pb/2V + C_lr rb/2V + C_lda da + C_ldr dr
+    C_m = C_m0 + C_malpha alpha + C_mq qc/2V + C_mde de
+    C_n = C_n0 + C_nbeta beta + C_np pb/2V + C_nr rb/2V + C_nda da + C_ndr dr
+
+The force acts in the stability axes, f_s = qbar S [-C_D, C_Y, -C_L], and is
+turned into body axes by f_b = R_bs(alpha) f_s (seed 001's R_bs, a rotation
+by alpha about y); the thrust F_T acts along body x. The torque is
+Gamma = qbar S [b C_l, c C_m, b C_n] in body axes, as the seed applies it.
+Then m dv/dt = R(q) f_b + m g(h) e_down and I domega/dt = Gamma - omega x I omega
+with the full inertia matrix, Ixz included (seed 001 Eq. 1-3).
+rho(h) and g(h) are the seed's (sim_bridge/atmosphere.py), at the altitude
+``alt0 - p_down`` (``alt0``: the ground's altitude AMSL) at the start of
+each step.
+
+One deviation from the seed: its drag is linear in alpha, which turns
+negative below alpha = -C_D0 / C_Dalpha (-7.2 deg for the A-37); C_D is
+held at 0 there (outside every flight the seed shows).
+
+Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
+- thrust: F_T = F_max u_thr (u_thr clamped to 0..1) through a first-order
+  lag tau, integrated exactly over the step (the command is held);
+- aileron, elevator, rudder: the command -1..1 (PX4's: +1 is a positive
+  roll/pitch/yaw torque) times ``sign`` and the position limit, reached at
+  no more than the rate limit -- so a deflection moves linearly within a
+  step, and the RK4 stages use it at t, t + dt/2 and t + dt.
+
+Integration: one RK4 step of (v, q, omega) per call, position as in the
+multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
+
+Ground: not modelled yet. The aircraft starts in the air (``reset`` at a
+trim point, see tests/test_fixedwing_dynamics.py); reaching the ground
+(p_down >= 0) records a ``Touchdown`` with its sink rate and stops the
+aircraft there (``on_ground``). Take-off roll, wheels and brakes come with
+the runway.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from sim_bridge.atmosphere import air, gravity
+from sim_bridge.dynamics.contact import Touchdown
+from sim_bridge.dynamics.frames import ned_to_body, quat_to_euler
+from sim_bridge.table import Table
+
+AERO_KEYS = ("C_D0", "C_Dalpha", "C_L0", "C_Lalpha", "C_Lq", "C_Lde",
+             "C_Ybeta", "C_Yp", "C_Yr", "C_Yda", "C_Ydr",
+             "C_l0", "C_lbeta", "C_lp", "C_lr", "C_lda", "C_ldr",
+             "C_m0", "C_malpha", "C_mq", "C_mde",
+             "C_n0", "C_nbeta", "C_np", "C_nr", "C_nda", "C_ndr")
+SURFACES = ("aileron", "elevator", "rudder")
+HIL_CONTROLS = 16
+MIN_AIRSPEED = 1e-3          # m/s: below this the air exerts nothing (alpha and beta are undefined)
+
+
+@dataclass(frozen=True)
+class ControlSurface:
+    channel: int
+    max_rad: float
+    rate_rad_s: float
+    sign: float
+
+
+@dataclass(frozen=True)
+class FixedWingDef:
+    name: str
+    mav_type: int
+    mass: float
+    inertia: tuple[float, float, float, float]     # Ixx, Iyy, Izz, Ixz (kg m^2)
+    span: float
+    chord: float
+    area: float
+    aero: dict
+    max_thrust: float
+    thrust_tau: float
+    thrust_channel: int
+    aileron: ControlSurface
+    elevator: ControlSurface
+    rudder: ControlSurface
+
+
+def _surface(surfaces: Table, name: str) -> ControlSurface:
+    t = surfaces.table(name)
+    sign = t.number("sign", signed=True)
+    if sign not in (-1, 1):
+        t.fail("sign", f"expected 1 or -1, got {sign!r}")
+    s = ControlSurface(channel=t.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
+                       max_rad=math.radians(t.number("max_deg", maximum=90.0)),
+                       rate_rad_s=math.radians(t.number("rate_deg_s")), sign=float(sign))
+    t.done()
+    return s
+
+
+def parse_fixedwing(data: dict, path) -> FixedWingDef:
+    """A FixedWingDef from a parsed vehicle file; ValueError names ``path`` and the bad field."""
+    top = Table(data, "", path)
+    if top.get("class") != "fixedwing":
+        top.fail("class", f"expected 'fixedwing', got {data.get('class')!r}")
+    mass, geometry, aero, thrust = (top.table(k) for k in ("mass", "geometry", "aero", "thrust"))
+    inertia = tuple(mass.number(k) for k in ("ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2")) + (
+        mass.number("ixz_kg_m2", signed=True, default=0.0),)
+    if inertia[0] * inertia[2] <= inertia[3] ** 2:
+        mass.fail("ixz_kg_m2", "the inertia matrix is not positive definite (Ixx Izz <= Ixz^2)")
+    surface_table = top.table("surfaces")
+    surfaces = {name: _surface(surface_table, name) for name in SURFACES}
+    vdef = FixedWingDef(
+        name=top.string("name"), mav_type=top.integer("mav_type", minimum=0),
+        mass=mass.number("mass_kg"), inertia=inertia,
+        span=geometry.number("span_m"), chord=geometry.number("chord_m"), area=geometry.number("area_m2"),
+        aero={k: aero.number(k, signed=True, default=0.0) for k in AERO_KEYS},
+        max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
+        thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1), **surfaces)
+    for t in (top, mass, geometry, aero, thrust, surface_table):
+        t.done()
+    channels = [vdef.thrust_channel] + [s.channel for s in surfaces.values()]
+    if len(set(channels)) != len(channels):
+        top.fail("surfaces", f"two actuators share a channel: {channels}")
+    return vdef
+
+
+def load_fixedwing(path: str | Path) -> FixedWingDef:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return parse_fixedwing(data, path)
+
+
+def _clamp(u: float, lo: float, hi: float) -> float:
+    return lo if not u > lo else (hi if u > hi else u)     # NaN -> lo
+
+
+class FixedWing:
+    """A fixed-wing aircraft of a :class:`FixedWingDef`; call :meth:`step` once per physics tick."""
+
+    def __init__(self, vdef: FixedWingDef, alt0: float = 0.0):
+        self.vehicle = vdef
+        self.alt0 = float(alt0)
+        ixx, iyy, izz, ixz = vdef.inertia
+        self._det = ixx * izz - ixz * ixz
+        self._m_inv = 1.0 / vdef.mass
+        self.touchdowns: list[Touchdown] = []
+        self.t = 0.0
+        self.reset()
+
+    def reset(self, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
+              omega=(0.0, 0.0, 0.0), thrust: float = 0.0, surfaces=(0.0, 0.0, 0.0)) -> None:
+        """Set the state: ``thrust`` in N, ``surfaces`` (aileron, elevator, rudder) deflections in rad."""
+        n = math.sqrt(sum(c * c for c in q))
+        self.q = tuple(c / n for c in q)
+        self.p, self.v = tuple(map(float, position)), tuple(map(float, velocity))
+        self.omega = tuple(map(float, omega))
+        self.thrust = float(thrust)
+        self.surfaces = tuple(map(float, surfaces))
+        self.on_ground = self.p[2] >= 0.0
+        self.accel_ned = self._accel_and_rates(self._state(), self.thrust, self.surfaces, (0.0, 0.0, 0.0),
+                                               self._air())[:3]
+
+    # -- public per-tick interface -------------------------------------------------
+
+    def step(self, dt: float, controls, wind_ned) -> None:
+        """Advance by ``dt`` with the actuator channels ``controls`` held, in the given wind."""
+        thr_mid, thr_end = self._spool(dt, controls)
+        sf0 = self.surfaces
+        sf1 = self._move_surfaces(dt, controls)
+        sf_mid = tuple(0.5 * (a + b) for a, b in zip(sf0, sf1))
+        self.t += dt
+        if not self.on_ground:
+            self._fly(dt, (self.thrust, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
+        self.thrust, self.surfaces = thr_end, sf1
+
+    def specific_force_body(self):
+        """What an ideal accelerometer reads: R^T (a - g), m/s^2 FRD."""
+        an, ae, ad = self.accel_ned
+        return ned_to_body(self.q, an, ae, ad - gravity(self.alt0 - self.p[2]))
+
+    def euler(self):
+        return quat_to_euler(self.q)
+
+    def air_data(self, wind_ned):
+        """(V m/s, alpha rad, beta rad) of the air-relative velocity now."""
+        u, v, w = ned_to_body(self.q, self.v[0] - wind_ned[0], self.v[1] - wind_ned[1], self.v[2] - wind_ned[2])
+        speed = math.sqrt(u * u + v * v + w * w)
+        if speed < MIN_AIRSPEED:
+            return speed, 0.0, 0.0
+        return speed, math.atan2(w, u), math.asin(_clamp(v / speed, -1.0, 1.0))
+
+    # -- actuators -------------------------------------------------------------------
+
+    def _spool(self, dt: float, controls):
+        """Thrust at dt/2 and dt: the exact first-order lag towards F_max u_thr (held)."""
+        veh = self.vehicle
+        target = veh.max_thrust * _clamp(controls[veh.thrust_channel], 0.0, 1.0)
+        d = self.thrust - target
+        return target + d * math.exp(-0.5 * dt / veh.thrust_tau), target + d * math.exp(-dt / veh.thrust_tau)
+
+    def _move_surfaces(self, dt: float, controls):
+        """Deflections at the end of the step: towards the commanded one at most at the rate limit."""
+        out = []
+        for s, now in zip((self.vehicle.aileron, self.vehicle.elevator, self.vehicle.rudder), self.surfaces):
+            cmd = controls[s.channel]
+            goal = 0.0 if math.isnan(cmd) else s.sign * s.max_rad * _clamp(cmd, -1.0, 1.0)   # NaN: centred
+            step = s.rate_rad_s * dt
+            out.append(goal if abs(goal - now) <= step else now + math.copysign(step, goal - now))
+        return tuple(out)
+
+    # -- model -----------------------------------------------------------------------
+
+    def _state(self):
+        return (*self.v, *self.q, *self.omega)
+
+    def _air(self):
+        h = self.alt0 - self.p[2]
+        return air(h).density, gravity(h)
+
+    def _accel_and_rates(self, s, thrust, surfaces, wind, atmosphere):
+        """Time derivative of the 10-state (v, q, omega), seed 001 Eq. 1-3 with the forces above."""
+        vn, ve, vd, qw, qx, qy, qz, p, q, r = s
+        rho, g = atmosphere
+        fx, fy, fz, mx, my, mz = self._aero(ned_to_body((qw, qx, qy, qz), vn - wind[0], ve - wind[1], vd - wind[2]),
+                                            (p, q, r), surfaces, rho)
+        fx += thrust
+        m_inv = self._m_inv
+        # R(q) f_b / m + g e_down
+        an = ((1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz) * m_inv
+        ae = (2 * (qx * qy + qw * qz) * fx + (1 - 2 * (qx * qx + qz * qz)) * fy + 2 * (qy * qz - qw * qx) * fz) * m_inv
+        ad = (2 * (qx * qz - qw * qy) * fx + 2 * (qy * qz + qw * qx) * fy + (1 - 2 * (qx * qx + qy * qy)) * fz) * m_inv + g
+        ixx, iyy, izz, ixz = self.vehicle.inertia
+        hx, hy, hz = ixx * p - ixz * r, iyy * q, izz * r - ixz * p          # I omega
+        rx, ry, rz = mx - (q * hz - r * hy), my - (r * hx - p * hz), mz - (p * hy - q * hx)
+        return (an, ae, ad,
+                -0.5 * (qx * p + qy * q + qz * r), 0.5 * (qw * p + qy * r - qz * q),
+                0.5 * (qw * q + qz * p - qx * r), 0.5 * (qw * r + qx * q - qy * p),
+                (izz * rx + ixz * rz) / self._det, ry / iyy, (ixz * rx + ixx * rz) / self._det)
+
+    def _aero(self, v_body, omega, surfaces, rho):
+        """Aerodynamic force (body axes, N) and torque (N m) for the air-relative body velocity."""
+        u, v, w = v_body
+        speed = math.sqrt(u * u + v * v + w * w)
+        if speed < MIN_AIRSPEED:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        veh, c = self.vehicle, self.vehicle.aero
+        alpha, beta = math.atan2(w, u), math.asin(_clamp(v / speed, -1.0, 1.0))
+        p, q, r = omega
+        da, de, dr = surfaces
+        ph, qh, rh = p * veh.span / (2 * speed), q * veh.chord / (2 * speed), r * veh.span / (2 * speed)
+        cd = max(0.0, c["C_D0"] + c["C_Dalpha"] * alpha)
+        cy = c["C_Ybeta"] * beta + c["C_Yp"] * ph + c["C_Yr"] * rh + c["C_Yda"] * da + c["C_Ydr"] * dr
+        cl = c["C_L0"] + c["C_Lalpha"] * alpha + c["C_Lq"] * qh + c["C_Lde"] * de
+        c_roll = (c["C_l0"] + c["C_lbeta"] * beta + c["C_lp"] * ph + c["C_lr"] * rh + c["C_lda"] * da
+                  + c["C_ldr"] * dr)
+        c_pitch = c["C_m0"] + c["C_malpha"] * alpha + c["C_mq"] * qh + c["C_mde"] * de
+        c_yaw = (c["C_n0"] + c["C_nbeta"] * beta + c["C_np"] * ph + c["C_nr"] * rh + c["C_nda"] * da
+                 + c["C_ndr"] * dr)
+        qs = 0.5 * rho * speed * speed * veh.area
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        fsx, fsy, fsz = -qs * cd, qs * cy, -qs * cl
+        return (ca * fsx - sa * fsz, fsy, sa * fsx + ca * fsz,
+                qs * veh.span * c_roll, qs * veh.chord * c_pitch, qs * veh.span * c_yaw)
+
+    def _fly(self, h, thrusts, surfaces, wind):
+        """One RK4 step; the inputs at t, t + h/2 (both middle stages) and t + h."""
+        atmosphere = self._air()
+        s = self._state()
+        deriv = self._accel_and_rates
+        k1 = deriv(s, thrusts[0], surfaces[0], wind, atmosphere)
+        k2 = deriv([a + 0.5 * h * b for a, b in zip(s, k1)], thrusts[1], surfaces[1], wind, atmosphere)
+        k3 = deriv([a + 0.5 * h * b for a, b in zip(s, k2)], thrusts[1], surfaces[1], wind, atmosphere)
+        k4 = deriv([a + h * b for a, b in zip(s, k3)], thrusts[2], surfaces[2], wind, atmosphere)
+        h6 = h / 6.0
+        vn, ve, vd, qw, qx, qy, qz, p, q, r = [a + h6 * (b + 2.0 * (c + d) + e)
+                                               for a, b, c, d, e in zip(s, k1, k2, k3, k4)]
+        pn, pe, pd = (x0 + h * v0 + h * h6 * (a + b + c)
+                      for x0, v0, a, b, c in zip(self.p, self.v, k1[:3], k2[:3], k3[:3]))
+        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        self.q = (qw * n, qx * n, qy * n, qz * n)
+        self.omega = (p, q, r)
+        self.v = (vn, ve, vd)
+        self.accel_ned = deriv(self._state(), thrusts[2], surfaces[2], wind, atmosphere)[:3]
+        if pd >= 0.0:
+            self.touchdowns.append(Touchdown(self.t, vd))
+            self.on_ground = True
+            pd, self.v, self.omega, self.accel_ned = 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        self.p = (pn, pe, pd)

@@ -1,0 +1,167 @@
+"""The fixed-wing aircraft of seed 001 (sim_bridge/dynamics/fixedwing.py, vehicles/a37.toml) and its air.
+
+Trim here is the full nonlinear model's own equilibrium (scipy's root finder
+on the body's derivatives), not the FCC's small-angle trim solver of seed
+001 Sec. IV: it checks that the model holds level flight where it should.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+from scipy.optimize import fsolve
+
+from sim_bridge.atmosphere import air, gravity
+from sim_bridge.dynamics.fixedwing import FixedWing, load_fixedwing, parse_fixedwing
+from sim_bridge.dynamics.frames import quat_from_euler
+from sim_bridge.vehicle import VEHICLES_DIR
+
+A37 = VEHICLES_DIR / "a37.toml"
+DT = 0.004
+CALM = (0.0, 0.0, 0.0)
+
+
+@pytest.fixture(scope="module")
+def a37():
+    return load_fixedwing(A37)
+
+
+def trim(vdef, speed: float, alt: float):
+    """(alpha, elevator rad, thrust N) of wings-level, level flight at ``speed`` and ``alt`` (m AMSL)."""
+    body = FixedWing(vdef, alt0=alt)
+
+    def residual(x):
+        alpha, de, thrust = x
+        body.reset(position=(0.0, 0.0, -1e-3), velocity=(speed, 0.0, 0.0), q=quat_from_euler(0.0, alpha, 0.0),
+                   thrust=thrust, surfaces=(0.0, de, 0.0))
+        d = body._accel_and_rates(body._state(), thrust, body.surfaces, CALM, body._air())
+        return d[0], d[2], d[8]
+
+    x, _, ok, msg = fsolve(residual, (0.02, -0.02, 3000.0), full_output=True)
+    assert ok == 1, msg
+    return tuple(x)
+
+
+def commands(vdef, de: float = 0.0, thrust: float = 0.0, roll=0.0, pitch=0.0, yaw=0.0):
+    """HIL_ACTUATOR_CONTROLS holding the elevator at ``de`` (rad) and the thrust at ``thrust`` (N),
+    plus normalised roll/pitch/yaw commands on top."""
+    u = [0.0] * 16
+    u[vdef.thrust_channel] = thrust / vdef.max_thrust
+    u[vdef.elevator.channel] = de / (vdef.elevator.sign * vdef.elevator.max_rad) + pitch
+    u[vdef.aileron.channel] = roll
+    u[vdef.rudder.channel] = yaw
+    return u
+
+
+def flying_at_trim(vdef, speed=100.0, alt=1000.0):
+    alpha, de, thrust = trim(vdef, speed, alt)
+    body = FixedWing(vdef, alt0=0.0)
+    body.reset(position=(0.0, 0.0, -alt), velocity=(speed, 0.0, 0.0), q=quat_from_euler(0.0, alpha, 0.0),
+               thrust=thrust, surfaces=(0.0, de, 0.0))
+    return body, commands(vdef, de, thrust), (alpha, de, thrust)
+
+
+def fly(body, u, seconds, wind=CALM):
+    for _ in range(round(seconds / DT)):
+        body.step(DT, u, wind)
+
+
+def test_the_seed_atmosphere_matches_the_standard_one():
+    sea = air(0.0)
+    assert sea.temperature_k == 288.15 and sea.pressure_pa == 101325.0
+    assert sea.density == pytest.approx(1.2250, abs=1e-4)
+    assert sea.speed_of_sound == pytest.approx(340.29, abs=0.01)
+    high = air(5000.0)
+    assert high.temperature_k == pytest.approx(255.65)
+    assert high.density == pytest.approx(0.7364, rel=1e-3)       # ISA table; g(h) in the exponent: 0.02 %
+    assert high.speed_of_sound == pytest.approx(320.53, abs=0.01)
+    assert gravity(0.0) == 9.80665
+    assert gravity(10000.0) == pytest.approx(9.80665 * (6356 / 6366) ** 2)
+    with pytest.raises(ValueError, match="troposphere"):
+        air(12000.0)
+
+
+def test_table_one_is_read_as_printed(a37):
+    assert a37.mass == 2835.0 and a37.inertia == (10833.0, 1515.0, 15185.0, 317.0)
+    assert (a37.span, a37.chord, a37.area) == (10.302, 1.667, 16.908)
+    assert a37.aero["C_mq"] == -14.9 and a37.aero["C_Lalpha"] == 5.15 and a37.aero["C_Yda"] == 0.0
+
+
+def test_level_flight_at_trim_holds_for_a_minute(a37):
+    """100 m/s at 1 km: the trim angle of attack is small (Fig. 7: about 0.5 deg near 100 m/s; the
+    seed's small-angle trim lands there too), and flying it open loop keeps height and speed."""
+    body, u, (alpha, de, thrust) = flying_at_trim(a37)
+    assert 0.0 < math.degrees(alpha) < 2.0 and 0.0 < thrust < a37.max_thrust
+    fly(body, u, 60.0)
+    assert body.p[2] == pytest.approx(-1000.0, abs=1.0)
+    assert math.hypot(*body.v) == pytest.approx(100.0, abs=0.2)
+    assert max(abs(w) for w in body.omega) < 1e-3
+
+
+def test_a_pitch_disturbance_dies_out(a37):
+    """C_malpha < 0 and C_mq < 0: the short-period mode is stable -- a pitch-rate kick is gone in seconds."""
+    body, u, (alpha, _, _) = flying_at_trim(a37)
+    body.omega = (0.0, 0.2, 0.0)
+    fly(body, u, 3.0)
+    assert abs(body.omega[1]) < 0.02
+    _, a, _ = body.air_data(CALM)
+    assert a == pytest.approx(alpha, abs=math.radians(1.0))
+
+
+@pytest.mark.parametrize("axis, index", [("roll", 0), ("pitch", 1), ("yaw", 2)])
+def test_a_positive_command_gives_a_positive_rate(a37, axis, index):
+    """PX4's convention on the HIL channels: +1 is a positive torque about the axis."""
+    body, u, _ = flying_at_trim(a37)
+    fly(body, commands(a37, body.surfaces[1], body.thrust, **{axis: 0.2}), 0.5)
+    assert body.omega[index] > 0.01
+
+
+def test_surfaces_move_at_their_rate_limit_and_stop_at_their_position_limit(a37):
+    body = FixedWing(a37)          # on the ground: the actuators still move
+    u = commands(a37, roll=1.0)
+    fly(body, u, 0.1)
+    assert body.surfaces[0] == pytest.approx(-math.radians(60.0) * 0.1, rel=1e-9)
+    fly(body, u, 1.0)
+    assert body.surfaces[0] == pytest.approx(-math.radians(20.0))
+    u[a37.aileron.channel] = float("nan")       # a broken command is no command
+    fly(body, u, 1.0)
+    assert body.surfaces[0] == 0.0
+
+
+def test_thrust_follows_the_throttle_through_its_lag(a37):
+    body = FixedWing(a37)
+    u = commands(a37, thrust=a37.max_thrust)
+    fly(body, u, a37.thrust_tau)
+    assert body.thrust == pytest.approx(a37.max_thrust * (1 - math.exp(-1)), rel=1e-6)
+    u[a37.thrust_channel] = 7.0                 # clamped to full throttle
+    fly(body, u, 20 * a37.thrust_tau)
+    assert body.thrust == pytest.approx(a37.max_thrust)
+
+
+def test_a_glide_without_thrust_ends_in_a_recorded_touchdown(a37):
+    body, u, (_, de, _) = flying_at_trim(a37, alt=150.0)
+    u = commands(a37, de, 0.0, pitch=-0.05)
+    fly(body, u, 120.0)
+    assert body.on_ground and len(body.touchdowns) == 1
+    assert body.touchdowns[0].v_down > 0.0 and body.p[2] == 0.0
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d["surfaces"]["rudder"].update(sign=2), "rudder] sign"),
+    (lambda d: d["surfaces"]["rudder"].update(channel=3), "share a channel"),
+    (lambda d: d["mass"].pop("iyy_kg_m2"), "iyy_kg_m2: missing"),
+    (lambda d: d["mass"].update(ixz_kg_m2=20000.0), "positive definite"),
+    (lambda d: d["aero"].update(C_mqq=1.0), "C_mqq"),
+])
+def test_a_bad_vehicle_file_is_refused_by_name(edit, message):
+    import tomllib
+    data = tomllib.loads(A37.read_text())
+    edit(data)
+    with pytest.raises(ValueError, match=message):
+        parse_fixedwing(data, A37)
+
+
+def test_the_multirotor_simulation_refuses_a_fixed_wing_file_clearly():
+    from sim_bridge.vehicle import load_vehicle
+    with pytest.raises(ValueError, match="a fixedwing vehicle: its model is sim_bridge/dynamics/fixedwing.py"):
+        load_vehicle("a37")
