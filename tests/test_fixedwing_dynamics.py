@@ -11,7 +11,7 @@ import math
 import pytest
 from scipy.optimize import fsolve
 
-from sim_bridge.atmosphere import air, gravity
+from vocab.atmosphere import air, gravity
 from sim_bridge.dynamics.fixedwing import FixedWing, load_fixedwing, parse_fixedwing
 from sim_bridge.dynamics.frames import quat_from_euler
 from sim_bridge.vehicle import VEHICLES_DIR

@@ -9,7 +9,7 @@ simulator's modules; nothing imports the launcher ``sitl``, which composes
 the programs (its one-process mode runs their ``__main__``s) and so may
 import any of them.
 
-Inside the FCC, the vehicle classes (``fcc/multirotor``, one folder per
+Inside the FCC, the vehicle classes (``fcc/multirotor``, ``fcc/fixedwing``, one folder per
 class) sit over what every class shares: no shared module imports a class
 folder except the FCC's wiring (fcc/app.py), which picks the class, and the
 ``CLASS_CROSSINGS`` named below (the navigator still builds the multirotor's
@@ -49,7 +49,7 @@ TUNE_CROSSINGS = {
     ("gcs_tools/tune/truth.py", "sim_bridge.vehicle"),
 }
 
-CLASS_FOLDERS = ("fcc.multirotor",)
+CLASS_FOLDERS = ("fcc.multirotor", "fcc.fixedwing")
 CLASS_CROSSINGS = {
     ("fcc/navigation/navigator.py", "fcc.multirotor.behaviours"),
     ("fcc/navigation/mission.py", "fcc.multirotor.behaviours"),

@@ -7,6 +7,7 @@ must agree on, and nothing else:
 - :mod:`vocab.modes` -- flight modes in PX4's ``custom_mode`` encoding;
 - :mod:`vocab.mission_items` -- the mission item model and its frames;
 - :mod:`vocab.geodesy` -- the home position and the NED <-> geodetic model;
+- :mod:`vocab.atmosphere` -- gravity and the standard atmosphere with altitude (seed 001's);
 - :mod:`vocab.ports` -- the port of every link, per instance;
 - :mod:`vocab.hil_codec` -- fast framing of the PX4 simulator API messages;
 - :mod:`vocab.pacing` -- the ``--speed`` argument every program takes.

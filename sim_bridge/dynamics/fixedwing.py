@@ -22,7 +22,7 @@ by alpha about y); the thrust F_T acts along body x. The torque is
 Gamma = qbar S [b C_l, c C_m, b C_n] in body axes, as the seed applies it.
 Then m dv/dt = R(q) f_b + m g(h) e_down and I domega/dt = Gamma - omega x I omega
 with the full inertia matrix, Ixz included (seed 001 Eq. 1-3).
-rho(h) and g(h) are the seed's (sim_bridge/atmosphere.py), at the altitude
+rho(h) and g(h) are the seed's (vocab/atmosphere.py), at the altitude
 ``alt0 - p_down`` (``alt0``: the ground's altitude AMSL) at the start of
 each step.
 
@@ -54,7 +54,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim_bridge.atmosphere import air, gravity
+from vocab.atmosphere import air, gravity
 from sim_bridge.dynamics.contact import Touchdown
 from sim_bridge.dynamics.frames import ned_to_body, quat_to_euler
 from sim_bridge.table import Table
