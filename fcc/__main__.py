@@ -7,10 +7,12 @@ Connects to a simulator speaking the PX4 simulator MAVLink API on TCP
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 
-from fcc.app import FlightControlComputer
+from fcc.app import PARAM_GROUPS, FlightControlComputer
+from vocab.params import collect, metadata
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="test hook: TASK raises on every run from sim time T s on (repeatable)")
     ap.add_argument("--task-slow", action="append", default=[], metavar="TASK=US",
                     help="test hook: every run of TASK takes US microseconds longer (repeatable)")
+    ap.add_argument("--param-metadata", action="store_true",
+                    help="print the parameter table as JSON metadata (vocab/fcc_parameters.json) and exit")
     return ap
 
 
@@ -78,6 +82,9 @@ def fly(fcc: FlightControlComputer, args, sim_link=None) -> int:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.param_metadata:
+        print(json.dumps(metadata(collect(PARAM_GROUPS)), indent=1))
+        return 0
     signal.signal(signal.SIGTERM, terminate)
     try:
         fcc = build(args)

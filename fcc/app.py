@@ -36,7 +36,7 @@ from fcc.multirotor.control import cascade  # noqa: E402
 from fcc.multirotor.control.fallback import FallbackModule  # noqa: E402
 from fcc.navigation import navigator  # noqa: E402
 from fcc.navigation.navigator import Navigator  # noqa: E402
-from fcc.params import ParamStore, collect  # noqa: E402
+from fcc.params import ParamStore  # noqa: E402
 from fcc.scheduler import Scheduler, Task  # noqa: E402
 from fcc.services import offboard  # noqa: E402
 from fcc.services.commands import CommandService  # noqa: E402
@@ -49,6 +49,7 @@ from fcc.services.router import Router  # noqa: E402
 from fcc.services.telemetry import Telemetry  # noqa: E402
 from fcc.task_faults import Reaction, TaskFaultMonitor, inject  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
+from vocab.params import collect  # noqa: E402
 
 LOOP_HZ = 250.0
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT

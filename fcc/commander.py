@@ -21,11 +21,11 @@ from __future__ import annotations
 import math
 
 from fcc.land_detector import LandDetector
-from fcc.params import Param
 from fcc.task_faults import Reaction
 from fcc.topics import (AttitudeSetpoint, FallbackState, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
                         OffboardSetpoint, SensorBattery, SensorGps, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
+from vocab.params import Param
 from vocab import modes
 
 SEV_EMERGENCY, SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 0, 2, 4, 5, 6

@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import math
 
-from fcc.params import Param
 from fcc.topics import HealthStatus, SensorBattery, SensorGps, SensorImu, VehicleLocalPosition, VehicleStatus
+from vocab.params import Param
 
 PARAMS = (
     Param("FS_BAT_ENABLE", 1, 0, 1, "Battery failsafe: 1 = on", integer=True),

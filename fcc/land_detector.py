@@ -13,7 +13,7 @@ hover. Flight logic time (FCC clock) only.
 from __future__ import annotations
 
 from fcc.model import G
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("LND_THR_FRAC", 0.3, 0.05, 0.9, "Ground contact below this fraction of hover throttle"),

@@ -16,10 +16,10 @@ from array import array
 
 import numpy as np
 
-from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, FallbackState,
                         HealthStatus, SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
+from vocab.params import Param
 
 PARAMS = (
     Param("LOG_RATE_HZ", 25.0, 0.0, 250.0, "Flight-log sample rate (Hz, must divide 250); 0 = off"),

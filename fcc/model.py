@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from fcc.params import Param
+from vocab.params import Param
 
 G = 9.80665
 

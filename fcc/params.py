@@ -3,7 +3,8 @@
 Every gain, rate, threshold and failsafe setting of the FCC is a named
 parameter (MAVLink limits names to 16 characters). Each module declares its
 parameters next to the code that uses them, as a module-level ``PARAMS``
-tuple of :class:`Param`; :func:`collect` gathers them into one table.
+tuple of vocab.params.Param; vocab.params.collect gathers them into one
+table, which ground tools read from vocab/fcc_parameters.json.
 
 Airframe files (``fcc/airframes/*.toml``) override defaults per vehicle, the
 way PX4 airframe scripts do; a per-instance file on disk overrides both.
@@ -11,48 +12,12 @@ way PX4 airframe scripts do; a per-instance file on disk overrides both.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import tempfile
-from dataclasses import dataclass
-from typing import Iterable, Mapping
+from typing import Mapping
 
-
-@dataclass(frozen=True)
-class Param:
-    """One parameter: name (<= 16 chars), default, bounds, type and meaning."""
-
-    name: str
-    default: float
-    min: float
-    max: float
-    doc: str
-    integer: bool = False
-
-    def __post_init__(self):
-        if len(self.name) > 16:
-            raise ValueError(f"parameter name {self.name!r} longer than 16 characters")
-        if not (self.min <= self.default <= self.max):
-            raise ValueError(f"default of {self.name} outside [{self.min}, {self.max}]")
-
-    def check(self, value: float) -> float:
-        """Return ``value`` coerced to this parameter's type, or raise ValueError."""
-        value = float(value)
-        if math.isnan(value) or not (self.min <= value <= self.max):
-            raise ValueError(f"{self.name}={value:g} outside [{self.min:g}, {self.max:g}]")
-        return float(round(value)) if self.integer else value
-
-
-def collect(groups: Iterable[Iterable[Param]]) -> dict[str, Param]:
-    """Merge per-module PARAMS tuples into one table; a name may be declared once."""
-    table: dict[str, Param] = {}
-    for group in groups:
-        for p in group:
-            if p.name in table:
-                raise ValueError(f"parameter {p.name} declared twice")
-            table[p.name] = p
-    return table
+from vocab.params import Param
 
 
 class ParamStore(Mapping[str, float]):

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from time import perf_counter_ns, thread_time_ns
 from typing import Callable
 
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("SCHED_JITTER_US", 1000, 0, 100000,

@@ -8,7 +8,8 @@ import math
 from hypothesis import strategies as st
 
 from fcc.finite import SAFE_MAGNITUDE
-from fcc.params import ParamStore, collect
+from fcc.params import ParamStore
+from vocab.params import collect
 
 NAN, INF = math.nan, math.inf
 # finite of any magnitude: 0, -0, subnormals, 1e300, the largest float

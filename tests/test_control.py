@@ -13,8 +13,9 @@ from fcc.airframes import AirframeError, load_airframe
 from fcc.multirotor.control import attitude, ffpid_accel, fl_accel, mixer, position
 from fcc.control.pid import FFPI, PID
 from fcc.finite import NonFiniteInput
-from fcc.params import ParamStore, collect
+from fcc.params import ParamStore
 from fcc.topics import NavTarget
+from vocab.params import collect
 
 GROUPS = (model.PARAMS, fl_accel.PARAMS, ffpid_accel.PARAMS, attitude.PARAMS,
           mixer.PARAMS, position.PARAMS)

@@ -18,7 +18,7 @@ from fcc.estimation.accel_observer import PARAMS as OBS_PARAMS, AccelObserver, m
 from fcc.estimation.attitude import AttitudeEstimator, quat_from_euler
 from fcc.estimation.position import PositionEstimator
 from fcc.model import G, PARAMS as MODEL_PARAMS, thrust_accel
-from fcc.params import collect
+from vocab.params import collect
 from vocab.geodesy import geodetic_to_ned, ned_to_geodetic
 
 DT = 0.004

@@ -11,10 +11,10 @@ import math
 import pytest
 from scipy.optimize import fsolve
 
-from vocab.atmosphere import air, gravity
 from sim_bridge.dynamics.fixedwing import FixedWing, load_fixedwing, parse_fixedwing
 from sim_bridge.dynamics.frames import quat_from_euler
 from sim_bridge.vehicle import VEHICLES_DIR
+from vocab.atmosphere import air, gravity
 
 A37 = VEHICLES_DIR / "a37.toml"
 DT = 0.004

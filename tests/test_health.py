@@ -2,9 +2,10 @@
 after a ground station was seen and measured in its clock, GPS/IMU loss, fence."""
 from fcc.app import PARAM_GROUPS
 from fcc.health import HealthMonitor
-from fcc.params import ParamStore, collect
+from fcc.params import ParamStore
 from fcc.topics import (Bus, HealthStatus, SensorBattery, SensorGps, SensorImu, VehicleLocalPosition,
                         VehicleStatus)
+from vocab.params import collect
 
 S = 1_000_000
 

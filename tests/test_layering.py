@@ -16,8 +16,10 @@ folder except the FCC's wiring (fcc/app.py), which picks the class, and the
 behaviours itself; the fixed-wing class makes that a per-class choice).
 
 ``TUNE_CROSSINGS`` are the design tools' remaining reads of FCC and
-simulator modules (airframe and vehicle files, parameter tables) -- named
-here one by one so that no new crossing slips in while they are moved out.
+simulator modules (the identified-vs-true comparison reads the simulator's
+vehicle file and the FCC's airframe) -- named here one by one so that no
+new crossing slips in while they are moved out. The parameter table comes
+from vocab/fcc_parameters.json, the DO_SYSID encoding from vocab.sysid.
 """
 from __future__ import annotations
 
@@ -37,12 +39,7 @@ ALLOWED = {
     "sitl": set(PROGRAMS),
 }
 TUNE_CROSSINGS = {
-    ("gcs_tools/tune/design.py", "fcc.multirotor.control.attitude"),
-    ("gcs_tools/tune/dragfit.py", "fcc.model"),
-    ("gcs_tools/tune/paramfile.py", "fcc.app"),
-    ("gcs_tools/tune/paramfile.py", "fcc.params"),
     ("gcs_tools/tune/pipeline.py", "fcc.airframes"),
-    ("gcs_tools/tune/pipeline.py", "fcc.control.sysid"),
     ("gcs_tools/tune/pipeline.py", "sim_bridge.vehicle"),
     ("gcs_tools/tune/truth.py", "fcc.airframes"),
     ("gcs_tools/tune/truth.py", "fcc.multirotor.control.mixer"),

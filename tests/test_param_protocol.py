@@ -24,10 +24,11 @@ from conftest import inst, mavlink_client  # noqa: E402
 from mavproxy_driver import STARTUP_S, MavProxy  # noqa: E402
 from fcc.app import PARAM_GROUPS, FlightControlComputer  # noqa: E402
 from fcc.links.gcs import LinkStats  # noqa: E402
-from fcc.params import ParamStore, collect  # noqa: E402
+from fcc.params import ParamStore  # noqa: E402
 from fcc.services import params as service  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
+from vocab.params import collect  # noqa: E402
 from vocab import ports  # noqa: E402
 
 TABLE = collect(PARAM_GROUPS)

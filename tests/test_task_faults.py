@@ -19,13 +19,14 @@ from fcc import commander, land_detector, model, scheduler
 from fcc.app import PARAM_GROUPS
 from fcc.multirotor.control import attitude, fallback, fl_accel
 from fcc.navigation import navigator
-from fcc.params import ParamStore, collect
+from fcc.params import ParamStore
 from fcc.scheduler import Scheduler, Task
 from fcc.task_faults import UNHEALTHY, InjectedFault, Reaction, TaskFaultMonitor, inject
 from fcc.topics import (AttitudeSetpoint, Bus, TaskFault, VehicleAttitude, VehicleLocalPosition,
                         VehicleStatus)
 from sim_bridge.scenario import load_scenario
 from sitl.scenario_run import run_scenario
+from vocab.params import collect
 
 G = model.G
 

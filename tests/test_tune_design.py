@@ -11,11 +11,12 @@ from fcc.airframes import load_airframe
 from fcc.multirotor.control import fl_accel
 from fcc.multirotor.control.position import PositionController
 from fcc.estimation.accel_observer import AccelObserver
-from fcc.params import ParamStore, collect
+from fcc.params import ParamStore
 from gcs_tools.param_client import read_file
 from gcs_tools.missionfile import float32
 from gcs_tools.tune import design, paramfile, report, truth
 from gcs_tools.tune.complex_rf import complex_rf
+from vocab.params import collect
 from test_control import PLANTS, S, attitude_loops, axis_plant, check_margins, params, pid_tf
 
 # --- Complex-RF (seed 002, Appendix E) --------------------------------------------------------

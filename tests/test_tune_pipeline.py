@@ -31,9 +31,10 @@ from fcc.app import PARAM_GROUPS
 from fcc.control import sysid as fcc_sysid
 from fcc.multirotor.control.attitude import AttitudeController
 from fcc.model import G, thrust_accel
-from fcc.params import ParamStore, collect
+from fcc.params import ParamStore
 from gcs_tools.cli import main
 from gcs_tools.tune import paramfile, pipeline, truth
+from vocab.params import collect
 
 DT = 0.004
 VEHICLE = "quad_x"

@@ -36,8 +36,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fcc.params import Param
 from fcc.topics import SysIdRequest, SysIdStatus, VehicleStatus
+from vocab.params import Param
+from vocab.sysid import AXES, SIGNALS
 
 AMP_MAX = 0.5                   # mixer-input units: a request's and SID_AMP's bound
 DURATION_MAX_S = 300.0
@@ -49,8 +50,6 @@ PARAMS = (
           "Chirp end frequency (Hz): above the quad's second rate pole (~6.5 Hz); ending at 6 Hz cost 6 % of w_n"),
     Param("SID_UNIT_S", 0.3, 0.02, 10.0, "Doublet / 3-2-1-1 unit time (s)"),
 )
-AXES = {1: "roll", 2: "pitch", 3: "yaw", 4: "thrust"}
-SIGNALS = {0: "chirp", 1: "doublets", 2: "3-2-1-1"}
 FADE_S = 1.0
 MIN_DURATION_S = 2 * FADE_S
 IN_AIR = 2                      # MAV_LANDED_STATE_IN_AIR

@@ -45,7 +45,7 @@ import math
 
 from fcc.finite import clamp_dt
 from fcc.model import G, PARAMS as MODEL_PARAMS, thrust_accel
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("OBS_L_H", 20.0, 0.1, 200.0,

@@ -65,7 +65,7 @@ import math
 
 from fcc.finite import DT_MAX, DT_MIN, clamp_dt
 from fcc.model import G
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("EKF_ATT_KP", 0.5, 0.0, 20.0,

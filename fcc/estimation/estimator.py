@@ -26,9 +26,9 @@ from fcc.estimation.accel_observer import AccelObserver
 from fcc.estimation.attitude import AttitudeEstimator
 from fcc.estimation.position import PositionEstimator
 from fcc.model import G, ned_to_lld
-from fcc.params import Param
 from fcc.topics import (AccelEstimate, ActuatorControls, SensorBaro, SensorGps, SensorImu, SensorMag,
                         VehicleAttitude, VehicleLocalPosition)
+from vocab.params import Param
 
 PARAMS = (
     Param("EKF_MAN_TAU", 3.0, 0.1, 60.0,

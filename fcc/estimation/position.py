@@ -76,7 +76,7 @@ import numpy as np
 import scipy.linalg
 
 from fcc.finite import DT_MAX, DT_MIN, clamp_dt
-from fcc.params import Param
+from vocab.params import Param
 from vocab.geodesy import geodetic_to_ned, ned_to_geodetic
 
 PARAMS = (

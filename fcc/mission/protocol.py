@@ -68,9 +68,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc.commander import SEV_WARNING  # noqa: E402
 from fcc.mission.validate import ACCEPTED, from_wire  # noqa: E402
-from fcc.params import Param  # noqa: E402
 from fcc.services.telemetry import Stream  # noqa: E402
 from fcc.topics import Mission, MissionSetCurrent, MissionStatus, VehicleStatus  # noqa: E402
+from vocab.params import Param  # noqa: E402
 from vocab import modes  # noqa: E402
 
 C = mavlink

@@ -37,7 +37,7 @@ import math
 
 from fcc.control.pid import clamp
 from fcc.finite import DT_MAX, DT_MIN, NonFiniteInput, clamp_dt
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("GDN_ACC_H", 2.0, 0.2, 10.0, "Horizontal acceleration limit of the reference (m/s^2)"),

@@ -15,9 +15,9 @@ import math
 from fcc.commander import ON_GROUND
 from fcc.multirotor.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
 from fcc.navigation.mission import MissionRunner
-from fcc.params import Param
 from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, MissionStatus, NavRequest,
                         NavTarget, SysIdRequest, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from vocab.params import Param
 from vocab import modes
 
 PARAMS = (

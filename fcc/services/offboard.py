@@ -27,8 +27,8 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc.commander import SEV_WARNING  # noqa: E402
 from fcc.model import lld_to_ned  # noqa: E402
-from fcc.params import Param  # noqa: E402
 from fcc.topics import OffboardSetpoint, VehicleAttitude, VehicleLocalPosition  # noqa: E402
+from vocab.params import Param  # noqa: E402
 
 PARAMS = (
     Param("OFB_TIMEOUT", 0.5, 0.05, 10.0, "Offboard setpoint timeout, in the sender's clock (s)"),

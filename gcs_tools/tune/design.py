@@ -66,6 +66,7 @@ from scipy import linalg, optimize, signal
 
 from gcs_tools.tune.complex_rf import complex_rf
 from gcs_tools.tune.sysid import discretize_zoh
+from vocab.params import fcc_table
 
 __all__ = ["tf_poly", "pid_poly", "pid_tf", "fast_margins", "loop_margins", "step_metrics",
            "open_loop_from_rate_stabilised", "perturbed_models", "PIDDesign", "design_attitude_pid",
@@ -349,8 +350,7 @@ def _default_box(h, kind):
     wb = float(ct.bandwidth(ct.tf(num, den)))
     if not math.isfinite(wb):
         wb = float(np.min(np.abs(np.roots(den))))
-    from fcc.multirotor.control.attitude import PARAMS as ATT_PARAMS
-    fcc_max = {q.name: q.max for q in ATT_PARAMS}
+    fcc_max = {q.name: q.max for q in fcc_table().values()}
     if kind == "pid":
         hi = np.array([2.0 * wb / g0, 2.0 * wb / g0, 2.0 / g0])
         x0 = np.array([0.25, 0.05, 0.25]) * hi

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from fcc.model import G
+from vocab.atmosphere import G0 as G
 
 __all__ = ["LineFit", "DragFit", "ned_to_lld", "c_thr_from_hover", "fit_vertical", "fit_line",
            "fit_drag", "fit_drag_lld"]

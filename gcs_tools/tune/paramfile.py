@@ -37,15 +37,14 @@ import os
 import tomllib
 
 from gcs_tools.tune.design import observer_gain
+from vocab.params import fcc_table
 
 __all__ = ["fcc_param_table", "check_params", "fcc_params", "write_param_file", "read_param_file"]
 
 
 def fcc_param_table() -> dict:
-    """{name: fcc.params.Param} of the whole FCC, as the FCC builds it."""
-    from fcc.app import PARAM_GROUPS
-    from fcc.params import collect
-    return collect(PARAM_GROUPS)
+    """{name: vocab.params.Param} of the whole FCC, as it ships its table (vocab/fcc_parameters.json)."""
+    return fcc_table()
 
 
 def check_params(params: dict, table: dict | None = None) -> dict:

@@ -81,7 +81,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from fcc.control.sysid import AXES, SIGNALS
+from vocab.sysid import AXES, SIGNALS
 from gcs_tools.errors import GcsError
 from gcs_tools.tune import design, dragfit, paramfile, sysid
 

@@ -54,10 +54,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from vocab.atmosphere import air, gravity
 from sim_bridge.dynamics.contact import Touchdown
 from sim_bridge.dynamics.frames import ned_to_body, quat_to_euler
 from sim_bridge.table import Table
+from vocab.atmosphere import air, gravity
 
 AERO_KEYS = ("C_D0", "C_Dalpha", "C_L0", "C_Lalpha", "C_Lq", "C_Lde",
              "C_Ybeta", "C_Yp", "C_Yr", "C_Yda", "C_Ydr",

@@ -37,7 +37,7 @@ import math
 
 from fcc.control.pid import FFPI, PID, clamp
 from fcc.finite import NonFiniteInput
-from fcc.params import Param
+from vocab.params import Param
 
 TWO_PI = 2.0 * math.pi
 

@@ -30,10 +30,10 @@ from fcc.multirotor.control.mixer import Mixer
 from fcc.multirotor.control.position import PositionController
 from fcc.multirotor.guidance import Reference, cross_track
 from fcc.model import G, ned_to_lld
-from fcc.params import Param
 from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, ActuatorOutputs, AttitudeSetpoint,
                         NavTarget, OffboardSetpoint, SensorImu, SysIdStatus, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
+from vocab.params import Param
 from vocab import modes
 
 DRAG_V_TAU = 0.5      # s, low-pass of the drag-measured air velocity (accelerometer noise / C is large)

@@ -25,7 +25,7 @@ from __future__ import annotations
 from fcc.multirotor.control.fl_accel import ThrustVectorMap
 from fcc.control.pid import FFPI
 from fcc.model import G
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("FFP_H_KFF", 1.0, 0.0, 5.0, "FF-PID horizontal feed-forward K_FF (-), section 4.1"),

@@ -77,7 +77,7 @@ import math
 
 from fcc.control.pid import PID, clamp
 from fcc.finite import DT_MAX, DT_MIN, NonFiniteInput, clamp_dt
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("FL_H_KP", 3.0, 0.0, 20.0,

@@ -56,7 +56,7 @@ import numpy as np
 
 from fcc.control.pid import clamp
 from fcc.finite import NonFiniteInput
-from fcc.params import Param
+from vocab.params import Param
 
 MAX_DEMAND = 10.0    # |normalised torque| beyond which a demand only saturates harder
 

@@ -31,7 +31,7 @@ import math
 
 from fcc.control.pid import clamp
 from fcc.finite import NonFiniteInput
-from fcc.params import Param
+from vocab.params import Param
 
 PARAMS = (
     Param("POS_H_ZETA", 0.9, 0.3, 2.0, "Horizontal position-loop damping zeta (-), Eq. 34"),
