@@ -52,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--world", type=_json_dict, default={},
                     help='world objects as JSON, e.g. {"platform": {"path": "curve", "speed": 2}, '
                          '"objects": [{"name": "box", "position_ned": [5, 0], "mass_kg": 0.3}]}')
+    ap.add_argument("--start", type=_json_dict, default={},
+                    help='a fixed-wing\'s in-air start as JSON, e.g. {"speed": 100, "altitude": 1000, "heading_deg": 90}')
     ap.add_argument("--truth-log", help="write ground truth to this .npz when the run ends")
     ap.add_argument("--max-sim-s", type=float, default=float("inf"), help="stop after this much sim time")
     return ap
@@ -60,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 def build_server(args) -> SimServer:
     """The simulation and its server the parsed arguments describe (ValueError or OSError if bad)."""
     sim = Simulation(args.vehicle, env=args.env, sensors=args.sensors, seed=args.seed, rate_hz=args.rate,
-                     battery=args.battery, faults=args.faults_json, world=args.world)
+                     battery=args.battery, faults=args.faults_json, world=args.world, start=args.start)
     return SimServer(sim, instance=args.instance, speed=args.speed, truth_log=args.truth_log,
                      max_sim_s=args.max_sim_s)
 

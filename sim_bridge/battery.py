@@ -97,9 +97,7 @@ class Battery:
         self.capacity_ah = bdef.capacity_ah
         self.r_pack = bdef.cells * bdef.r_cell_ohm
         self.avionics_w = bdef.avionics_w
-        disk = math.pi * vehicle.prop_diameter ** 2 / 4.0
-        # P_elec of one rotor = k T^1.5
-        self.k = 1.0 / (vehicle.figure_of_merit * vehicle.drive_efficiency * math.sqrt(2.0 * air_density * disk))
+        self.k = vehicle.rotor_power_coefficient(air_density)     # P_elec of one rotor = k T^1.5
         self.soc = bdef.initial_soc
         self.consumed_ah = 0.0
         self.energy_j = 0.0

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_bridge.dynamics.frames import ned_to_body
+from vocab.atmosphere import air
 from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
 
 # Earth field at home, gauss NED: total 0.480 G, inclination 63.6 deg, declination +3.2 deg
@@ -78,7 +79,9 @@ COG_MIN_SPEED = 0.2              # m/s: below it the course over ground is repor
 
 FLAGS_IMU = 0x3F                 # HIL_SENSOR_UPDATED_FLAGS: accel 0x7 | gyro 0x38
 FLAGS_MAG = 0x1C0
-FLAGS_BARO = 0x200 | 0x800 | 0x1000   # abs_pressure | pressure_alt | temperature (never diff 0x400)
+FLAGS_BARO = 0x200 | 0x800 | 0x1000   # abs_pressure | pressure_alt | temperature
+FLAGS_DIFF = 0x400                     # diff_pressure: the pitot's, on vehicles that have one
+PITOT_NOISE_PA = 0.5                   # Pa, chosen (an MS4525-class sensor's noise at 50 Hz is ~0.3-1 Pa)
 
 _CFG_DEFAULTS = {"noise": True, "noise_scale": 1.0, "gps_rate_hz": 10.0, "gps_delay_s": 0.1,
                  "mag_rate_hz": 100.0, "baro_rate_hz": 50.0,
@@ -104,6 +107,7 @@ class SensorSample:
     pressure_alt: float
     temperature: float
     fields_updated: int
+    diff_pressure: float = 0.0          # hPa, pitot dynamic pressure (FLAGS_DIFF)
 
 
 @dataclass(slots=True)
@@ -220,7 +224,7 @@ class Sensors:
         self.home = tuple(float(h) for h in home)
         s = float(cfg["noise_scale"]) if cfg["noise"] else 0.0
         self.noisy = s > 0.0
-        rng = {name: NormalStream(f"{seed}/{name}") for name in ("imu", "mag", "baro")}
+        rng = {name: NormalStream(f"{seed}/{name}") for name in ("imu", "mag", "baro", "pitot")}
         rng["gps"] = random.Random(f"{seed}/gps")     # also draws uniforms (satellite count)
         self._rng = rng
         dt = 1.0 / imu_rate_hz
@@ -236,6 +240,7 @@ class Sensors:
         self._baro_sched = _Schedule(float(cfg["baro_rate_hz"]))
         self._gps_sched = _Schedule(float(cfg["gps_rate_hz"]))
         self._mag_sigma, self._baro_sigma = s * MAG_NOISE, s * BARO_ALT_NOISE
+        self._pitot_sigma = s * PITOT_NOISE_PA
         self._baro_drift = _GaussMarkov([s * BARO_DRIFT], BARO_DRIFT_TAU, 1.0 / float(cfg["baro_rate_hz"]),
                                         rng["baro"])
         gps_dt = 1.0 / float(cfg["gps_rate_hz"])
@@ -254,11 +259,15 @@ class Sensors:
         self.mag_field_ned = MAG_FIELD_NED
         self._mag = (0.0, 0.0, 0.0)
         self._baro = (isa_pressure_pa(self.home[2]) / 100.0, self.home[2], isa_temperature_c(self.home[2]))
+        self._diff = 0.0
 
     # -- HIL_SENSOR ------------------------------------------------------------------
 
-    def hil_sensor(self, time_usec: int, f_body, omega, q, alt_amsl: float) -> SensorSample:
-        """IMU every call; mag and baro when due (else their last values, flags cleared)."""
+    def hil_sensor(self, time_usec: int, f_body, omega, q, alt_amsl: float, airspeed: float | None = None
+                   ) -> SensorSample:
+        """IMU every call; mag and baro when due (else their last values, flags cleared); with
+        ``airspeed`` (m/s, true, along the pitot: a fixed-wing's), the pitot's dynamic pressure
+        0.5 rho V^2 at the baro's rate."""
         ax, ay, az = f_body
         gx, gy, gz = omega
         if self.noisy:
@@ -270,9 +279,12 @@ class Sensors:
         if self._baro_sched.due(time_usec):
             self._baro = self._barometer(alt_amsl)
             flags |= FLAGS_BARO
+            if airspeed is not None:
+                self._diff = self._pitot(airspeed, alt_amsl)
+                flags |= FLAGS_DIFF
         mx, my, mz = self._mag
         pressure, palt, temp = self._baro
-        return SensorSample(time_usec, ax, ay, az, gx, gy, gz, mx, my, mz, pressure, palt, temp, flags)
+        return SensorSample(time_usec, ax, ay, az, gx, gy, gz, mx, my, mz, pressure, palt, temp, flags, self._diff)
 
     def _imu_noise(self, ax, ay, az, gx, gy, gz):
         gauss = self._rng["imu"].gauss
@@ -288,6 +300,13 @@ class Sensors:
             gauss, s = self._rng["mag"].gauss, self._mag_sigma
             mx, my, mz = mx + s * gauss(), my + s * gauss(), mz + s * gauss()
         return mx, my, mz
+
+    def _pitot(self, airspeed: float, alt_amsl: float) -> float:
+        """Dynamic pressure (hPa) of the true airspeed in the seed-001 atmosphere, with the sensor's noise."""
+        q = 0.5 * air(alt_amsl).density * airspeed * airspeed
+        if self.noisy:
+            q += self._pitot_sigma * self._rng["pitot"].gauss()
+        return q / 100.0
 
     def _barometer(self, alt_amsl: float):
         h = alt_amsl

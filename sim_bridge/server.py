@@ -278,7 +278,8 @@ class SimServer:
         s = sim.sensor_sample()
         out.append(hil_codec.HIL_SENSOR.encode(
             self._next_seq(), 1, 51, s.time_usec, s.xacc, s.yacc, s.zacc, s.xgyro, s.ygyro, s.zgyro,
-            s.xmag, s.ymag, s.zmag, s.abs_pressure, 0.0, s.pressure_alt, s.temperature, s.fields_updated, 0))
+            s.xmag, s.ymag, s.zmag, s.abs_pressure, s.diff_pressure, s.pressure_alt, s.temperature,
+            s.fields_updated, 0))
         return b"".join(out)
 
     def _send_landing_target(self) -> None:

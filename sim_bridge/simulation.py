@@ -46,10 +46,12 @@ import math
 from dataclasses import dataclass
 
 from sim_bridge.battery import Battery, BatterySample, isa_density
-from sim_bridge.dynamics.multirotor import Multirotor
+from sim_bridge.dynamics import make_body
+from sim_bridge.dynamics.fixedwing import FixedWingDef
 from sim_bridge.environment import Environment
 from sim_bridge.faults import Fault, FaultSchedule, SensorFaults
 from sim_bridge.sensors import GpsSample, SensorSample, Sensors
+from sim_bridge.table import Table
 from sim_bridge.vehicle import VehicleDef, load_vehicle, override_battery
 from sim_bridge.world import LandingTarget, World, parse_world
 from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
@@ -83,12 +85,18 @@ class Simulation:
 
     def __init__(self, vehicle: str | VehicleDef = "quad_x", env: dict | None = None,
                  sensors: dict | None = None, seed: int = 0, rate_hz: float = 250.0,
-                 home=DEFAULT_HOME, battery: dict | None = None, faults=(), world: dict | None = None):
+                 home=DEFAULT_HOME, battery: dict | None = None, faults=(), world: dict | None = None,
+                 start: dict | None = None):
+        """``start``: a fixed-wing's in-air start, {"speed": m/s, "altitude": m above home,
+        "heading_deg": deg} -- flying level at its trim (sim_bridge/dynamics/fixedwing.py)."""
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
-        self.vehicle = vehicle if isinstance(vehicle, VehicleDef) else load_vehicle(vehicle)
+        self.vehicle = vehicle if isinstance(vehicle, (VehicleDef, FixedWingDef)) else load_vehicle(vehicle)
         self.world = World(parse_world(world, vehicle=self.vehicle), self.vehicle, seed) if world else None
-        self.body = Multirotor(self.vehicle, self.world and self.world.platform)
+        self.body = make_body(self.vehicle, self.world and self.world.platform, home[2])
+        self.start_commands = None      # (elevator, throttle) commands holding an in-air start's trim
+        if start:
+            self._start_in_air(start, home[2])
         self.env = Environment(env, seed)
         self.sensors = Sensors(sensors, seed, home, rate_hz)
         self.rate_hz = float(rate_hz)
@@ -110,6 +118,15 @@ class Simulation:
         if self._next_fault_us <= 0:
             self._apply_faults()
         self.wind = self.env.wind_ned(0.0, self.body.p)
+
+    def _start_in_air(self, start: dict, ground_alt: float) -> None:
+        if not isinstance(self.vehicle, FixedWingDef):
+            raise ValueError(f"start: an in-air start is for fixed-wing vehicles, not {self.vehicle.name!r}")
+        t = Table(start, "start ", "start")
+        speed, height = t.number("speed"), t.number("altitude")
+        heading = math.radians(t.number("heading_deg", signed=True, default=0.0))
+        t.done()
+        self.start_commands = self.body.start_level(speed, ground_alt + height, heading)
 
     def step(self, controls) -> None:
         """Advance one IMU period with actuator controls (>= n_motors floats in 0..1; of the rest only
@@ -165,8 +182,15 @@ class Simulation:
         """The HIL_SENSOR for the current time (accel/gyro every call; mag/baro when due)."""
         body = self.body
         s = self.sensors.hil_sensor(self.time_usec, body.specific_force_body(), body.omega, body.q,
-                                    self.sensors.home[2] - body.p[2])
+                                    self.sensors.home[2] - body.p[2], self._pitot())
         return self._sensor_faults.hil_sensor(s) if self._faulted_sensors else s
+
+    def _pitot(self) -> float | None:
+        """A fixed-wing's pitot reading: the airspeed along the body x axis (m/s); None without one."""
+        if not isinstance(self.vehicle, FixedWingDef):
+            return None
+        speed, alpha, beta = self.body.air_data(self.wind)
+        return speed * math.cos(alpha) * math.cos(beta)
 
     def gps_sample(self) -> GpsSample | None:
         """A GPS sample if one is due at the current time, else None."""

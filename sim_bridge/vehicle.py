@@ -68,6 +68,7 @@ differs; tables merge key by key, ``[[rotor]]`` lists replace the base's::
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -139,6 +140,12 @@ class VehicleDef:
     @property
     def n_motors(self) -> int:
         return len(self.rotors)
+
+    def rotor_power_coefficient(self, air_density: float) -> float:
+        """k of one rotor's electrical power k T^1.5 (W, T in N): momentum theory over the figure of merit
+        and the drive efficiency (sim_bridge/battery.py)."""
+        disk = math.pi * self.prop_diameter ** 2 / 4.0
+        return 1.0 / (self.figure_of_merit * self.drive_efficiency * math.sqrt(2.0 * air_density * disk))
 
     @property
     def thrust_to_weight(self) -> float:
@@ -244,9 +251,12 @@ def load_vehicle(name_or_path: str | Path) -> VehicleDef:
         known = ", ".join(sorted(f.stem for f in VEHICLES_DIR.glob("*.toml")))
         raise ValueError(f"{path}: no such vehicle file (known vehicles: {known})")
     data = _read_with_base(path, ())
-    if data.get("class", "multirotor") != "multirotor":
-        raise ValueError(f"{path}: a {data['class']} vehicle: its model is sim_bridge/dynamics/{data['class']}.py, "
-                         "which the simulator does not fly yet (multirotors only)")
+    kind = data.get("class", "multirotor")
+    if kind == "fixedwing":
+        from sim_bridge.dynamics.fixedwing import parse_fixedwing     # it reads [battery] with this module
+        return parse_fixedwing(data, path)
+    if kind != "multirotor":
+        raise ValueError(f"{path}: class: {kind!r} is not one of multirotor, fixedwing")
     data.pop("class", None)
     return parse_vehicle(data, path)
 

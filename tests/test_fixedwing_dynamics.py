@@ -1,18 +1,16 @@
 """The fixed-wing aircraft of seed 001 (sim_bridge/dynamics/fixedwing.py, vehicles/a37.toml) and its air.
 
-Trim here is the full nonlinear model's own equilibrium (scipy's root finder
-on the body's derivatives), not the FCC's small-angle trim solver of seed
-001 Sec. IV: it checks that the model holds level flight where it should.
+Trim here is the full nonlinear model's own equilibrium (``level_trim``:
+scipy's root finder on the body's derivatives), not the FCC's small-angle
+trim solver of seed 001 Sec. IV: it checks that the model holds level
+flight where it should.
 """
 from __future__ import annotations
 
 import math
 
 import pytest
-from scipy.optimize import fsolve
-
-from sim_bridge.dynamics.fixedwing import FixedWing, load_fixedwing, parse_fixedwing
-from sim_bridge.dynamics.frames import quat_from_euler
+from sim_bridge.dynamics.fixedwing import FixedWing, level_trim, load_fixedwing, parse_fixedwing
 from sim_bridge.vehicle import VEHICLES_DIR
 from vocab.atmosphere import air, gravity
 
@@ -24,22 +22,6 @@ CALM = (0.0, 0.0, 0.0)
 @pytest.fixture(scope="module")
 def a37():
     return load_fixedwing(A37)
-
-
-def trim(vdef, speed: float, alt: float):
-    """(alpha, elevator rad, thrust N) of wings-level, level flight at ``speed`` and ``alt`` (m AMSL)."""
-    body = FixedWing(vdef, alt0=alt)
-
-    def residual(x):
-        alpha, de, thrust = x
-        body.reset(position=(0.0, 0.0, -1e-3), velocity=(speed, 0.0, 0.0), q=quat_from_euler(0.0, alpha, 0.0),
-                   thrust=thrust, surfaces=(0.0, de, 0.0))
-        d = body._accel_and_rates(body._state(), thrust, body.surfaces, CALM, body._air())
-        return d[0], d[2], d[8]
-
-    x, _, ok, msg = fsolve(residual, (0.02, -0.02, 3000.0), full_output=True)
-    assert ok == 1, msg
-    return tuple(x)
 
 
 def commands(vdef, de: float = 0.0, thrust: float = 0.0, roll=0.0, pitch=0.0, yaw=0.0):
@@ -54,10 +36,9 @@ def commands(vdef, de: float = 0.0, thrust: float = 0.0, roll=0.0, pitch=0.0, ya
 
 
 def flying_at_trim(vdef, speed=100.0, alt=1000.0):
-    alpha, de, thrust = trim(vdef, speed, alt)
     body = FixedWing(vdef, alt0=0.0)
-    body.reset(position=(0.0, 0.0, -alt), velocity=(speed, 0.0, 0.0), q=quat_from_euler(0.0, alpha, 0.0),
-               thrust=thrust, surfaces=(0.0, de, 0.0))
+    body.start_level(speed, alt)
+    alpha, de, thrust = level_trim(vdef, speed, alt)
     return body, commands(vdef, de, thrust), (alpha, de, thrust)
 
 
@@ -161,7 +142,57 @@ def test_a_bad_vehicle_file_is_refused_by_name(edit, message):
         parse_fixedwing(data, A37)
 
 
-def test_the_multirotor_simulation_refuses_a_fixed_wing_file_clearly():
+def test_the_simulation_flies_the_a37_from_an_in_air_start_and_its_pitot_reads_the_airspeed():
+    """Through the simulator's own path (load_vehicle, Simulation, HIL_SENSOR): level at trim for 30 s,
+    and the diff-pressure field (its fields_updated bit set at the baro's rate) is 0.5 rho V^2."""
+    from sim_bridge.sensors import FLAGS_DIFF
+    from sim_bridge.simulation import Simulation
     from sim_bridge.vehicle import load_vehicle
-    with pytest.raises(ValueError, match="a fixedwing vehicle: its model is sim_bridge/dynamics/fixedwing.py"):
-        load_vehicle("a37")
+    assert load_vehicle("a37").name == "a37"
+    sim = Simulation("a37", start={"speed": 100.0, "altitude": 1000.0, "heading_deg": 90.0}, seed=3)
+    elevator, throttle = sim.start_commands
+    u = [0.0] * 16
+    u[sim.vehicle.elevator.channel], u[sim.vehicle.thrust_channel] = elevator, throttle
+    pitot = []
+    for _ in range(round(30.0 / DT)):
+        sim.step(u)
+        s = sim.sensor_sample()
+        if s.fields_updated & FLAGS_DIFF:
+            pitot.append(s.diff_pressure * 100.0)
+    assert sim.body.p[2] == pytest.approx(-1000.0, abs=1.0) and sim.body.v[1] == pytest.approx(100.0, abs=0.2)
+    assert len(pitot) == pytest.approx(30 * 50, abs=2)
+    q = 0.5 * air(sim.sensors.home[2] + 1000.0).density * 100.0 ** 2
+    assert sum(pitot) / len(pitot) == pytest.approx(q, rel=1e-3)
+    with pytest.raises(ValueError, match="in-air start is for fixed-wing"):
+        Simulation("quad_x", start={"speed": 10.0, "altitude": 10.0})
+
+
+def test_the_a37_flies_in_lockstep_through_the_px4_simulator_api(tmp_path):
+    """The server's PX4-API path, as an autopilot sees it: HIL_ACTUATOR_CONTROLS in (PX4's fixed-wing
+    channels), HIL_SENSOR out with the pitot's diff_pressure (hPa, its bit set), truth log written."""
+    import numpy as np
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from conftest import inst
+    from sim_bridge.sensors import FLAGS_DIFF
+    from sim_bridge.server import SimServer
+    from sim_bridge.simulation import Simulation
+    from vocab import hil_codec
+    sim = Simulation("a37", start={"speed": 120.0, "altitude": 500.0}, seed=1)
+    server = SimServer(sim, instance=inst(45), truth_log=str(tmp_path / "truth.npz"))
+    elevator, throttle = sim.start_commands
+    controls = [0.0] * 16
+    controls[sim.vehicle.elevator.channel], controls[sim.vehicle.thrust_channel] = elevator, throttle
+    frame = hil_codec.HIL_ACTUATOR_CONTROLS.encode(1, 1, 1, 0, controls, 129, 1)
+    parser = hil_codec.StreamParser()
+    out, diff = server.begin(), []
+    for _ in range(round(10.0 / DT)):
+        for m in parser.parse(out):
+            if m.get_msgId() == mavlink.MAVLINK_MSG_ID_HIL_SENSOR and m.fields_updated & FLAGS_DIFF:
+                diff.append(m.diff_pressure)
+        out = server.advance(server.actuators(frame))
+    server.finish()
+    truth = np.load(tmp_path / "truth.npz")
+    assert truth["pos"][-1][2] == pytest.approx(-500.0, abs=1.0)
+    assert np.mean(diff) * 100.0 == pytest.approx(0.5 * air(488.0 + 500.0).density * 120.0 ** 2, rel=2e-3)
+    assert np.linalg.norm(truth["vel"][-1]) == pytest.approx(120.0, abs=0.3)

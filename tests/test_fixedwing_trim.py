@@ -7,7 +7,8 @@ import pytest
 
 from fcc.fixedwing.trim import LongitudinalModel, trim
 from sim_bridge.dynamics.fixedwing import load_fixedwing
-from test_fixedwing_dynamics import A37, trim as model_trim
+from sim_bridge.dynamics.fixedwing import level_trim as model_trim
+from test_fixedwing_dynamics import A37
 
 
 @pytest.fixture(scope="module")

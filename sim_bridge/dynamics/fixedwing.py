@@ -41,8 +41,9 @@ Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
 Integration: one RK4 step of (v, q, omega) per call, position as in the
 multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
 
-Ground: not modelled yet. The aircraft starts in the air (``reset`` at a
-trim point, see tests/test_fixedwing_dynamics.py); reaching the ground
+Ground: not modelled yet. The aircraft starts in the air (``start_level``:
+wings level at the model's own trim for a speed and altitude, found by
+:func:`level_trim`); reaching the ground
 (p_down >= 0) records a ``Touchdown`` with its sink rate and stops the
 aircraft there (``on_ground``). Take-off roll, wheels and brakes come with
 the runway.
@@ -54,9 +55,12 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from scipy.optimize import fsolve
+
 from sim_bridge.dynamics.contact import Touchdown
-from sim_bridge.dynamics.frames import ned_to_body, quat_to_euler
+from sim_bridge.dynamics.frames import ned_to_body, quat_from_euler, quat_to_euler
 from sim_bridge.table import Table
+from sim_bridge.vehicle import BatteryDef, override_battery
 from vocab.atmosphere import air, gravity
 
 AERO_KEYS = ("C_D0", "C_Dalpha", "C_L0", "C_Lalpha", "C_Lq", "C_Lde",
@@ -93,6 +97,16 @@ class FixedWingDef:
     aileron: ControlSurface
     elevator: ControlSurface
     rudder: ControlSurface
+    battery: BatteryDef = BatteryDef()        # the avionics' battery (the engines draw nothing from it)
+    gripper = None                            # no payload gripper on this class
+
+    @property
+    def n_motors(self) -> int:
+        """Engines, as a motor_failure fault counts them (their thrust is one channel)."""
+        return 1
+
+    def rotor_power_coefficient(self, air_density: float) -> float:
+        return 0.0
 
 
 def _surface(surfaces: Table, name: str) -> ControlSurface:
@@ -125,7 +139,8 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
         span=geometry.number("span_m"), chord=geometry.number("chord_m"), area=geometry.number("area_m2"),
         aero={k: aero.number(k, signed=True, default=0.0) for k in AERO_KEYS},
         max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
-        thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1), **surfaces)
+        thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
+        battery=override_battery(BatteryDef(), top.get("battery", {}), path), **surfaces)
     for t in (top, mass, geometry, aero, thrust, surface_table):
         t.done()
     channels = [vdef.thrust_channel] + [s.channel for s in surfaces.values()]
@@ -143,6 +158,26 @@ def load_fixedwing(path: str | Path) -> FixedWingDef:
     return parse_fixedwing(data, path)
 
 
+def level_trim(vdef: FixedWingDef, speed: float, alt: float):
+    """(alpha rad, elevator rad, thrust N) at which the full model flies wings level, straight and level at
+    ``speed`` m/s and ``alt`` m AMSL in calm air: its own equilibrium, by scipy's root finder (the FCC
+    has the seed's small-angle trim, fcc/fixedwing/trim.py). ValueError where there is none."""
+    body = FixedWing(vdef, alt0=alt)
+
+    def residual(x):
+        alpha, de, thrust = x
+        q = quat_from_euler(0.0, alpha, 0.0)
+        d = body._accel_and_rates((speed, 0.0, 0.0, *q, 0.0, 0.0, 0.0), thrust, (0.0, de, 0.0), (0.0, 0.0, 0.0),
+                                  body._air())
+        return d[0], d[2], d[8]
+
+    x, _, ok, msg = fsolve(residual, (0.02, -0.02, 0.2 * vdef.max_thrust), full_output=True)
+    alpha, de, thrust = (float(v) for v in x)
+    if ok != 1 or not 0.0 <= thrust <= vdef.max_thrust or abs(de) > vdef.elevator.max_rad:
+        raise ValueError(f"{vdef.name}: no level trim at {speed:g} m/s, {alt:g} m ({msg.strip()})")
+    return alpha, de, thrust
+
+
 def _clamp(u: float, lo: float, hi: float) -> float:
     return lo if not u > lo else (hi if u > hi else u)     # NaN -> lo
 
@@ -158,6 +193,7 @@ class FixedWing:
         self._m_inv = 1.0 / vdef.mass
         self.touchdowns: list[Touchdown] = []
         self.t = 0.0
+        self._engine = 1.0
         self.reset()
 
     def reset(self, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
@@ -173,6 +209,17 @@ class FixedWing:
         self.accel_ned = self._accel_and_rates(self._state(), self.thrust, self.surfaces, (0.0, 0.0, 0.0),
                                                self._air())[:3]
 
+    def start_level(self, speed: float, alt: float, heading: float = 0.0) -> tuple[float, float]:
+        """Put the aircraft at ``alt`` m AMSL (over ground at ``alt0``), flying level at ``speed`` m/s on
+        ``heading`` rad at its trim (:func:`level_trim`), thrust spooled and elevator set; returns the
+        (elevator command -1..1, throttle 0..1) that holds it there."""
+        alpha, de, thrust = level_trim(self.vehicle, speed, alt)
+        self.reset(position=(0.0, 0.0, self.alt0 - alt), velocity=(speed * math.cos(heading), speed * math.sin(heading),
+                                                                   0.0),
+                   q=quat_from_euler(0.0, alpha, heading), thrust=thrust, surfaces=(0.0, de, 0.0))
+        el = self.vehicle.elevator
+        return de / (el.sign * el.max_rad), thrust / self.vehicle.max_thrust
+
     # -- public per-tick interface -------------------------------------------------
 
     def step(self, dt: float, controls, wind_ned) -> None:
@@ -185,6 +232,13 @@ class FixedWing:
         if not self.on_ground:
             self._fly(dt, (self.thrust, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
         self.thrust, self.surfaces = thr_end, sf1
+
+    def set_thrust_factors(self, factors) -> None:
+        """Scale the engines' thrust (motor_failure faults: 0 a flame-out, 0.5 half thrust)."""
+        self._engine = float(factors[0])
+
+    def rotor_thrusts(self):
+        return ()
 
     def specific_force_body(self):
         """What an ideal accelerometer reads: R^T (a - g), m/s^2 FRD."""
@@ -207,7 +261,7 @@ class FixedWing:
     def _spool(self, dt: float, controls):
         """Thrust at dt/2 and dt: the exact first-order lag towards F_max u_thr (held)."""
         veh = self.vehicle
-        target = veh.max_thrust * _clamp(controls[veh.thrust_channel], 0.0, 1.0)
+        target = self._engine * veh.max_thrust * _clamp(controls[veh.thrust_channel], 0.0, 1.0)
         d = self.thrust - target
         return target + d * math.exp(-0.5 * dt / veh.thrust_tau), target + d * math.exp(-dt / veh.thrust_tau)
 
