@@ -4,10 +4,18 @@
 velocity (m/s, NED, the velocity *of the air*) at time t. All parts add up.
 cfg keys (all optional; an empty cfg is calm air)::
 
-    wind_speed    mean wind speed, m/s (constant with height)
+    wind_speed    mean wind speed, m/s (constant with height, or at 20 ft with a shear)
     wind_dir_deg  direction the wind blows FROM, meteorological, 0 = from north, 90 = from east
-    gust          {amplitude: [n, e, d] m/s, length_m: L (default 10), start_s: t0 (default 0)}
+    shear         {z0_m: surface roughness length, m}: the mean wind grows with height (below)
+    gust          {amplitude: [n, e, d] m/s, length_m: L (default 10), start_s: t0 (default 0),
+                   convected_by: "wind" (default) or "airspeed"}
     turbulence    {w20: wind speed at 20 ft, m/s}  (MIL-F-8785C: light 7.7, moderate 15.4, severe 23.1)
+
+Shear (seed 001 flies its gust in a "steady wind shear"; its source is not
+in the text, so MIL-F-8785C para. 3.7.3's logarithmic profile is used): at
+height h above ground the mean wind is wind_speed ln(h/z0) / ln(20 ft/z0),
+0 below z0 (MIL-F-8785C: z0 = 0.15 ft for a runway approach, 2 ft
+elsewhere). Direction and turbulence axes do not change with height.
 
 Gust (seed 001 uses a [5, 5, 5] m/s 1-cosine gust; shape of MIL-F-8785C
 para. 3.7.5 / CS-25.341)::
@@ -19,6 +27,9 @@ own discrete gust is the rising half, then held at A; the full pulse is used
 so the disturbance ends.) x = U_c (t - t0) is the distance the frozen gust has
 been convected past the vehicle, U_c = max(wind_speed, GUST_MIN_CONVECTION)
 so the gust also passes in calm air (chosen: 2 m/s, so a 10 m gust lasts 10 s).
+With ``convected_by = "airspeed"`` x is instead the distance the vehicle has
+flown through the air since t0 (the sum of airspeed x dt, one step per call)
+-- a frozen gust an aircraft flies into, as seed 001's, 10 wing spans long.
 The amplitude is given directly in NED.
 
 Dryden turbulence, MIL-F-8785C low altitude (h < 1000 ft), h = altitude above
@@ -58,7 +69,8 @@ GUST_MIN_CONVECTION = 2.0   # m/s, chosen (see module docstring)
 TURB_MIN_SPEED = 1.0        # m/s, chosen (see module docstring)
 FT = 0.3048
 SQRT3 = math.sqrt(3.0)
-_KEYS = {"wind_speed", "wind_dir_deg", "gust", "turbulence"}
+_KEYS = {"wind_speed", "wind_dir_deg", "shear", "gust", "turbulence"}
+SHEAR_REF_M = 20 * 0.3048   # MIL-F-8785C's reference height, 20 ft
 
 
 def _floats(cfg: dict, key: str, n: int):
@@ -109,7 +121,9 @@ class Environment:
         if unknown:
             raise ValueError(f"environment: unknown keys {sorted(unknown)} (known: {sorted(_KEYS)})")
         self.set_mean_wind(float(cfg.get("wind_speed", 0.0)), float(cfg.get("wind_dir_deg", 0.0)))
+        self.z0 = self._parse_shear(cfg.get("shear"))
         self.gust = self._parse_gust(cfg.get("gust"))
+        self._gust_x, self._gust_t = 0.0, None
         self.w20 = self._parse_turbulence(cfg.get("turbulence"))
         self._rng = rng = random.Random(f"{seed}/turbulence")
         self._u, self._v, self._w = _Lag(rng), _Lag(rng), _Lag(rng)
@@ -127,17 +141,28 @@ class Environment:
         self.mean = (speed * self._axis[0], speed * self._axis[1], 0.0)
 
     @staticmethod
+    def _parse_shear(shear) -> float | None:
+        if not shear:
+            return None
+        if set(shear) != {"z0_m"} or not 0.0 < float(shear["z0_m"]) < SHEAR_REF_M:
+            raise ValueError(f"environment: shear must be {{z0_m: 0 < length < {SHEAR_REF_M:.3f} m}}, got {shear!r}")
+        return float(shear["z0_m"])
+
+    @staticmethod
     def _parse_gust(gust):
         if not gust:
             return None
-        unknown = set(gust) - {"amplitude", "length_m", "start_s"}
+        unknown = set(gust) - {"amplitude", "length_m", "start_s", "convected_by"}
         if unknown:
             raise ValueError(f"environment: gust: unknown keys {sorted(unknown)}")
         amp = _floats(gust, "amplitude", 3)
         length = float(gust.get("length_m", 10.0))
         if length <= 0:
             raise ValueError(f"environment: gust length_m must be > 0, got {length}")
-        return amp, length, float(gust.get("start_s", 0.0))
+        by = gust.get("convected_by", "wind")
+        if by not in ("wind", "airspeed"):
+            raise ValueError(f"environment: gust convected_by must be 'wind' or 'airspeed', got {by!r}")
+        return amp, length, float(gust.get("start_s", 0.0)), by == "airspeed"
 
     @staticmethod
     def _parse_turbulence(turb) -> float:
@@ -147,13 +172,27 @@ class Environment:
             raise ValueError(f"environment: turbulence must be {{w20: speed >= 0}}, got {turb!r}")
         return float(turb["w20"])
 
-    def gust_ned(self, t: float):
+    def gust_ned(self, t: float, airspeed: float | None = None):
         """The 1-cosine gust velocity at time t (NED, m/s)."""
         if self.gust is None:
             return (0.0, 0.0, 0.0)
-        amp, length, start = self.gust
-        k = gust_profile(max(self.wind_speed, GUST_MIN_CONVECTION) * (t - start), length)
+        amp, length, start, by_airspeed = self.gust
+        if by_airspeed:
+            if t >= start and self._gust_t is not None and t > self._gust_t:
+                self._gust_x += (airspeed or 0.0) * (t - max(self._gust_t, start))
+            self._gust_t = t if self._gust_t is None or t > self._gust_t else self._gust_t
+            x = self._gust_x if t >= start else -1.0
+        else:
+            x = max(self.wind_speed, GUST_MIN_CONVECTION) * (t - start)
+        k = gust_profile(x, length)
         return (amp[0] * k, amp[1] * k, amp[2] * k)
+
+    def mean_ned(self, height_m: float):
+        """The steady wind at ``height_m`` above ground (NED, m/s): constant, or the shear's profile."""
+        if self.z0 is None:
+            return self.mean
+        k = math.log(height_m / self.z0) / math.log(SHEAR_REF_M / self.z0) if height_m > self.z0 else 0.0
+        return (self.mean[0] * k, self.mean[1] * k, 0.0)
 
     def turbulence_ned(self, t: float, alt_m: float, airspeed: float | None = None):
         """Dryden turbulence at time t, NED m/s; a call at a later t than the last advances the filters."""
@@ -178,9 +217,9 @@ class Environment:
 
     def wind_ned(self, t: float, pos_ned, airspeed: float | None = None):
         """Total wind (mean + gust + turbulence) at time t and position pos_ned, NED m/s."""
-        if self.gust is None and not self.w20:
+        if self.gust is None and not self.w20 and self.z0 is None:
             return self.mean
-        gn, ge, gd = self.gust_ned(t)
+        gn, ge, gd = self.gust_ned(t, airspeed)
         tn, te, td = self.turbulence_ned(t, -pos_ned[2], airspeed)
-        mn, me, md = self.mean
+        mn, me, md = self.mean_ned(-pos_ned[2])
         return (mn + gn + tn, me + ge + te, md + gd + td)

@@ -9,7 +9,7 @@ Format (every key optional except as noted; unknown keys are errors)::
     seed = 0                                seed of every noise source
     mission = "missions/square.waypoints"   .waypoints/.plan; relative to the scenario file, else
                                             to the repository root
-    [env]        Environment cfg: wind_speed, wind_dir_deg, [env.gust], [env.turbulence]
+    [env]        Environment cfg: wind_speed, wind_dir_deg, [env.shear], [env.gust], [env.turbulence]
     [sensors]    Sensors cfg: noise, noise_scale, rates, ...
     [battery]    fields of the vehicle's [battery] to override (initial_soc, capacity_ah, ...)
     [params]     FCC parameters, NAME = number; the launcher passes each as --param NAME=VALUE

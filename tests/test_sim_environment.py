@@ -73,3 +73,31 @@ def test_turbulence_seeded_and_advanced_once_per_time():
     assert env.wind_ned(0.1, POS) == first                     # same t: no advance
     assert env.wind_ned(0.2, POS) != first
     assert Environment({"turbulence": {"w20": 0.0}}).wind_ned(1.0, POS) == (0.0, 0.0, 0.0)
+
+
+def test_wind_shear_follows_the_logarithmic_profile():
+    """MIL-F-8785C 3.7.3: wind_speed at 20 ft, ln(h/z0)/ln(20 ft/z0) above and below it, 0 under z0."""
+    env = Environment({"wind_speed": 10.0, "wind_dir_deg": 270.0, "shear": {"z0_m": 0.6}})
+    assert env.wind_ned(0.0, (0.0, 0.0, -20 * FT))[1] == pytest.approx(10.0)          # from the west: blows east
+    assert env.wind_ned(0.0, (0.0, 0.0, -100.0))[1] == pytest.approx(
+        10.0 * math.log(100.0 / 0.6) / math.log(20 * FT / 0.6))
+    assert env.wind_ned(0.0, (0.0, 0.0, -0.3)) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="shear"):
+        Environment({"shear": {"z0_m": 10.0}})
+
+
+def test_an_aircraft_flies_through_a_frozen_gust_at_its_airspeed():
+    """Seed 001's gust: [5, 5, 5] m/s, 10 spans of the A-37 (103 m), entered at t = 100 s: flown at
+    100 m/s, the peak comes 1.03 s in and the air is calm again at 2.06 s."""
+    span = 10.302
+    env = Environment({"gust": {"amplitude": [5.0, 5.0, 5.0], "length_m": 10 * span, "start_s": 100.0,
+                                "convected_by": "airspeed"}})
+    dt, seen = 0.004, {}
+    for k in range(round(103.0 / dt)):
+        t = k * dt
+        seen[round(t, 3)] = env.wind_ned(t, (0.0, 0.0, -1000.0), airspeed=100.0)
+    assert seen[99.996] == (0.0, 0.0, 0.0)
+    assert seen[101.032][0] == pytest.approx(5.0, abs=1e-3)
+    assert seen[102.1] == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="convected_by"):
+        Environment({"gust": {"amplitude": [1, 0, 0], "convected_by": "ground"}})
