@@ -6,29 +6,13 @@ velocity in body axes, ``(u, v, w) = R^T (v_ned - wind)``, gives
 
     V = |(u, v, w)|,   alpha = atan2(w, u),   beta = asin(v / V)
 
-and, with the dynamic pressure qbar = rho(h) V^2 / 2 and the rates made
-dimensionless (p b/2V, q c/2V, r b/2V), the seed's linear coefficients:
-
-    C_D = C_D0 + C_Dalpha alpha
-    C_Y = C_Ybeta beta + C_Yp pb/2V + C_Yr rb/2V + C_Yda da + C_Ydr dr
-    C_L = C_L0 + C_Lalpha alpha + C_Lq qc/2V + C_Lde de
-    C_l = C_l0 + C_lbeta beta + C_lp pb/2V + C_lr rb/2V + C_lda da + C_ldr dr
-    C_m = C_m0 + C_malpha alpha + C_mq qc/2V + C_mde de
-    C_n = C_n0 + C_nbeta beta + C_np pb/2V + C_nr rb/2V + C_nda da + C_ndr dr
-
-The force acts in the stability axes, f_s = qbar S [-C_D, C_Y, -C_L], and is
-turned into body axes by f_b = R_bs(alpha) f_s (seed 001's R_bs, a rotation
-by alpha about y); the thrust F_T acts along body x. The torque is
-Gamma = qbar S [b C_l, c C_m, b C_n] in body axes, as the seed applies it.
-Then m dv/dt = R(q) f_b + m g(h) e_down and I domega/dt = Gamma - omega x I omega
+and the forces and moments of vocab/aero.py (seed 001's stability-axis
+coefficient model, shared with the FCC's model-based control); the thrust
+F_T acts along body x. Then m dv/dt = R(q) f_b + m g(h) e_down and I domega/dt = Gamma - omega x I omega
 with the full inertia matrix, Ixz included (seed 001 Eq. 1-3).
 rho(h) and g(h) are the seed's (vocab/atmosphere.py), at the altitude
 ``alt0 - p_down`` (``alt0``: the ground's altitude AMSL) at the start of
 each step.
-
-One deviation from the seed: its drag is linear in alpha, which turns
-negative below alpha = -C_D0 / C_Dalpha (-7.2 deg for the A-37); C_D is
-held at 0 there (outside every flight the seed shows).
 
 Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
 - thrust: F_T = F_max u_thr (u_thr clamped to 0..1) through a first-order
@@ -61,16 +45,11 @@ from sim_bridge.dynamics.contact import Touchdown
 from sim_bridge.dynamics.frames import ned_to_body, quat_from_euler, quat_to_euler
 from sim_bridge.table import Table
 from sim_bridge.vehicle import BatteryDef, override_battery
+from vocab.aero import COEFFICIENTS, Geometry, air_angles, forces_and_moments
 from vocab.atmosphere import air, gravity
 
-AERO_KEYS = ("C_D0", "C_Dalpha", "C_L0", "C_Lalpha", "C_Lq", "C_Lde",
-             "C_Ybeta", "C_Yp", "C_Yr", "C_Yda", "C_Ydr",
-             "C_l0", "C_lbeta", "C_lp", "C_lr", "C_lda", "C_ldr",
-             "C_m0", "C_malpha", "C_mq", "C_mde",
-             "C_n0", "C_nbeta", "C_np", "C_nr", "C_nda", "C_ndr")
 SURFACES = ("aileron", "elevator", "rudder")
 HIL_CONTROLS = 16
-MIN_AIRSPEED = 1e-3          # m/s: below this the air exerts nothing (alpha and beta are undefined)
 
 
 @dataclass(frozen=True)
@@ -137,7 +116,7 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
         name=top.string("name"), mav_type=top.integer("mav_type", minimum=0),
         mass=mass.number("mass_kg"), inertia=inertia,
         span=geometry.number("span_m"), chord=geometry.number("chord_m"), area=geometry.number("area_m2"),
-        aero={k: aero.number(k, signed=True, default=0.0) for k in AERO_KEYS},
+        aero={k: aero.number(k, signed=True, default=0.0) for k in COEFFICIENTS},
         max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
         thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
         battery=override_battery(BatteryDef(), top.get("battery", {}), path), **surfaces)
@@ -191,6 +170,7 @@ class FixedWing:
         ixx, iyy, izz, ixz = vdef.inertia
         self._det = ixx * izz - ixz * ixz
         self._m_inv = 1.0 / vdef.mass
+        self._geometry = Geometry(vdef.span, vdef.chord, vdef.area)
         self.touchdowns: list[Touchdown] = []
         self.t = 0.0
         self._engine = 1.0
@@ -250,11 +230,8 @@ class FixedWing:
 
     def air_data(self, wind_ned):
         """(V m/s, alpha rad, beta rad) of the air-relative velocity now."""
-        u, v, w = ned_to_body(self.q, self.v[0] - wind_ned[0], self.v[1] - wind_ned[1], self.v[2] - wind_ned[2])
-        speed = math.sqrt(u * u + v * v + w * w)
-        if speed < MIN_AIRSPEED:
-            return speed, 0.0, 0.0
-        return speed, math.atan2(w, u), math.asin(_clamp(v / speed, -1.0, 1.0))
+        return air_angles(*ned_to_body(self.q, self.v[0] - wind_ned[0], self.v[1] - wind_ned[1],
+                                       self.v[2] - wind_ned[2]))
 
     # -- actuators -------------------------------------------------------------------
 
@@ -288,8 +265,9 @@ class FixedWing:
         """Time derivative of the 10-state (v, q, omega), seed 001 Eq. 1-3 with the forces above."""
         vn, ve, vd, qw, qx, qy, qz, p, q, r = s
         rho, g = atmosphere
-        fx, fy, fz, mx, my, mz = self._aero(ned_to_body((qw, qx, qy, qz), vn - wind[0], ve - wind[1], vd - wind[2]),
-                                            (p, q, r), surfaces, rho)
+        fx, fy, fz, mx, my, mz = forces_and_moments(
+            self.vehicle.aero, self._geometry, ned_to_body((qw, qx, qy, qz), vn - wind[0], ve - wind[1], vd - wind[2]),
+            (p, q, r), surfaces, rho)
         fx += thrust
         m_inv = self._m_inv
         # R(q) f_b / m + g e_down
@@ -303,31 +281,6 @@ class FixedWing:
                 -0.5 * (qx * p + qy * q + qz * r), 0.5 * (qw * p + qy * r - qz * q),
                 0.5 * (qw * q + qz * p - qx * r), 0.5 * (qw * r + qx * q - qy * p),
                 (izz * rx + ixz * rz) / self._det, ry / iyy, (ixz * rx + ixx * rz) / self._det)
-
-    def _aero(self, v_body, omega, surfaces, rho):
-        """Aerodynamic force (body axes, N) and torque (N m) for the air-relative body velocity."""
-        u, v, w = v_body
-        speed = math.sqrt(u * u + v * v + w * w)
-        if speed < MIN_AIRSPEED:
-            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        veh, c = self.vehicle, self.vehicle.aero
-        alpha, beta = math.atan2(w, u), math.asin(_clamp(v / speed, -1.0, 1.0))
-        p, q, r = omega
-        da, de, dr = surfaces
-        ph, qh, rh = p * veh.span / (2 * speed), q * veh.chord / (2 * speed), r * veh.span / (2 * speed)
-        cd = max(0.0, c["C_D0"] + c["C_Dalpha"] * alpha)
-        cy = c["C_Ybeta"] * beta + c["C_Yp"] * ph + c["C_Yr"] * rh + c["C_Yda"] * da + c["C_Ydr"] * dr
-        cl = c["C_L0"] + c["C_Lalpha"] * alpha + c["C_Lq"] * qh + c["C_Lde"] * de
-        c_roll = (c["C_l0"] + c["C_lbeta"] * beta + c["C_lp"] * ph + c["C_lr"] * rh + c["C_lda"] * da
-                  + c["C_ldr"] * dr)
-        c_pitch = c["C_m0"] + c["C_malpha"] * alpha + c["C_mq"] * qh + c["C_mde"] * de
-        c_yaw = (c["C_n0"] + c["C_nbeta"] * beta + c["C_np"] * ph + c["C_nr"] * rh + c["C_nda"] * da
-                 + c["C_ndr"] * dr)
-        qs = 0.5 * rho * speed * speed * veh.area
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        fsx, fsy, fsz = -qs * cd, qs * cy, -qs * cl
-        return (ca * fsx - sa * fsz, fsy, sa * fsx + ca * fsz,
-                qs * veh.span * c_roll, qs * veh.chord * c_pitch, qs * veh.span * c_yaw)
 
     def _fly(self, h, thrusts, surfaces, wind):
         """One RK4 step; the inputs at t, t + h/2 (both middle stages) and t + h."""
