@@ -123,15 +123,21 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def air_velocity_body(state: AircraftState):
+    """R(q)^T (v_ned - wind_ned): the air-relative velocity in body axes (u, v, w)."""
+    qw, qx, qy, qz = state.q
+    vn, ve, vd = (a - w for a, w in zip(state.v_ned, state.wind_ned))
+    return ((1 - 2 * (qy * qy + qz * qz)) * vn + 2 * (qx * qy + qw * qz) * ve + 2 * (qx * qz - qw * qy) * vd,
+            2 * (qx * qy - qw * qz) * vn + (1 - 2 * (qx * qx + qz * qz)) * ve + 2 * (qy * qz + qw * qx) * vd,
+            2 * (qx * qz + qw * qy) * vn + 2 * (qy * qz - qw * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd)
+
+
 def flight_angles(state: AircraftState):
     """(V, alpha, beta, gamma, chi, mu) of the air-relative velocity (v_ned - wind_ned): the wind-axis
     quantities the cascade's equations are written in."""
     qw, qx, qy, qz = state.q
     vn, ve, vd = (a - w for a, w in zip(state.v_ned, state.wind_ned))
-    u = (1 - 2 * (qy * qy + qz * qz)) * vn + 2 * (qx * qy + qw * qz) * ve + 2 * (qx * qz - qw * qy) * vd
-    v = 2 * (qx * qy - qw * qz) * vn + (1 - 2 * (qx * qx + qz * qz)) * ve + 2 * (qy * qz + qw * qx) * vd
-    w = 2 * (qx * qz + qw * qy) * vn + 2 * (qy * qz - qw * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd
-    speed, alpha, beta = air_angles(u, v, w)
+    speed, alpha, beta = air_angles(*air_velocity_body(state))
     gamma = math.asin(max(-1.0, min(1.0, -vd / speed))) if speed > 0 else 0.0
     chi = math.atan2(ve, vn)
     roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
@@ -256,12 +262,8 @@ class BacksteppingController:
         hx, hy, hz = ixx * p - ixz * r, iyy * q, izz * r - ixz * p
         torque = (ixx * a[0] - ixz * a[2] + q * hz - r * hy, iyy * a[1] + r * hx - p * hz,
                   izz * a[2] - ixz * a[0] + p * hy - q * hx)
-        qw, qx, qy, qz = state.q
-        vn, ve, vd = (a - w for a, w in zip(state.v_ned, state.wind_ned))
-        v_body = ((1 - 2 * (qy * qy + qz * qz)) * vn + 2 * (qx * qy + qw * qz) * ve + 2 * (qx * qz - qw * qy) * vd,
-                  2 * (qx * qy - qw * qz) * vn + (1 - 2 * (qx * qx + qz * qz)) * ve + 2 * (qy * qz + qw * qx) * vd,
-                  2 * (qx * qz + qw * qy) * vn + 2 * (qy * qz - qw * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd)
-        base = forces_and_moments(af.coefficients, af.geometry, v_body, state.omega, (0.0, 0.0, 0.0), rho)[3:]
+        base = forces_and_moments(af.coefficients, af.geometry, air_velocity_body(state), state.omega,
+                                  (0.0, 0.0, 0.0), rho)[3:]
         b = control_moments(af.coefficients, af.geometry, speed, rho)
         need = [t - t0 for t, t0 in zip(torque, base)]
         de = need[1] / b[1][1]
