@@ -18,7 +18,7 @@
     gcs log plot RUN_DIR [--mission FILE] [-o PNG]
                                  a PNG report: path vs plan, altitude, speed,
                                  cross-track, acceleration command vs response
-    gcs tune LOG [--out FILE] [--report-dir DIR] [--truth VEHICLE] [--json] [--push]
+    gcs tune LOG [--out FILE] [--report-dir DIR] [--json] [--push]   (sitl tune: the same, --truth VEHICLE)
                                  the seed-004 tuning procedure on an identification
                                  flight's log: rate models, drag, designed gains, a
                                  parameter file, PNGs; --push sets them on the vehicle
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gcs", description="Missions, parameters and telemetry over MAVLink.")
-    _link_options(parser, with_defaults=True)
+    link_options(parser, with_defaults=True)
     sub = parser.add_subparsers(dest="command", required=True)
     _leaf(sub, "upload", _upload, "upload a mission file").add_argument("file")
     _leaf(sub, "download", _download, "print or save the vehicle's mission").add_argument("file", nargs="?")
@@ -99,12 +99,12 @@ def _parser() -> argparse.ArgumentParser:
 
 def _leaf(sub, name: str, run, help_text: str) -> argparse.ArgumentParser:
     parser = sub.add_parser(name, help=help_text, description=help_text)
-    _link_options(parser, with_defaults=False)
+    link_options(parser, with_defaults=False)
     parser.set_defaults(run=run)
     return parser
 
 
-def _link_options(parser, with_defaults: bool) -> None:
+def link_options(parser, with_defaults: bool) -> None:
     """The link options, on the top parser (with defaults) and on every
     subcommand (defaults suppressed, so ``gcs upload F --instance 3`` and
     ``gcs --instance 3 upload F`` both work)."""
@@ -582,19 +582,25 @@ def _sysid(args) -> None:
                                wait=not args.no_wait)
 
 
+TUNE_HELP = "tune the FCC from an identification flight's log (seed 004 sec. 3.3)"
+TUNE_DESCRIPTION = ("Rate models from the DO_SYSID excitations (Step 1), drag and C_thr (Step 4), attitude PID / "
+                    "yaw FF-PI by ISE optimisation (Steps 2-3), observer, FL and position gains (Step 5) from one "
+                    "fcc_log.npz; writes a parameter file, PNGs and summary.json.")
+
+
 def _tune_parser(sub) -> None:
-    tune = _leaf(sub, "tune", _tune, "tune the FCC from an identification flight's log (seed 004 sec. 3.3)")
-    tune.description = ("Rate models from the DO_SYSID excitations (Step 1), drag and C_thr (Step 4), "
-                        "attitude PID / yaw FF-PI by ISE optimisation (Steps 2-3), observer, FL and position "
-                        "gains (Step 5) from one fcc_log.npz; writes a parameter file, PNGs and summary.json.")
+    tune = _leaf(sub, "tune", _tune, TUNE_HELP)
+    tune.description = TUNE_DESCRIPTION
+    add_tune_arguments(tune)
+
+
+def add_tune_arguments(tune) -> None:
+    """``gcs tune``'s arguments (``sitl tune`` adds --truth to them)."""
     tune.add_argument("log", metavar="LOG", help="fcc_log.npz, or the run folder holding it")
     tune.add_argument("--out", metavar="FILE",
                       help="parameter file: .params (QGC), .json (FCC state), .toml (airframe); "
                            "default LOG_DIR/tuned.params")
     tune.add_argument("--report-dir", metavar="DIR", help="PNGs and summary.json (default LOG_DIR/tune)")
-    tune.add_argument("--truth", metavar="VEHICLE",
-                      help="simulator vehicle (name or .toml) to compare the identified constants with")
-    tune.add_argument("--airframe", metavar="NAME", help="FCC airframe for --truth (default: the vehicle's name)")
     tune.add_argument("--json", action="store_true", help="print the summary as JSON")
     tune.add_argument("--push", action="store_true", help="set the tuned parameters on the vehicle (as params load)")
     what = tune.add_argument_group("what to tune")
@@ -629,7 +635,8 @@ def _tune_parser(sub) -> None:
         bw.add_argument(flag, dest=name, type=float, metavar="X", help=text)
 
 
-def _tune(args) -> None:
+def _tune(args, annotate=None) -> None:
+    """``annotate(result)``, if given, adds to the result before it is written (sitl tune's truth table)."""
     from gcs_tools.tune import paramfile, pipeline     # scipy, python-control, matplotlib: only here
     log = pipeline.load_log(args.log)
     folder = args.log if os.path.isdir(args.log) else os.path.dirname(os.path.abspath(args.log))
@@ -642,11 +649,9 @@ def _tune(args) -> None:
         c_thr=args.c_thr, yaw_ki_min=args.yaw_ki_min,
         **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h", "pos_zeta_h",
                                          "pos_wn_v", "pos_zeta_v")})
-    if args.truth:
-        pipeline.check_vehicle(args.truth, args.airframe)      # a typo fails before the fitting
     result = pipeline.tune_from_log(log, options)
-    if args.truth:
-        pipeline.truth_table(result, args.truth, args.airframe)
+    if annotate is not None:
+        annotate(result)
     try:
         files = pipeline.write_outputs(result, out, report_dir, log)
         push_file = out

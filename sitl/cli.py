@@ -18,7 +18,9 @@ import signal
 import socket
 import sys
 
+from gcs_tools import cli as gcs_cli
 from gcs_tools import missionfile
+from gcs_tools.errors import GcsError
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig, SitlProcesses
 from sitl.scenario_run import run_scenario
@@ -84,6 +86,14 @@ def build_parser() -> argparse.ArgumentParser:
     fault.add_argument("kind", help="sensor_stop, sensor_freeze, gps_degrade, motor_failure, wind, battery_drain")
     fault.add_argument("fields", nargs="*", metavar="KEY=VALUE", help="the fault's fields (see sim_bridge/faults.py)")
     fault.add_argument("--instance", type=int, default=0)
+    tune = sub.add_parser("tune", help="gcs tune, and the identified constants against the simulator's vehicle",
+                          description=gcs_cli.TUNE_DESCRIPTION + " Then puts the identified constants beside the "
+                          "true ones of the simulator's vehicle file (sitl/tune_truth.py).")
+    gcs_cli.add_tune_arguments(tune)
+    gcs_cli.link_options(tune, with_defaults=True)          # for --push
+    tune.add_argument("--truth", metavar="VEHICLE", required=True,
+                      help="simulator vehicle (name or .toml) to compare the identified constants with")
+    tune.add_argument("--airframe", metavar="NAME", help="FCC airframe for --truth (default: the vehicle's name)")
     return ap
 
 
@@ -175,10 +185,22 @@ def _fly_scenario(args) -> int:
     return 0 if summary["passed"] else 1
 
 
+def cmd_tune(args) -> int:
+    """``gcs tune`` with the identified constants compared against the simulator's vehicle."""
+    from sitl import tune_truth          # fcc, scipy and python-control: only here
+    try:
+        airframe = tune_truth.check_vehicle(args.truth, args.airframe)       # a typo fails before the fitting
+        gcs_cli._tune(args, annotate=lambda result: tune_truth.truth_table(result, args.truth, airframe))
+    except GcsError as exc:
+        print(f"sitl tune: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     args = build_parser().parse_args(argv)
-    return {"run": cmd_run, "fly": cmd_fly, "fault": cmd_fault}[args.command](args)
+    return {"run": cmd_run, "fly": cmd_fly, "fault": cmd_fault, "tune": cmd_tune}[args.command](args)
 
 
 if __name__ == "__main__":

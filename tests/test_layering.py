@@ -15,11 +15,10 @@ folder except the FCC's wiring (fcc/app.py), which picks the class, and the
 ``CLASS_CROSSINGS`` named below (the navigator still builds the multirotor's
 behaviours itself; the fixed-wing class makes that a per-class choice).
 
-``TUNE_CROSSINGS`` are the design tools' remaining reads of FCC and
-simulator modules (the identified-vs-true comparison reads the simulator's
-vehicle file and the FCC's airframe) -- named here one by one so that no
-new crossing slips in while they are moved out. The parameter table comes
-from vocab/fcc_parameters.json, the DO_SYSID encoding from vocab.sysid.
+The ground tools' design code reads the FCC's parameter table from
+vocab/fcc_parameters.json and the DO_SYSID encoding from vocab.sysid; the
+comparison with the simulator's true vehicle is the launcher's
+(sitl/tune_truth.py, ``sitl tune --truth``).
 """
 from __future__ import annotations
 
@@ -37,13 +36,6 @@ ALLOWED = {
     "gcs_tools": {"vocab"},
     "companion": {"vocab", "gcs_tools"},
     "sitl": set(PROGRAMS),
-}
-TUNE_CROSSINGS = {
-    ("gcs_tools/tune/pipeline.py", "fcc.airframes"),
-    ("gcs_tools/tune/pipeline.py", "sim_bridge.vehicle"),
-    ("gcs_tools/tune/truth.py", "fcc.airframes"),
-    ("gcs_tools/tune/truth.py", "fcc.multirotor.control.mixer"),
-    ("gcs_tools/tune/truth.py", "sim_bridge.vehicle"),
 }
 
 CLASS_FOLDERS = ("fcc.multirotor", "fcc.fixedwing")
@@ -79,14 +71,8 @@ def module_imports(package: str):
 @pytest.mark.parametrize("package", PROGRAMS)
 def test_imports_follow_the_layering(package):
     crossings = [(f, m) for f, m in imports(package)
-                 if m.split(".")[0] not in ALLOWED[package] and (f, m) not in TUNE_CROSSINGS]
+                 if m.split(".")[0] not in ALLOWED[package]]
     assert crossings == [], f"{package} reaches into another program: {crossings}"
-
-
-def test_the_named_tune_crossings_still_exist():
-    """A crossing moved out is struck off the list, so the list never hides a new one."""
-    found = set(imports("gcs_tools"))
-    assert TUNE_CROSSINGS <= found, f"no longer imported, remove from TUNE_CROSSINGS: {TUNE_CROSSINGS - found}"
 
 
 def test_shared_fcc_modules_do_not_reach_into_a_vehicle_class():

@@ -14,7 +14,8 @@ from fcc.estimation.accel_observer import AccelObserver
 from fcc.params import ParamStore
 from gcs_tools.param_client import read_file
 from gcs_tools.missionfile import float32
-from gcs_tools.tune import design, paramfile, report, truth
+from gcs_tools.tune import design, paramfile, pipeline, report
+from sitl import tune_truth as truth
 from gcs_tools.tune.complex_rf import complex_rf
 from vocab.params import collect
 from test_control import PLANTS, S, attitude_loops, axis_plant, check_margins, params, pid_tf
@@ -316,4 +317,4 @@ def test_truth_matches_the_design_document():
     assert m["tau"] == pytest.approx(sum(tau) / 2)
     rows = truth.compare({"MDL_C_LON": 0.24, "dc_gain": 12.0}, {"MDL_C_LON": 0.2313, "dc_gain": m["dc_gain"]})
     assert rows[0]["error_pct"] == pytest.approx(100 * (0.24 / 0.2313 - 1))
-    assert "| MDL_C_LON | 0.24 | 0.2313 | +3.8 % |" in truth.markdown_table(rows)
+    assert "| MDL_C_LON | 0.24 | 0.2313 | +3.8 % |" in pipeline.markdown_table(rows)

@@ -4,7 +4,7 @@ The log is what the identification flight writes (fcc/logger.py at 250 Hz,
 fcc/control/sysid.py excitations, ``param.*`` at the end): the FCC's own
 attitude controller (fcc/multirotor/control/attitude.py, the airframe's gains) flies the
 rate-stabilised quad_x -- the Table 7 structures with the coefficients
-gcs_tools.tune.truth derives from sim_bridge/vehicles/quad_x.toml and the
+sitl.tune_truth derives from sim_bridge/vehicles/quad_x.toml and the
 MIX_RATE_* gains (roll/pitch second order, yaw first order), a trim torque
 offset on pitch -- closed loop, with sensor noise on rates and angles and the
 excitation added at the mixer input. The translational motion is Eq. 2-4
@@ -33,7 +33,9 @@ from fcc.multirotor.control.attitude import AttitudeController
 from fcc.model import G, thrust_accel
 from fcc.params import ParamStore
 from gcs_tools.cli import main
-from gcs_tools.tune import paramfile, pipeline, truth
+from gcs_tools.tune import paramfile, pipeline
+from sitl import tune_truth as truth
+from sitl.cli import main as sitl_main
 from vocab.params import collect
 
 DT = 0.004
@@ -178,16 +180,16 @@ def save(log, path):
     return str(path)
 
 
-def gcs(*argv):
-    """(exit code, stdout, stderr) of ``gcs ARGV`` in-process."""
+def gcs(*argv, cli=main):
+    """(exit code, stdout, stderr) of ``gcs ARGV`` in-process (``cli=sitl_main``: ``sitl ARGV``)."""
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(list(argv))
+        rc = cli(list(argv))
     return rc, out.getvalue(), err.getvalue()
 
 
-def one_line_error(rc, err, *words):
-    assert rc == 1 and err.count("\n") == 1 and err.startswith("gcs: "), err
+def one_line_error(rc, err, *words, prog="gcs: "):
+    assert rc == 1 and err.count("\n") == 1 and err.startswith(prog), err
     assert "Traceback" not in err and all(w in err for w in words), err
 
 
@@ -198,7 +200,7 @@ def run(log, tmp_path_factory):
     a few seconds more)."""
     folder = tmp_path_factory.mktemp("flight")
     save(log, folder / "fcc_log.npz")
-    rc, out, err = gcs("tune", str(folder), "--truth", VEHICLE, "--perturb", "gain")   # the run folder
+    rc, out, err = gcs("tune", str(folder), "--truth", VEHICLE, "--perturb", "gain", cli=sitl_main)   # the run folder
     assert rc == 0, err
     return json.loads((folder / "tune" / "summary.json").read_text()), folder, out
 
@@ -373,8 +375,8 @@ def test_user_errors_are_one_line(tmp_path, log):
     other = save({"SomethingElse.t_us": np.arange(10.0)}, tmp_path / "other.npz")
     one_line_error(*gcs("tune", other)[::2], "the log lacks ActuatorControls.t_us", "not an FCC flight log")
     path = save(log, tmp_path / "fcc_log.npz")
-    one_line_error(*gcs("tune", path, "--truth", "no_such_vehicle")[::2], "--truth no_such_vehicle",
-                   "no such vehicle")
+    one_line_error(*gcs("tune", path, "--truth", "no_such_vehicle", cli=sitl_main)[::2], "--truth no_such_vehicle",
+                   "no such vehicle", prog="sitl tune: ")
     one_line_error(*gcs("tune", path, "--drag-only", "--no-drag")[::2], "nothing to do")
     slow = {k: (v if k.startswith("param.") else v[::10]) for k, v in log.items()}      # LOG_RATE_HZ 25
     one_line_error(*gcs("tune", save(slow, tmp_path / "slow.npz"))[::2], "sampled at 25 Hz", "LOG_RATE_HZ 250")

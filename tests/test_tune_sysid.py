@@ -129,9 +129,10 @@ def sim_log(vehicle, axis, amplitude, t_end=30.0):
 def test_simulator_vehicle_identified_against_its_true_constants():
     """End to end on the simulator's physics (motor lags up/down, rotor speed squared,
     rate damping): the Table 7 structures recover the rate-stabilised vehicle that
-    gcs_tools.tune.truth derives from the vehicle file -- the DC gain exactly, w_n and
+    sitl.tune_truth derives from the vehicle file -- the DC gain exactly, w_n and
     zeta within the mean-lag approximation; yaw first order with a delay for the lag."""
-    from gcs_tools.tune import truth
+    from gcs_tools.tune.pipeline import markdown_table
+    from sitl import tune_truth as truth
     fits, kw = {}, {}
     for vehicle, axis, name in (("quad_x", 1, "pitch"), ("x8", 1, "pitch"), ("quad_x", 2, "yaw")):
         t, u, y, kw_axis = sim_log(vehicle, axis, 0.05 if axis < 2 else 0.2)
@@ -144,6 +145,6 @@ def test_simulator_vehicle_identified_against_its_true_constants():
         else:
             assert 0.01 < fit.delay < 0.03                   # the motor lag, as dead time
         fits[vehicle, name], kw[vehicle, name] = fit, kw_axis
-    table = truth.markdown_table(truth.identified_vs_true({"pitch": fits["quad_x", "pitch"]},
+    table = markdown_table(truth.identified_vs_true({"pitch": fits["quad_x", "pitch"]},
                                                           {"pitch": kw["quad_x", "pitch"]}))
     assert table.count("\n") == 4 and "pitch dc_gain" in table

@@ -12,8 +12,6 @@
                 PD (Eq. 34), margins and step metrics with python-control.
     paramfile   the results as FCC parameters (names, units, bounds checked)
                 and the files the FCC / ``gcs params load`` read.
-    truth       the simulator's true vehicle constants in the same terms, and
-                the identified-vs-true table.
     report      PNGs of the fits and the designed loops (matplotlib, Agg).
     pipeline    all of it on an FCC flight log (fcc_log.npz): the DO_SYSID
                 windows, the airborne drag data, the design, the outputs --
@@ -21,7 +19,7 @@
 
 The modules above ``pipeline`` take numpy arrays. By hand, a whole run::
 
-    from gcs_tools.tune import design, dragfit, paramfile, report, sysid, truth
+    from gcs_tools.tune import design, dragfit, paramfile, report, sysid
 
     pitch = sysid.fit_pitch_roll(t, delta_ele, q)                 # 250 Hz log, rad/s
     yaw = sysid.fit_yaw(t, delta_rud, r, delay=None)
@@ -34,5 +32,7 @@ The modules above ``pipeline`` take numpy arrays. By hand, a whole run::
     paramfile.write_param_file("tuned.params", params)             # gcs params load tuned.params
     report.plot_tf_fit(pitch, "pitch.png"); report.plot_drag_fit(drag, "drag.png")
     report.plot_designs({"pitch": pid, "yaw rate": ffpi}, "loops.png")
-    print(truth.markdown_table(truth.identified_vs_true({"pitch": pitch}, {"pitch": K_w_pitch}, drag)))
+
+In SITL, ``sitl tune LOG --truth VEHICLE`` adds the identified-vs-true table
+(sitl/tune_truth.py: the simulator's vehicle file in the same terms).
 """

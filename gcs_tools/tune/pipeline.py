@@ -86,7 +86,7 @@ from gcs_tools.errors import GcsError
 from gcs_tools.tune import design, dragfit, paramfile, sysid
 
 __all__ = ["TuneError", "TuneOptions", "Segment", "TuneResult", "load_log", "flown_params", "find_segments",
-           "rate_data", "drag_data", "tune_from_log", "check_vehicle", "truth_table", "write_outputs",
+           "rate_data", "drag_data", "tune_from_log", "markdown_table", "write_outputs",
            "plot_timeline", "options_from", "REQUIRED_TOPICS"]
 
 RATE_FIELD = {"roll": "p", "pitch": "q", "yaw": "r"}
@@ -193,7 +193,7 @@ class TuneResult:
     loops: dict = field(default_factory=dict)           # fl_h, fl_v, pos_h, pos_v: gains and margins
     params: dict = field(default_factory=dict)          # FCC name -> value (checked)
     notes: list = field(default_factory=list)
-    truth: list | None = None                           # identified-vs-true rows (truth_table)
+    truth: list | None = None                           # identified-vs-true rows (sitl tune --truth)
     truth_vehicle: str | None = None
     timeline: dict = field(default_factory=dict)        # for plot_timeline
 
@@ -275,7 +275,6 @@ class TuneResult:
                 was = "" if old is None else f"   (flown {old:.6g})"
                 lines.append(f"  {n:<{width}}  {new:.6g}{was}")
         if self.truth is not None:
-            from gcs_tools.tune.truth import markdown_table
             lines.append(f"identified vs true ({self.truth_vehicle}):")
             lines.append(markdown_table(self.truth))
         lines += [f"note: {n}" for n in self.notes]
@@ -702,37 +701,15 @@ def _loop_reports(res: TuneResult, kw: dict) -> None:
             res.loops[f"pos_{ax}"] = dict(wn=p[0], zeta=p[1], kp=kp, kd=kd, **rep)
 
 
-# -- truth and outputs --
+# -- outputs --
 
-def check_vehicle(vehicle: str, airframe: str | None = None) -> str:
-    """The FCC airframe of a simulator vehicle (name or .toml; default the same name);
-    TuneError when either does not load."""
-    from fcc.airframes import AirframeError, load_airframe
-    from sim_bridge.vehicle import load_vehicle
-    if airframe is None:
-        airframe = os.path.splitext(os.path.basename(str(vehicle)))[0]
-    try:
-        load_vehicle(vehicle)
-        load_airframe(airframe)
-    except (ValueError, AirframeError, OSError) as exc:
-        raise TuneError(f"--truth {vehicle}: {exc}") from None
-    return airframe
-
-
-def truth_table(res: TuneResult, vehicle: str, airframe: str | None = None, lag: str = "mean") -> list:
-    """The identified-vs-true rows (gcs_tools.tune.truth) for a simulator vehicle (name or .toml);
-    stored in ``res.truth``. Copied gains are not compared."""
-    from fcc.airframes import AirframeError
-    from gcs_tools.tune import truth
-    airframe = check_vehicle(vehicle, airframe)
-    kw = {axis: res.flown[KW_PARAM[axis]] for axis in res.rates}
-    try:
-        rows = truth.identified_vs_true(res.rates, kw, res.drag, vehicle=vehicle, airframe=airframe, lag=lag,
-                                        thrust=res.thrust)
-    except (ValueError, AirframeError, OSError) as exc:
-        raise TuneError(f"--truth {vehicle}: {exc}") from None
-    res.truth, res.truth_vehicle = rows, str(vehicle)
-    return rows
+def markdown_table(rows, digits: int = 4) -> str:
+    """The comparison as a markdown table."""
+    lines = ["| quantity | identified | true | error |", "| --- | --- | --- | --- |"]
+    for r in rows:
+        err = "" if not math.isfinite(r["error_pct"]) else f"{r['error_pct']:+.1f} %"
+        lines.append(f"| {r['quantity']} | {r['identified']:.{digits}g} | {r['true']:.{digits}g} | {err} |")
+    return "\n".join(lines)
 
 
 def plot_timeline(res: TuneResult, log: dict, path):

@@ -1,7 +1,7 @@
 """Text output of the experiments (``sitl fly --scenario``, benchmarks/control_quality.py)."""
 from __future__ import annotations
 
-from gcs_tools.tune.truth import markdown_table
+from gcs_tools.tune.pipeline import markdown_table
 
 
 def accel_table(controllers: dict) -> list[str]:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from gcs_tools import missionfile
 from gcs_tools.tune import pipeline
+from sitl import tune_truth
 from sim_bridge.scenario import REPO_ROOT
 from sim_bridge.table import Table
 from sitl.flight import HoverPlan, MissionPlan, fly_hover, fly_mission, run_flight
@@ -72,7 +73,7 @@ def run_experiment(plan: TunePlan, cfg: SitlConfig) -> dict:
         res = pipeline.tune_from_log(log)
     except pipeline.TuneError as exc:
         return {**out, "ok": False, "error": f"gcs tune: {exc}"}
-    res.truth = pipeline.truth_table(res, cfg.vehicle, cfg.airframe)
+    res.truth = tune_truth.truth_table(res, cfg.vehicle, cfg.airframe)
     params_file = os.path.join(cfg.run_dir, "tuned", "state", "params.json")
     files = pipeline.write_outputs(res, params_file, os.path.join(cfg.run_dir, "report"), log)
     out["pngs"] = [p for k, p in files.items() if p.endswith(".png")]

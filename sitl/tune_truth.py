@@ -1,4 +1,10 @@
-"""The simulator's true vehicle in the terms of the identification, and the comparison table.
+"""The simulator's true vehicle in the terms of the identification: ``sitl tune --truth``.
+
+The launcher's part of tuning: ``gcs tune`` identifies and designs from a
+flight log alone (gcs_tools/tune), as it would for a real vehicle; in SITL
+the true constants are known, and this module -- which may read the
+simulator's vehicle file and the FCC's airframe, as the launcher composes
+both -- puts them beside the identified ones (``truth_table``).
 
 For an identified model to be judged, the same quantities are derived from
 ``sim_bridge/vehicles/<name>.toml`` (the physics) and the FCC's airframe
@@ -33,15 +39,17 @@ motors are not one linear lag, and the fitted tau lands between the two.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
-from fcc.airframes import load_airframe
+from fcc.airframes import AirframeError, load_airframe
 from fcc.multirotor.control.mixer import allocation
+from gcs_tools.tune.pipeline import KW_PARAM, TuneError, TuneResult
 from sim_bridge.vehicle import load_vehicle
 
 __all__ = ["axis_constants", "true_rate_model", "true_drag", "true_thrust_model", "compare",
-           "rate_model_quantities", "identified_vs_true", "markdown_table"]
+           "rate_model_quantities", "identified_vs_true", "check_vehicle", "truth_table"]
 
 AXES = {"roll": 0, "pitch": 1, "yaw": 2}
 RATE_PARAMS = ("MIX_RATE_P", "MIX_RATE_Q", "MIX_RATE_R")
@@ -147,10 +155,28 @@ def identified_vs_true(rate_fits: dict | None = None, kw: dict | None = None, dr
     return rows
 
 
-def markdown_table(rows, digits: int = 4) -> str:
-    """The comparison as a markdown table."""
-    lines = ["| quantity | identified | true | error |", "| --- | --- | --- | --- |"]
-    for r in rows:
-        err = "" if not math.isfinite(r["error_pct"]) else f"{r['error_pct']:+.1f} %"
-        lines.append(f"| {r['quantity']} | {r['identified']:.{digits}g} | {r['true']:.{digits}g} | {err} |")
-    return "\n".join(lines)
+def check_vehicle(vehicle: str, airframe: str | None = None) -> str:
+    """The FCC airframe of a simulator vehicle (name or .toml; default the same name);
+    TuneError when either does not load."""
+    if airframe is None:
+        airframe = os.path.splitext(os.path.basename(str(vehicle)))[0]
+    try:
+        load_vehicle(vehicle)
+        load_airframe(airframe)
+    except (ValueError, AirframeError, OSError) as exc:
+        raise TuneError(f"--truth {vehicle}: {exc}") from None
+    return airframe
+
+
+def truth_table(res: TuneResult, vehicle: str, airframe: str | None = None, lag: str = "mean") -> list:
+    """The identified-vs-true rows for a simulator vehicle (name or .toml); stored in ``res.truth``.
+    Copied gains are not compared."""
+    airframe = check_vehicle(vehicle, airframe)
+    kw = {axis: res.flown[KW_PARAM[axis]] for axis in res.rates}
+    try:
+        rows = identified_vs_true(res.rates, kw, res.drag, vehicle=vehicle, airframe=airframe, lag=lag,
+                                        thrust=res.thrust)
+    except (ValueError, AirframeError, OSError) as exc:
+        raise TuneError(f"--truth {vehicle}: {exc}") from None
+    res.truth, res.truth_vehicle = rows, str(vehicle)
+    return rows
