@@ -23,7 +23,7 @@ def a37():
     return load_vehicle("a37")
 
 
-def steps(t):
+def steps(t, state=None, position=None):
     """V 100 -> 110 m/s, gamma 0 -> 3 deg, chi 0 -> 30 deg, one after the other (cosine ramps)."""
     return 100.0 + 10.0 * bs.ramp(t, 5, 5), math.radians(3.0) * bs.ramp(t, 10, 5), math.radians(30.0) * bs.ramp(t, 20, 10)
 

@@ -181,6 +181,7 @@ class BacksteppingController:
         self._d1, self._d2, self._d3, self._dv = (_Derivative(p["BS_N"]) for _ in range(4))
         self.inner_d = bool(p["BS_INNER_D"])
         self._v_int = 0.0
+        self._chi_d = None
         self._cross = [0.0] * 6            # the filtered law's low-passed cross terms (x2 level, x3 level)
         self.thrust = None                 # the FCC's model of the engine's thrust (its lagged command)
         self.surfaces = (0.0, 0.0, 0.0)
@@ -211,7 +212,9 @@ class BacksteppingController:
 
         # 2. flight path -> (mu_d, alpha_d)
         e1 = (_wrap(chi - chi_d), gamma - gamma_d)
-        dchi_d, dgamma_d = self._d1((chi_d, gamma_d), dt)
+        # the course command unwrapped, so that crossing +-180 deg is no jump for the derivative filter
+        self._chi_d = chi_d if self._chi_d is None else self._chi_d + _wrap(chi_d - self._chi_d)
+        dchi_d, dgamma_d = self._d1((self._chi_d, gamma_d), dt)
         lift_slope = qs * c["C_Lalpha"] + thrust
         lift = lift0 + lift_slope * alpha
         g1 = (lift / (mv * math.cos(gamma)), lift_slope / mv)

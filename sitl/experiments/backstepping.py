@@ -51,7 +51,7 @@ def ramp(t: float, t0: float, length: float) -> float:
     return 0.0 if t < t0 else 1.0 if t > t0 + length else 0.5 * (1 - math.cos(math.pi * (t - t0) / length))
 
 
-def seed_profile(t: float):
+def seed_profile(t: float, state=None, position=None):
     """(V_d m/s, gamma_d rad, chi_d rad) at t: the rebuild of Figs. 3-4 in the module docstring."""
     v = 120.0 + 30.0 * ramp(t, 20, 20) - 40.0 * ramp(t, 120, 20)
     gamma = math.radians(10.0 * (ramp(t, 30, 10) - ramp(t, 60, 10)) - 5.0 * (ramp(t, 150, 10) - ramp(t, 180, 10)))
@@ -84,11 +84,13 @@ class Run:
     thrust: list = field(default_factory=list)
     rates: list = field(default_factory=list)
     surfaces: list = field(default_factory=list)
+    position: list = field(default_factory=list)    # NED m
 
 
 def fly(vdef: FixedWingDef, law: int, seconds: float, env: Environment | None = None, wind_known: bool = True,
         params: dict | None = None, profile=seed_profile, start=(START_SPEED, START_ALT)) -> Run:
-    """Fly ``profile`` for ``seconds`` from a level start; the record of the run."""
+    """Fly ``profile(t, state, position)`` -> (V_d, gamma_d, chi_d) for ``seconds`` from a level start
+    (``start`` = speed, altitude, and optionally a heading in rad); the record of the run."""
     body = FixedWing(vdef, alt0=0.0)
     body.start_level(*start)
     ctl = BacksteppingController(airframe(vdef), {"BS_LAW": law, **(params or {})})
@@ -96,9 +98,9 @@ def fly(vdef: FixedWingDef, law: int, seconds: float, env: Environment | None = 
     for k in range(round(seconds / DT)):
         t = k * DT
         wind = env.wind_ned(t, body.p, body.air_data(calm)[0]) if env else calm
-        cmd = profile(t)
-        out = ctl.update(DT, AircraftState(body.v, body.q, body.omega, -body.p[2], wind if wind_known else calm),
-                         *cmd)
+        state = AircraftState(body.v, body.q, body.omega, -body.p[2], wind if wind_known else calm)
+        cmd = profile(t, state, body.p)
+        out = ctl.update(DT, state, *cmd)
         u[vdef.thrust_channel] = out.thrust / vdef.max_thrust
         for s, d in zip((vdef.aileron, vdef.elevator, vdef.rudder), out.surfaces):
             u[s.channel] = d / (s.sign * s.max_rad)
@@ -113,6 +115,7 @@ def fly(vdef: FixedWingDef, law: int, seconds: float, env: Environment | None = 
             run.thrust.append(out.thrust)
             run.rates.append(body.omega)
             run.surfaces.append(out.surfaces)
+            run.position.append(body.p)
         body.step(DT, u, wind)
         if body.on_ground:
             break
