@@ -9,7 +9,9 @@ cfg keys (all optional; an empty cfg is calm air)::
     shear         {z0_m: surface roughness length, m}: the mean wind grows with height (below)
     gust          {amplitude: [n, e, d] m/s, length_m: L (default 10), start_s: t0 (default 0),
                    convected_by: "wind" (default) or "airspeed"}
-    turbulence    {w20: wind speed at 20 ft, m/s}  (MIL-F-8785C: light 7.7, moderate 15.4, severe 23.1)
+    turbulence    {w20: wind speed at 20 ft, m/s}  (MIL-F-8785C: light 7.7, moderate 15.4, severe 23.1),
+                  optionally probability: the exceedance probability of the intensity above 2000 ft
+                  ("2e-1" ... "1e-6"; default: light 1e-2, moderate 1e-3 or severe 1e-5, the w20 nearest)
 
 Shear (seed 001 flies its gust in a "steady wind shear"; its source is not
 in the text, so MIL-F-8785C para. 3.7.3's logarithmic profile is used): at
@@ -32,13 +34,19 @@ flown through the air since t0 (the sum of airspeed x dt, one step per call)
 -- a frozen gust an aircraft flies into, as seed 001's, 10 wing spans long.
 The amplitude is given directly in NED.
 
-Dryden turbulence, MIL-F-8785C low altitude (h < 1000 ft), h = altitude above
-ground in ft, clipped to [10, 1000] ft::
+Dryden turbulence, MIL-F-8785C. Low altitude (h <= 1000 ft), h = altitude above
+ground in ft, clipped below at 10 ft::
 
     sigma_w = 0.1 W20,   sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4
     L_w = h,             L_u = L_v = h / (0.177 + 0.000823 h)^1.2          (ft)
     H_u(s) = sigma_u sqrt(2 L_u / (pi V)) / (1 + T_u s)
     H_v(s) = sigma_v sqrt(L_v / (pi V)) (1 + sqrt(3) T_v s) / (1 + T_v s)^2,   T = L / V  (same for w)
+
+Medium and high altitude (h >= 2000 ft): isotropic, L_u = L_v = L_w = 1750 ft, and
+sigma_u = sigma_v = sigma_w read off MIL-F-8785C's Fig. 11 (intensity against altitude, one curve
+per probability of exceedance; the standard's values, as tabulated e.g. by JSBSim's FGWinds),
+interpolated linearly in altitude. Between 1000 and 2000 ft the sigmas and scale lengths are
+interpolated linearly between the two models' values there, as MIL-HDBK-1797 does.
 
 V is the speed at which the frozen field passes the vehicle: the vehicle's
 airspeed, or the mean wind speed if none is given, at least
@@ -85,6 +93,48 @@ def gust_profile(x: float, length: float) -> float:
     return 0.5 * (1.0 - math.cos(math.pi * x / length)) if 0.0 <= x <= 2.0 * length else 0.0
 
 
+HIGH_ALTITUDES_FT = (500, 1750, 3750, 7500, 15000, 25000, 35000, 45000, 55000, 65000, 75000, 80000)
+HIGH_SIGMA_FT_S = {            # MIL-F-8785C Fig. 11: sigma (ft/s) at HIGH_ALTITUDES_FT, per exceedance probability
+    "2e-1": (3.2, 2.2, 1.5, 0, 0, 0, 0, 0, 0, 0, 0, 0),
+    "1e-1": (4.2, 3.6, 3.3, 1.6, 0, 0, 0, 0, 0, 0, 0, 0),
+    "1e-2": (6.6, 6.9, 7.4, 6.7, 4.6, 2.7, 0.4, 0, 0, 0, 0, 0),
+    "1e-3": (8.6, 9.6, 10.6, 10.1, 8.0, 6.6, 5.0, 4.2, 2.7, 0, 0, 0),
+    "1e-4": (11.8, 13.0, 16.0, 15.1, 11.6, 9.7, 8.1, 8.2, 7.9, 4.9, 3.2, 2.1),
+    "1e-5": (15.6, 17.6, 23.0, 23.6, 22.1, 20.0, 16.0, 15.1, 12.1, 7.9, 6.2, 5.1),
+    "1e-6": (18.7, 21.5, 28.4, 30.2, 30.7, 31.0, 25.2, 23.1, 17.5, 10.7, 8.4, 7.2),
+}
+SEVERITY_W20 = ((7.7, "1e-2"), (15.4, "1e-3"), (23.1, "1e-5"))    # light, moderate, severe (15, 30, 45 kt)
+HIGH_L_FT = 1750.0
+
+
+def default_probability(w20: float) -> str:
+    """The exceedance probability of the severity whose w20 is nearest (light, moderate, severe)."""
+    return min(SEVERITY_W20, key=lambda pair: abs(pair[0] - w20))[1]
+
+
+def dryden(w20: float, alt_m: float, probability: str | None = None):
+    """MIL-F-8785C Dryden (sigma_u, sigma_w in m/s; L_u, L_w in m) at alt_m above ground (module docstring)."""
+    h = alt_m / FT
+    if h <= 1000.0:
+        return dryden_low_altitude(w20, alt_m)
+    table = HIGH_SIGMA_FT_S[probability or default_probability(w20)]
+    sigma = _interp(max(h, 2000.0), HIGH_ALTITUDES_FT, table) * FT
+    high = (sigma, sigma, HIGH_L_FT * FT, HIGH_L_FT * FT)
+    if h >= 2000.0:
+        return high
+    k = (h - 1000.0) / 1000.0              # between the low model at 1000 ft and the high one at 2000 ft
+    return tuple(lo + k * (hi - lo) for lo, hi in zip(dryden_low_altitude(w20, 1000.0 * FT), high))
+
+
+def _interp(x: float, xs, ys) -> float:
+    if x <= xs[0]:
+        return ys[0]
+    for x0, x1, y0, y1 in zip(xs, xs[1:], ys, ys[1:]):
+        if x <= x1:
+            return y0 + (y1 - y0) * (x - x0) / (x1 - x0)
+    return ys[-1]
+
+
 def dryden_low_altitude(w20: float, alt_m: float):
     """MIL-F-8785C low-altitude Dryden (sigma_u, sigma_w in m/s; L_u, L_w in m) at alt_m above ground."""
     h = min(max(alt_m / FT, 10.0), 1000.0)
@@ -124,7 +174,7 @@ class Environment:
         self.z0 = self._parse_shear(cfg.get("shear"))
         self.gust = self._parse_gust(cfg.get("gust"))
         self._gust_x, self._gust_t = 0.0, None
-        self.w20 = self._parse_turbulence(cfg.get("turbulence"))
+        self.w20, self.probability = self._parse_turbulence(cfg.get("turbulence"))
         self._rng = rng = random.Random(f"{seed}/turbulence")
         self._u, self._v, self._w = _Lag(rng), _Lag(rng), _Lag(rng)
         self._t = None
@@ -165,12 +215,15 @@ class Environment:
         return amp, length, float(gust.get("start_s", 0.0)), by == "airspeed"
 
     @staticmethod
-    def _parse_turbulence(turb) -> float:
+    def _parse_turbulence(turb) -> tuple[float, str | None]:
         if not turb:
-            return 0.0
-        if set(turb) != {"w20"} or float(turb["w20"]) < 0:
-            raise ValueError(f"environment: turbulence must be {{w20: speed >= 0}}, got {turb!r}")
-        return float(turb["w20"])
+            return 0.0, None
+        probability = turb.get("probability")
+        if not {"w20"} <= set(turb) <= {"w20", "probability"} or float(turb["w20"]) < 0 or (
+                probability is not None and probability not in HIGH_SIGMA_FT_S):
+            raise ValueError(f"environment: turbulence must be {{w20: speed >= 0[, probability: one of "
+                             f"{', '.join(HIGH_SIGMA_FT_S)}]}}, got {turb!r}")
+        return float(turb["w20"]), probability
 
     def gust_ned(self, t: float, airspeed: float | None = None):
         """The 1-cosine gust velocity at time t (NED, m/s)."""
@@ -199,7 +252,7 @@ class Environment:
         if not self.w20:
             return (0.0, 0.0, 0.0)
         if self._t is None or t > self._t:
-            su, sw, lu, lw = dryden_low_altitude(self.w20, alt_m)
+            su, sw, lu, lw = dryden(self.w20, alt_m, self.probability)
             if self._t is not None:
                 speed = max(self.wind_speed if airspeed is None else airspeed, TURB_MIN_SPEED)
                 dx = (t - self._t) * speed

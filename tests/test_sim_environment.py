@@ -101,3 +101,19 @@ def test_an_aircraft_flies_through_a_frozen_gust_at_its_airspeed():
     assert seen[102.1] == (0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="convected_by"):
         Environment({"gust": {"amplitude": [1, 0, 0], "convected_by": "ground"}})
+
+
+def test_dryden_above_2000_ft_is_isotropic_with_the_standards_intensities():
+    """MIL-F-8785C medium/high altitude: L = 1750 ft on every axis, sigma from Fig. 11 (moderate,
+    1e-3: 10.6 ft/s at 3750 ft); between 1000 and 2000 ft the two models blend linearly."""
+    from sim_bridge.environment import dryden, dryden_low_altitude
+    su, sw, lu, lw = dryden(15.4, 3750 * FT)
+    assert su == sw == pytest.approx(10.6 * FT) and lu == lw == pytest.approx(1750 * FT)
+    assert dryden(15.4, 3750 * FT, "1e-5")[0] == pytest.approx(23.0 * FT)
+    assert dryden(7.7, 1000.0) == dryden(7.7, 1000.0, "1e-2")            # light: 1e-2
+    low, high = dryden_low_altitude(15.4, 1000 * FT), dryden(15.4, 2000 * FT)
+    assert dryden(15.4, 1500 * FT) == pytest.approx(tuple((a + b) / 2 for a, b in zip(low, high)))
+    env = Environment({"turbulence": {"w20": 15.4, "probability": "1e-4"}}, seed=1)
+    assert env.wind_ned(0.0, (0.0, 0.0, -1500.0)) != (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="probability"):
+        Environment({"turbulence": {"w20": 7.7, "probability": "1e-9"}})
