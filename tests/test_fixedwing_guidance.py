@@ -1,7 +1,7 @@
 """Fixed-wing path following (fcc/fixedwing/guidance.py) flown by the back-stepping cascade on the A-37.
 
 In one process (sitl/experiments/backstepping.py): four 4 km legs of a square at 1000 m and
-100 m/s, each left when the aircraft passes its end, then a clockwise loiter of 1 km radius
+100 m/s, each left where the turn onto the next begins, then a clockwise loiter of 1 km radius
 (45 deg of bank at that speed) about the square's centre. The loiter also found that the
 cascade must unwrap the course command before differentiating it: crossing +-180 deg once a lap
 threw the radius 25-58 m off (fixed in fcc/fixedwing/backstepping.py; now a steady 7 m inside).
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fcc.fixedwing.backstepping import THEOREM_2
-from fcc.fixedwing.guidance import Leg, Orbit, PathFollower, cross_track, passed
+from fcc.fixedwing.guidance import Leg, Orbit, PathFollower, cross_track, passed, turn_lead
 from sim_bridge.vehicle import load_vehicle
 from sitl.experiments import backstepping as bs
 
@@ -25,17 +25,25 @@ ORBIT = Orbit((SIDE / 2, SIDE / 2), 1000.0, True, ALT + 100.0, SPEED)
 
 
 class Mission:
-    """The legs in turn (each left when its end is passed), then the loiter; records which path flew when."""
+    """The legs in turn, then the loiter; records which path flew when. Each leg is left when its end
+    is passed, or with ``anticipate`` where the turn onto the next leg starts (at 45 deg of bank, the
+    cascade's 60 deg limit kept in reserve)."""
 
-    def __init__(self):
-        self.follower, self.index, self.log = PathFollower(), 0, []
+    def __init__(self, anticipate: bool = True):
+        self.follower, self.index, self.log, self.anticipate = PathFollower(), 0, [], anticipate
 
     def __call__(self, t, state, position):
-        while self.index < len(LEGS) and passed(LEGS[self.index], position):
+        while self.index < len(LEGS) and passed(LEGS[self.index], position, self._lead()):
             self.index += 1
         path = LEGS[self.index] if self.index < len(LEGS) else ORBIT
         self.log.append(self.index)
         return self.follower.command(path, position, math.sqrt(sum(v * v for v in state.v_ned)))
+
+
+    def _lead(self) -> float:
+        if not self.anticipate or self.index + 1 >= len(LEGS):
+            return 0.0
+        return turn_lead(LEGS[self.index], LEGS[self.index + 1], SPEED, math.radians(45.0))
 
 
 @pytest.fixture(scope="module")
@@ -46,20 +54,32 @@ def flight():
 
 
 def test_every_leg_is_flown_on_its_line(flight):
-    """Over the last 40 % of each leg the aircraft is within 5 m of the line and 3 m of its height.
-    Before that it is still coming back from the corner: a leg is left only once its end is passed
-    (no turn anticipation yet), and a 100 m/s turn at 60 deg of bank overshoots the next line by
-    ~800 m, which the vector field closes in ~25 s."""
+    """From 35 % of each leg on the aircraft is within 5 m of the line and 3 m of its height (the
+    turn onto it starts early, so it arrives from the inside of the corner and converges)."""
     run, legs = flight
     pos, legs = np.asarray(run.position), np.asarray(legs)
     assert set(legs) >= {0, 1, 2, 3, 4}                     # every leg, then the loiter
     for k, leg in enumerate(LEGS):
-        along = [((p[0] - leg.a[0]) * (leg.b[0] - leg.a[0]) + (p[1] - leg.a[1]) * (leg.b[1] - leg.a[1])) / SIDE ** 2
-                 for p in pos]
-        middle = [p for p, i, f in zip(pos, legs, along) if i == k and 0.6 < f < 0.95]
-        assert len(middle) > 50, k
-        assert max(abs(cross_track(leg, p)) for p in middle) < 5.0, k
-        assert max(abs(-p[2] - ALT) for p in middle) < 3.0, k
+        on_leg = [(p, fraction(leg, p)) for p, i in zip(pos, legs) if i == k]
+        settled = [p for p, f in on_leg if 0.35 < f < 0.95]
+        assert len(settled) > 50, k
+        assert max(abs(cross_track(leg, p)) for p in settled) < 5.0, k
+        assert max(abs(-p[2] - ALT) for p in settled) < 3.0, k
+
+
+def fraction(leg: Leg, p) -> float:
+    return ((p[0] - leg.a[0]) * (leg.b[0] - leg.a[0]) + (p[1] - leg.a[1]) * (leg.b[1] - leg.a[1])) / SIDE ** 2
+
+
+@pytest.mark.parametrize("anticipate, overshoot_range", [(False, (500.0, 1000.0)), (True, (-1.0, 10.0))])
+def test_turn_anticipation_stops_the_corner_overshoot(anticipate, overshoot_range):
+    """Leaving a leg only at its end overshoots the next line by about a turn radius (839 m measured);
+    starting the turn R tan(dchi/2) early does not overshoot it at all."""
+    mission = Mission(anticipate)
+    run = bs.fly(load_vehicle("a37"), THEOREM_2, 75.0, profile=mission, start=(SPEED, ALT))
+    legs = mission.log[::bs.RECORD_EVERY]
+    beyond = max(-cross_track(LEGS[1], p) for p, i in zip(run.position, legs) if i == 1)   # left of a right turn
+    assert overshoot_range[0] < beyond < overshoot_range[1]
 
 
 def test_the_loiter_holds_its_radius_and_climbs_to_its_height(flight):

@@ -14,13 +14,17 @@ following for miniature air vehicles", IEEE Trans. Robotics 23(3), 2007):
 chi_inf (the entry angle far from the path, < pi/2) and the gains are parameters. Vertical
 (ours): a climb angle proportional to the height error, gamma_d = sat(k_h (h_d - h) / V,
 +-gamma_max). A leg is done when the aircraft passes the plane through b normal to the leg
-(no acceptance radius to miss at speed), which is what mission sequencing needs.
+(no acceptance radius to miss at speed) -- or, with a next leg, that far before b where a turn
+of radius R = V^2 / (g tan(mu_max)) onto the next leg begins: R tan(dchi/2) ahead, dchi the
+course change (turn anticipation, as ArduPlane's and PX4's fixed-wing navigators cut a corner
+instead of overshooting it by a turn radius).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+from vocab.atmosphere import G0
 from vocab.params import Param
 
 PARAMS = (
@@ -87,6 +91,14 @@ def cross_track(leg: Leg, pos) -> float:
     return ((pos[1] - leg.a[1]) * ln - (pos[0] - leg.a[0]) * le) / length
 
 
-def passed(leg: Leg, pos) -> bool:
-    """Whether ``pos`` is past the plane through b normal to the leg."""
-    return (pos[0] - leg.b[0]) * (leg.b[0] - leg.a[0]) + (pos[1] - leg.b[1]) * (leg.b[1] - leg.a[1]) >= 0.0
+def passed(leg: Leg, pos, ahead_m: float = 0.0) -> bool:
+    """Whether ``pos`` is past the plane normal to the leg ``ahead_m`` before its end b."""
+    ln, le = leg.b[0] - leg.a[0], leg.b[1] - leg.a[1]
+    return ((pos[0] - leg.b[0]) * ln + (pos[1] - leg.b[1]) * le) / (math.hypot(ln, le) or 1.0) >= -ahead_m
+
+
+def turn_lead(leg: Leg, next_leg: Leg, speed: float, bank_max: float) -> float:
+    """How far before b the turn onto ``next_leg`` starts: R tan(dchi/2), R = V^2/(g tan(bank_max))."""
+    dchi = abs(_wrap(math.atan2(next_leg.b[1] - next_leg.a[1], next_leg.b[0] - next_leg.a[0])
+                     - math.atan2(leg.b[1] - leg.a[1], leg.b[0] - leg.a[0])))
+    return speed * speed / (G0 * math.tan(bank_max)) * math.tan(min(dchi, math.radians(170.0)) / 2.0)
