@@ -10,7 +10,12 @@ must agree on, and nothing else:
 - :mod:`vocab.atmosphere` -- gravity and the standard atmosphere with altitude (seed 001's);
 - :mod:`vocab.ports` -- the port of every link, per instance;
 - :mod:`vocab.hil_codec` -- fast framing of the PX4 simulator API messages;
-- :mod:`vocab.pacing` -- the ``--speed`` argument every program takes.
+- :mod:`vocab.pacing` -- the ``--speed`` argument every program takes;
+- :mod:`vocab.aero` -- a fixed-wing's stability-axis aerodynamics (the simulator's truth, the
+  FCC's model-based control);
+- :mod:`vocab.params` -- parameter declarations and the FCC's parameter table as JSON metadata
+  (vocab/fcc_parameters.json) for the ground tools;
+- :mod:`vocab.sysid` -- DO_SYSID's axis and signal numbering.
 
 It imports none of the programs (fcc, sim_bridge, gcs_tools, sitl,
 companion): they import it, and not one another's internals.

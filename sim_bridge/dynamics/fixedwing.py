@@ -8,8 +8,9 @@ velocity in body axes, ``(u, v, w) = R^T (v_ned - wind)``, gives
 
 and the forces and moments of vocab/aero.py (seed 001's stability-axis
 coefficient model, shared with the FCC's model-based control); the thrust
-F_T acts along body x. Then m dv/dt = R(q) f_b + m g(h) e_down and I domega/dt = Gamma - omega x I omega
-with the full inertia matrix, Ixz included (seed 001 Eq. 1-3).
+F_T acts along body x. Then m dv/dt = R(q) f_b + m g(h) e_down and
+I domega/dt = Gamma - omega x I omega with the full inertia matrix, Ixz
+included (seed 001 Eq. 1-3).
 rho(h) and g(h) are the seed's (vocab/atmosphere.py), at the altitude
 ``alt0 - p_down`` (``alt0``: the ground's altitude AMSL) at the start of
 each step.
@@ -27,10 +28,9 @@ multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
 
 Ground: not modelled yet. The aircraft starts in the air (``start_level``:
 wings level at the model's own trim for a speed and altitude, found by
-:func:`level_trim`); reaching the ground
-(p_down >= 0) records a ``Touchdown`` with its sink rate and stops the
-aircraft there (``on_ground``). Take-off roll, wheels and brakes come with
-the runway.
+:func:`level_trim`); reaching the ground (p_down >= 0) records a
+``Touchdown`` with its sink rate and stops the aircraft there
+(``on_ground``). Take-off roll, wheels and brakes come with the runway.
 """
 from __future__ import annotations
 
