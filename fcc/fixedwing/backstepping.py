@@ -119,10 +119,6 @@ class _Derivative:
         return out
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def air_velocity_body(state: AircraftState):
     """R(q)^T (v_ned - wind_ned): the air-relative velocity in body axes (u, v, w)."""
     qw, qx, qy, qz = state.q
@@ -211,9 +207,11 @@ class BacksteppingController:
         self.thrust = f_t + (thrust - f_t) * math.exp(-dt / af.thrust_tau)
 
         # 2. flight path -> (mu_d, alpha_d)
-        e1 = (_wrap(chi - chi_d), gamma - gamma_d)
+        e1 = (math.remainder(chi - chi_d, math.tau), gamma - gamma_d)
         # the course command unwrapped, so that crossing +-180 deg is no jump for the derivative filter
-        self._chi_d = chi_d if self._chi_d is None else self._chi_d + _wrap(chi_d - self._chi_d)
+        if self._chi_d is None:
+            self._chi_d = chi_d
+        self._chi_d += math.remainder(chi_d - self._chi_d, math.tau)
         dchi_d, dgamma_d = self._d1((self._chi_d, gamma_d), dt)
         lift_slope = qs * c["C_Lalpha"] + thrust
         lift = lift0 + lift_slope * alpha
@@ -227,7 +225,7 @@ class BacksteppingController:
 
         # 3. aerodynamic angles -> stability-axis rates
         x2d = (mu_d, alpha_d, 0.0)
-        e2 = (_wrap(mu - mu_d), alpha - alpha_d, beta)
+        e2 = (math.remainder(mu - mu_d, math.tau), alpha - alpha_d, beta)
         dx2d = self._d2(x2d, dt) if self.inner_d else (0.0, 0.0, 0.0)
         f2, g2 = angle_dynamics(af, rho, g, speed, alpha, beta, gamma, mu, thrust, lift, side, state.omega)
         cross2 = self._cross_term((g1[0] * e1[0], g1[1] * e1[1], 0.0), 0, dt)

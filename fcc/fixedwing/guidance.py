@@ -36,10 +36,6 @@ PARAMS = (
 )
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 @dataclass(frozen=True)
 class Leg:
     """A straight leg a -> b, NED metres (north, east), flown at height ``alt`` (m) and speed ``speed``."""
@@ -75,13 +71,14 @@ class PathFollower:
     def _leg(self, leg: Leg, pos):
         chi_q = math.atan2(leg.b[1] - leg.a[1], leg.b[0] - leg.a[0])
         e = cross_track(leg, pos)
-        return _wrap(chi_q - self.chi_inf * 2.0 / math.pi * math.atan(self.k_line * e))
+        return math.remainder(chi_q - self.chi_inf * 2.0 / math.pi * math.atan(self.k_line * e), math.tau)
 
     def _orbit(self, orbit: Orbit, pos):
         dn, de = pos[0] - orbit.centre[0], pos[1] - orbit.centre[1]
         d, phi = math.hypot(dn, de), math.atan2(de, dn)
         lam = 1.0 if orbit.clockwise else -1.0
-        return _wrap(phi + lam * (math.pi / 2 + math.atan(self.k_orbit * (d - orbit.radius) / orbit.radius)))
+        return math.remainder(phi + lam * (math.pi / 2 + math.atan(self.k_orbit * (d - orbit.radius) / orbit.radius)),
+                              math.tau)
 
 
 def cross_track(leg: Leg, pos) -> float:
@@ -99,6 +96,6 @@ def passed(leg: Leg, pos, ahead_m: float = 0.0) -> bool:
 
 def turn_lead(leg: Leg, next_leg: Leg, speed: float, bank_max: float) -> float:
     """How far before b the turn onto ``next_leg`` starts: R tan(dchi/2), R = V^2/(g tan(bank_max))."""
-    dchi = abs(_wrap(math.atan2(next_leg.b[1] - next_leg.a[1], next_leg.b[0] - next_leg.a[0])
-                     - math.atan2(leg.b[1] - leg.a[1], leg.b[0] - leg.a[0])))
+    dchi = abs(math.remainder(math.atan2(next_leg.b[1] - next_leg.a[1], next_leg.b[0] - next_leg.a[0])
+                              - math.atan2(leg.b[1] - leg.a[1], leg.b[0] - leg.a[0]), math.tau))
     return speed * speed / (G0 * math.tan(bank_max)) * math.tan(min(dchi, math.radians(170.0)) / 2.0)

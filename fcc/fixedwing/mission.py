@@ -86,7 +86,7 @@ class FixedWingMission:
             if abs(math.hypot(dn, de) - orbit.radius) > ON_CIRCLE * orbit.radius:
                 return False
             self._loiter_t0, self._bearing = t, bearing
-        step = (bearing - self._bearing + math.pi) % (2 * math.pi) - math.pi
+        step = math.remainder(bearing - self._bearing, math.tau)
         self._swept += step if orbit.clockwise else -step
         self._bearing = bearing
         if item.command == C.MAV_CMD_NAV_LOITER_TURNS:
