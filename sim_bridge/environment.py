@@ -231,9 +231,11 @@ class Environment:
             return (0.0, 0.0, 0.0)
         amp, length, start, by_airspeed = self.gust
         if by_airspeed:
-            if t >= start and self._gust_t is not None and t > self._gust_t:
-                self._gust_x += (airspeed or 0.0) * (t - max(self._gust_t, start))
-            self._gust_t = t if self._gust_t is None or t > self._gust_t else self._gust_t
+            last = self._gust_t
+            if last is None or t > last:              # once per later call: the distance flown since t0
+                if last is not None and t > start:
+                    self._gust_x += (airspeed or 0.0) * (t - max(last, start))
+                self._gust_t = t
             x = self._gust_x if t >= start else -1.0
         else:
             x = max(self.wind_speed, GUST_MIN_CONVECTION) * (t - start)

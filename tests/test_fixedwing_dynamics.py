@@ -29,7 +29,7 @@ def commands(vdef, de: float = 0.0, thrust: float = 0.0, roll=0.0, pitch=0.0, ya
     plus normalised roll/pitch/yaw commands on top."""
     u = [0.0] * 16
     u[vdef.thrust_channel] = thrust / vdef.max_thrust
-    u[vdef.elevator.channel] = de / (vdef.elevator.sign * vdef.elevator.max_rad) + pitch
+    u[vdef.elevator.channel] = vdef.elevator.command(de) + pitch
     u[vdef.aileron.channel] = roll
     u[vdef.rudder.channel] = yaw
     return u

@@ -59,6 +59,10 @@ class ControlSurface:
     rate_rad_s: float
     sign: float
 
+    def command(self, deflection: float) -> float:
+        """The HIL_ACTUATOR_CONTROLS value (-1..1) that sets this deflection (rad)."""
+        return deflection / (self.sign * self.max_rad)
+
 
 @dataclass(frozen=True)
 class FixedWingDef:
@@ -197,8 +201,7 @@ class FixedWing:
         self.reset(position=(0.0, 0.0, self.alt0 - alt), velocity=(speed * math.cos(heading), speed * math.sin(heading),
                                                                    0.0),
                    q=quat_from_euler(0.0, alpha, heading), thrust=thrust, surfaces=(0.0, de, 0.0))
-        el = self.vehicle.elevator
-        return de / (el.sign * el.max_rad), thrust / self.vehicle.max_thrust
+        return self.vehicle.elevator.command(de), thrust / self.vehicle.max_thrust
 
     # -- public per-tick interface -------------------------------------------------
 

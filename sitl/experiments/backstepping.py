@@ -103,7 +103,7 @@ def fly(vdef: FixedWingDef, law: int, seconds: float, env: Environment | None = 
         out = ctl.update(DT, state, *cmd)
         u[vdef.thrust_channel] = out.thrust / vdef.max_thrust
         for s, d in zip((vdef.aileron, vdef.elevator, vdef.rudder), out.surfaces):
-            u[s.channel] = d / (s.sign * s.max_rad)
+            u[s.channel] = s.command(d)
         if k % RECORD_EVERY == 0:
             d = out.desired
             run.t.append(t)
