@@ -12,11 +12,13 @@ parameter metadata layout: ``{"version": 1, "parameters": [{"name",
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
 from importlib import resources
-from typing import Iterable
+from types import MappingProxyType
+from typing import Iterable, Mapping
 
 METADATA_VERSION = 1
 FCC_TABLE = "fcc_parameters.json"
@@ -73,6 +75,7 @@ def from_metadata(data: dict) -> dict[str, Param]:
             for e in data["parameters"]}
 
 
-def fcc_table() -> dict[str, Param]:
-    """The FCC's parameter table, from the JSON shipped beside this module."""
-    return from_metadata(json.loads(resources.files("vocab").joinpath(FCC_TABLE).read_text()))
+@functools.cache
+def fcc_table() -> Mapping[str, Param]:
+    """The FCC's parameter table, from the JSON shipped beside this module (read once, read-only)."""
+    return MappingProxyType(from_metadata(json.loads(resources.files("vocab").joinpath(FCC_TABLE).read_text())))
