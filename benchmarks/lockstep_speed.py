@@ -7,6 +7,9 @@ prints the real-time factor of the hover alone and of the whole flight.
 
     python benchmarks/lockstep_speed.py [--no-pin] [--vehicle x8] [--profile] [--processes 1 2]
 
+``--vehicle a37`` (the fixed-wing class) flies its runway take-off and climb-out to 150 m
+instead and prints that flight's real-time factor.
+
 Both SITL modes fly, one after the other in the same run: one process
 (simulator and FCC with a direct link, sitl/one_process.py) and two
 processes over TCP (the PX4 simulator API). With PX4_BUILD set, PX4 SIH
@@ -28,7 +31,8 @@ import tempfile
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from sitl.flight import HoverPlan, run_flight  # noqa: E402
+from fcc.airframes import load_airframe  # noqa: E402
+from sitl.flight import HoverPlan, TakeoffPlan, fly_takeoff, run_flight  # noqa: E402
 from sitl.processes import SitlConfig  # noqa: E402
 
 PERIOD_US = 4000
@@ -147,20 +151,26 @@ def _fly(args, processes: int) -> int:
     run_dir = tempfile.mkdtemp(prefix="lockstep-bench-")
     cfg = SitlConfig(vehicle=args.vehicle, instance=args.instance, pin=not args.no_pin, run_dir=run_dir,
                      profile=args.profile, processes=processes)
-    s = run_flight(cfg, HoverPlan(takeoff_alt=10.0, hover_s=args.hover))
+    fixed_wing = load_airframe(args.vehicle).vehicle_class == "fixedwing"
+    if fixed_wing:                 # the runway take-off and climb-out to 150 m (what the A-37 flies so far)
+        s = run_flight(cfg, TakeoffPlan(), script=fly_takeoff)
+    else:
+        s = run_flight(cfg, HoverPlan(takeoff_alt=10.0, hover_s=args.hover))
     if not s.get("ok"):
         print("flight failed:", s.get("error"))
         return None
     mode = "one process (direct link)" if processes == 1 else "two processes (TCP)"
     print(f"vehicle {args.vehicle}, {mode}, pinned to one core: {not args.no_pin}, profiled: {args.profile}")
-    print(f"  hover  {args.hover:.0f} s sim: {s['hover_speedup']:.1f}x real time")
+    key = "climb_speedup" if fixed_wing else "hover_speedup"
+    what = "take-off and climb-out" if fixed_wing else f"hover  {args.hover:.0f} s sim"
+    print(f"  {what}: {s[key]:.1f}x real time")
     print(f"  flight {s['sim_time_s']:.1f} s sim in {s['wall_time_s']:.1f} s wall: {s['speedup']:.1f}x real time")
     print(f"  FCC load {s['fcc']['load']:.3f} of the 4 ms period, overruns {s['fcc']['overruns']}")
     if args.profile:
         for name in ("sitl.one_process",) if processes == 1 else ("fcc", "sim_bridge"):
             print(f"\n=== {name}: top functions by own time ===")
             pstats.Stats(os.path.join(run_dir, f"{name}.prof")).sort_stats("tottime").print_stats(18)
-    return s["hover_speedup"]
+    return s[key]
 
 
 if __name__ == "__main__":

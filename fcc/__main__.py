@@ -11,7 +11,7 @@ import json
 import signal
 import sys
 
-from fcc.app import PARAM_GROUPS, FlightControlComputer
+from fcc.app import FlightControlComputer, all_param_groups
 from vocab.params import collect, metadata
 
 
@@ -83,7 +83,7 @@ def fly(fcc: FlightControlComputer, args, sim_link=None) -> int:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.param_metadata:
-        print(json.dumps(metadata(collect(PARAM_GROUPS)), indent=1))
+        print(json.dumps(metadata(collect(all_param_groups())), indent=1))
         return 0
     signal.signal(signal.SIGTERM, terminate)
     try:

@@ -21,21 +21,17 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc import commander, health, land_detector, logger, model, scheduler  # noqa: E402
+from fcc import commander, health, logger, model, scheduler  # noqa: E402
 from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
-from fcc.control import sysid  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
+from fcc.fixedwing import vehicle as fixedwing  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
 from fcc.mission import protocol as mission_protocol  # noqa: E402
 from fcc.mission.protocol import MissionService  # noqa: E402
 from fcc.mission.store import MissionStore  # noqa: E402
-from fcc.multirotor import guidance  # noqa: E402
-from fcc.multirotor.control import cascade  # noqa: E402
-from fcc.multirotor.control.fallback import FallbackModule  # noqa: E402
-from fcc.navigation import navigator  # noqa: E402
-from fcc.navigation.navigator import Navigator  # noqa: E402
+from fcc.multirotor import vehicle as multirotor  # noqa: E402
 from fcc.params import ParamStore  # noqa: E402
 from fcc.scheduler import Scheduler, Task  # noqa: E402
 from fcc.services import offboard  # noqa: E402
@@ -56,9 +52,23 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
-PARAM_GROUPS = (model.PARAMS, scheduler.PARAMS, commander.PARAMS, health.PARAMS, land_detector.PARAMS, navigator.PARAMS,
-                guidance.PARAMS, logger.PARAMS, offboard.PARAMS, mission_protocol.PARAMS, sysid.PARAMS,
-                *estimator.PARAM_GROUPS, *cascade.PARAM_GROUPS)
+CLASSES = {"multirotor": multirotor, "fixedwing": fixedwing}     # the airframe's class -> its modules
+SHARED_PARAMS = (model.PARAMS, scheduler.PARAMS, commander.PARAMS, health.PARAMS, logger.PARAMS, offboard.PARAMS,
+                 mission_protocol.PARAMS, *estimator.PARAM_GROUPS)
+PARAM_GROUPS = SHARED_PARAMS + multirotor.PARAM_GROUPS       # the default airframe's (quad_x) table
+
+
+def param_groups(vehicle_class: str = "multirotor") -> tuple:
+    """The parameter table of an FCC flying a vehicle of that class."""
+    return SHARED_PARAMS + CLASSES[vehicle_class].PARAM_GROUPS
+
+
+def all_param_groups() -> tuple:
+    """Every parameter of every class, each once (the published metadata, vocab/fcc_parameters.json)."""
+    groups = list(SHARED_PARAMS)
+    for cls in CLASSES.values():
+        groups += [g for g in cls.PARAM_GROUPS if g not in groups]
+    return tuple(groups)
 
 
 def _collect_garbage(now_us: int) -> None:
@@ -72,6 +82,7 @@ class FlightControlComputer:
         """``task_faults`` {task: sim s} / ``task_slow`` {task: us}: test hooks,
         fcc.task_faults.inject."""
         self.airframe = load_airframe(airframe)
+        self.vehicle_class = CLASSES[self.airframe.vehicle_class]
         self.state_dir = state_dir
         self.overrides = dict(overrides or {})
         self.injected = (dict(task_faults or {}), dict(task_slow or {}))
@@ -91,7 +102,7 @@ class FlightControlComputer:
         """Everything a reboot rebuilds: parameters (re-read from disk), bus,
         modules, services, scheduler. The links -- the simulator socket and
         the ground-station sockets -- stay, as a board's radios would."""
-        self.params = ParamStore(collect(PARAM_GROUPS), self.airframe.params,
+        self.params = ParamStore(collect(param_groups(self.airframe.vehicle_class)), self.airframe.params,
                                  path=os.path.join(self.state_dir, "params.json"))
         for name, value in self.overrides.items():
             self.params.set(name, value, persist=False)
@@ -104,7 +115,7 @@ class FlightControlComputer:
         self.faults = TaskFaultMonitor(self.bus, tasks)
         self.scheduler = Scheduler(tasks, LOOP_HZ, on_fault=self.faults.record,
                                    jitter_us=int(self.params["SCHED_JITTER_US"]))
-        self._stopped = [0.0] * self.mixer.mixer.n
+        self._stopped = [0.0] * len(self.mixer.outputs)
         self.params.on_change(self._reconfigure)
 
     def request_reboot(self) -> None:
@@ -112,20 +123,16 @@ class FlightControlComputer:
         self._reboot_pending = True
 
     def _build_modules(self) -> None:
-        p, bus = self.params, self.bus
+        """The shared modules, and the airframe's class's (each an attribute by its name: self.mixer ...)."""
+        p, bus, cls = self.params, self.bus, self.vehicle_class
         self.estimator = estimator.EstimatorModule(bus, p)
         self.health = health.HealthMonitor(bus, p, self.gcs_silence)
-        self.commander = Commander(bus, p)
-        self.navigator = Navigator(bus, p)
-        self.position = cascade.PositionModule(bus, p)
-        self.accel = cascade.AccelModule(bus, p)
-        self.sysid = sysid.SysIdModule(bus, p)
-        self.fallback = FallbackModule(bus, p)
-        self.attitude = cascade.AttitudeModule(bus, p)
-        self.mixer = cascade.MixerModule(bus, p, self.airframe.rotors)
+        self.commander = Commander(bus, p, **cls.commander_options(p))
+        self.class_modules = cls.build(bus, p, self.airframe)
+        for name, module in self.class_modules.items():
+            setattr(self, name, module)
         self.logger = logger.TopicLogger(bus)
-        self.modules = (self.estimator, self.health, self.commander, self.navigator, self.position,
-                        self.accel, self.sysid, self.fallback, self.attitude, self.mixer, self.logger)
+        self.modules = (self.estimator, self.health, self.commander, *self.class_modules.values(), self.logger)
 
     def _build_gcs(self) -> None:
         self.router = Router(self.endpoints, self.bus)
@@ -148,7 +155,8 @@ class FlightControlComputer:
 
     def _task_table(self) -> list[Task]:
         """The firmware's timing, in one table: (task, rate_hz, budget_us, priority,
-        what the vehicle does if the task raises -- fcc/task_faults.py). Budgets:
+        what the vehicle does if the task raises -- fcc/task_faults.py); the vehicle
+        class's rows (control and navigation) come from its own table. Budgets:
         twice each task's p99.9 CPU time per run over the nominal flights
         (benchmarks/task_costs.py, 2-core CI VM, 2026-12-17, the larger of
         three runs). The gcs task's exceeds the 4 ms period: its bursts of
@@ -159,14 +167,7 @@ class FlightControlComputer:
             Task("estimator", self.estimator.update, 250, 610, 0, r.STOP),
             Task("health", self.health.update, 10, 480, 5, r.LAND),
             Task("commander", self.commander.update, 50, 300, 10, r.DESCEND),
-            Task("navigator", self.navigator.update, 10, 440, 20, r.DESCEND),
-            Task("position", self.position.update, 50, 360, 30, r.DESCEND),
-            Task("accel_ctrl", self.accel.update, 125, 280, 40, r.DESCEND),
-            Task("sysid", self.sysid.update, 250, 90, 45, r.DESCEND),
-            Task("descent", self.fallback.descend, 125, 110, 47, r.LEVEL),    # stands by: replaces the above
-            Task("attitude", self.attitude.update, 250, 190, 50, r.LEVEL),
-            Task("leveller", self.fallback.level, 250, 100, 55, r.STOP),      # stands by: replaces attitude
-            Task("mixer", self.mixer.update, 250, 230, 60, r.STOP),
+            *self.vehicle_class.tasks(self.class_modules),      # priorities 1-89: fcc/<class>/vehicle.py
             Task("gcs", self.router.update, 50, 5530, 90, r.LAND),
             Task("streams", self.router.send_streams, 250, 300, 91, r.LAND),
             *([Task("logger", self.logger.update, log_hz, 1370, 95, r.WARN)] if log_hz > 0 else []),

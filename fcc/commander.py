@@ -22,8 +22,8 @@ import math
 
 from fcc.land_detector import LandDetector
 from fcc.task_faults import Reaction
-from fcc.topics import (AttitudeSetpoint, FallbackState, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
-                        OffboardSetpoint, SensorBattery, SensorGps, TaskFault, TrajectorySetpoint, VehicleAttitude,
+from fcc.topics import (FallbackState, HealthStatus, HomeRequest, Mission, NavRequest, NavTarget,
+                        OffboardSetpoint, SensorBattery, SensorGps, TaskFault, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
 from vocab import modes
@@ -39,10 +39,22 @@ PARAMS = (
 )
 
 
+# failsafe cause -> (STATUSTEXT, mode): the multirotor's; a vehicle class may replace entries
+FAILSAFE_ACTIONS = {
+    "battery_critical": ("Critical battery: landing here", modes.LAND),
+    "gps_lost": ("GPS lost: landing on attitude and baro", modes.LAND),
+}
+
+
 class Commander:
-    def __init__(self, bus, params):
+    """``land_detector``: the vehicle class's (``observe(bus, now_us, armed) -> landed``, ``landed``,
+    ``ground_contact``, ``reset``, ``configure``), the multirotor's by default; ``failsafe_actions``:
+    the class's replacements for FAILSAFE_ACTIONS entries."""
+
+    def __init__(self, bus, params, land_detector=None, failsafe_actions=None):
         self.bus = bus
-        self.land_detector = LandDetector(params)
+        self.land_detector = land_detector or LandDetector(params)
+        self.failsafe_actions = FAILSAFE_ACTIONS | dict(failsafe_actions or {})
         self.configure(params)
         self.armed = False
         self.mode = modes.LOITER
@@ -231,12 +243,7 @@ class Commander:
     # -- the periodic task --
 
     def update(self, now_us: int) -> None:
-        pos = self.bus.get(VehicleLocalPosition)
-        sp = self.bus.get(AttitudeSetpoint)
-        thrust = sp.thrust if sp else 0.0
-        vz = pos.vz if pos else 0.0
-        ref = self.bus.get(TrajectorySetpoint)
-        landed = self.land_detector.update(now_us, self.armed, thrust, vz, ref.vz if ref else 0.0)
+        landed = self.land_detector.observe(self.bus, now_us, self.armed)
         fallback = self.bus.get(FallbackState) if self._fallback_flies() else None
         if fallback is not None:     # its detector knows the take-over's braking is no touchdown
             landed = fallback.landed
@@ -264,8 +271,7 @@ class Commander:
         if landed:
             return
         if h.battery_critical:
-            self._trigger("battery_critical", "Critical battery: landing here", SEV_EMERGENCY,
-                          MAV_STATE_EMERGENCY, modes.LAND)
+            self._act("battery_critical", SEV_EMERGENCY, MAV_STATE_EMERGENCY)
         elif h.battery_low:
             self._trigger("battery_low", "Low battery: returning to the take-off point", SEV_CRITICAL, MAV_STATE_CRITICAL,
                           modes.RTL)
@@ -273,10 +279,13 @@ class Commander:
             self._trigger("gcs_lost", "GCS link lost: emergency return", SEV_CRITICAL, MAV_STATE_CRITICAL,
                           modes.RTL)
         if h.gps_lost:
-            self._trigger("gps_lost", "GPS lost: landing on attitude and baro", SEV_EMERGENCY,
-                          MAV_STATE_EMERGENCY, modes.LAND)
+            self._act("gps_lost", SEV_EMERGENCY, MAV_STATE_EMERGENCY)
         if h.fence_breach:
             self._trigger("geofence", "Geofence breach: returning", SEV_CRITICAL, MAV_STATE_CRITICAL, modes.RTL)
+
+    def _act(self, cause: str, severity: int, state: int) -> None:
+        text, mode = self.failsafe_actions[cause]
+        self._trigger(cause, text, severity, state, mode)
 
     def _task_fault(self) -> None:
         """A failed task: its STATUSTEXT went out from fcc/task_faults.py (this

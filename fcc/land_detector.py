@@ -13,6 +13,7 @@ hover. Flight logic time (FCC clock) only.
 from __future__ import annotations
 
 from fcc.model import G
+from fcc.topics import AttitudeSetpoint, TrajectorySetpoint, VehicleLocalPosition
 from vocab.params import Param
 
 PARAMS = (
@@ -41,6 +42,11 @@ class LandDetector:
         self.landed = True
         self.ground_contact = True
         self._contact_since = None
+
+    def observe(self, bus, now_us: int, armed: bool) -> bool:
+        """Advance on the bus's latest throttle, vertical speed and reference; returns the landed flag."""
+        sp, pos, ref = bus.get(AttitudeSetpoint), bus.get(VehicleLocalPosition), bus.get(TrajectorySetpoint)
+        return self.update(now_us, armed, sp.thrust if sp else 0.0, pos.vz if pos else 0.0, ref.vz if ref else 0.0)
 
     def update(self, now_us: int, armed: bool, thrust: float, vz: float, vz_ref: float = 0.0) -> bool:
         """Advance (vz_ref: the reference's vertical speed, NaN = none); returns the landed flag."""

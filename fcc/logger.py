@@ -16,8 +16,8 @@ from array import array
 
 import numpy as np
 
-from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AttitudeSetpoint, FallbackState,
-                        HealthStatus, SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint, VehicleAttitude,
+from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AirData, AttitudeSetpoint, FallbackState,
+                        FlightPathSetpoint, HealthStatus, SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
 
@@ -27,7 +27,7 @@ PARAMS = (
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
           AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault,
-          FallbackState)
+          FallbackState, AirData, FlightPathSetpoint)
 
 
 def _number(value) -> float:

@@ -59,6 +59,26 @@ class SensorGps(Msg):
                  "fix_type", "satellites", "eph", "epv")
 
 
+class SensorAirspeed(Msg):
+    """Pitot: differential (dynamic) pressure (hPa) and the air temperature (degC) of the same sample."""
+    __slots__ = ("t_us", "diff_pressure_hpa", "temperature_c")
+
+
+class AirData(Msg):
+    """A fixed-wing's air data (fcc/fixedwing/air_data.py): indicated and true airspeed (m/s), the
+    estimated wind (NED m/s), angle of attack and sideslip (rad), air density (kg/m^3); ``valid``
+    while the pitot is fresh."""
+    __slots__ = ("t_us", "ias", "tas", "wind_n", "wind_e", "wind_d", "alpha", "beta", "rho", "valid")
+
+
+class FlightPathSetpoint(Msg):
+    """What a fixed-wing navigator asks its controller for: airspeed ``speed`` (m/s), flight-path
+    angle ``gamma`` and course ``chi`` (rad), in the ``phase`` of a flight (fcc.fixedwing.phases:
+    idle, take-off roll, flying, flare, roll-out); on the runway the centreline through
+    (``line_n``, ``line_e``) on course ``line_chi`` (rad) to steer along, ``brake`` 0..1."""
+    __slots__ = ("t_us", "speed", "gamma", "chi", "phase", "line_n", "line_e", "line_chi", "brake")
+
+
 class HealthStatus(Msg):
     """The health monitor's verdict (each flag already debounced and gated
     by its enable parameter); ``gcs_seen``: a ground station has been heard."""
@@ -130,8 +150,9 @@ class AttitudeSetpoint(Msg):
 
 class ActuatorControls(Msg):
     """Mixer inputs: aileron, elevator, rudder (normalised torque commands,
-    -1..1) and collective throttle (0..1) -- the paper's delta_ail/ele/rud/thr."""
-    __slots__ = ("t_us", "roll", "pitch", "yaw", "thrust")
+    -1..1) and collective throttle (0..1) -- the paper's delta_ail/ele/rud/thr;
+    ``brake``: wheel brakes 0..1 (fixed-wing; 0 elsewhere)."""
+    __slots__ = ("t_us", "roll", "pitch", "yaw", "thrust", "brake")
 
 
 class ActuatorOutputs(Msg):

@@ -50,6 +50,18 @@ def loiter(north: float, east: float, alt: float, seconds: float) -> MissionItem
                        x=x, y=y, z=alt)
 
 
+def loiter_turns(north: float, east: float, alt: float, turns: float, radius: float) -> MissionItem:
+    """``turns`` circles of ``radius`` m (clockwise; negative radius: counter-clockwise)."""
+    x, y = _position(north, east)
+    return MissionItem(0, FRAME_GLOBAL_REL, C.MAV_CMD_NAV_LOITER_TURNS, param1=turns, param3=radius,
+                       param4=math.nan, x=x, y=y, z=alt)
+
+
+def land_start() -> MissionItem:
+    """DO_LAND_START: the landing sequence begins here (RTL and LAND jump to it)."""
+    return MissionItem(0, FRAME_MISSION, C.MAV_CMD_DO_LAND_START)
+
+
 def land(north: float, east: float) -> MissionItem:
     x, y = _position(north, east)
     return MissionItem(0, FRAME_GLOBAL_REL, C.MAV_CMD_NAV_LAND, param4=math.nan, x=x, y=y)
@@ -158,8 +170,19 @@ def identification(alt: float = 20.0, chirp_s: float = 25.0, rate_amp: float = 1
     return _numbered([takeoff(alt), loiter(*hover, alt, 3.0), *chirps, *legs, *vertical, rtl()])
 
 
+def a37_circuit(alt: float = 250.0, side: float = 3000.0, final: float = 5000.0, radius: float = 1200.0) -> list:
+    """The fixed-wing example (the A-37 of seed 001, ``--vehicle a37``): a runway take-off north from
+    home to 150 m, four waypoints of a ``side`` m box east of the runway at ``alt``, one clockwise
+    turn of ``radius`` m, then the landing sequence: DO_LAND_START, a waypoint ``final`` m south of
+    home on the runway's line, and the landing at home (3 deg glide slope, flare, roll-out)."""
+    box = [waypoint(side, 0.0, alt), waypoint(side, side, alt), waypoint(0.0, side, alt),
+           waypoint(-side, side, alt)]
+    return _numbered([takeoff(150.0), *box, loiter_turns(-side, side, alt, 1.0, radius), land_start(),
+                      waypoint(-final, 0.0, alt), land(0.0, 0.0)])
+
+
 MISSIONS = {"square": square, "survey": survey, "jump": jump_mission, "pick_and_place": pick_and_place,
-            "identification": identification}
+            "identification": identification, "a37_circuit": a37_circuit}
 
 
 def paths(name: str, folder: str = FOLDER) -> list:

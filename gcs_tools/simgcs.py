@@ -50,6 +50,7 @@ class SimClockGcs:
         self._pending_sync = None
         self._next_heartbeat_ns = 0
         self.link_down = lambda sim_s: False      # a scripted radio failure: no heartbeat while true
+        self.on_message = lambda msg: None        # a script's tap on every message received
 
     # -- clock and state --
 
@@ -193,6 +194,7 @@ class SimClockGcs:
         if kind == "BAD_DATA":
             return
         self.latest[kind] = msg
+        self.on_message(msg)
         if kind == "STATUSTEXT":
             self.statustexts.append((self.sim_s, msg.severity, msg.text))
         elif kind == "COMMAND_ACK":

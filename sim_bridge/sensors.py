@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.dynamics.frames import ned_to_body
+from vocab.frames import ned_to_body
 from vocab.atmosphere import air
 from vocab.geodesy import DEFAULT_HOME, ned_to_geodetic
 

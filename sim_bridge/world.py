@@ -85,7 +85,7 @@ from collections import namedtuple
 from dataclasses import dataclass
 
 from sim_bridge.dynamics.contact import GROUND, Surface
-from sim_bridge.dynamics.frames import G, ned_to_body
+from vocab.frames import G, ned_to_body
 from sim_bridge.table import Table
 from sim_bridge.vehicle import GripperDef, VehicleDef
 

@@ -57,6 +57,28 @@ def fly_hover(gcs: SimClockGcs, plan: HoverPlan, rec: FlightRecord) -> None:
 
 
 @dataclass
+class TakeoffPlan:
+    """Arm and take off (NAV_TAKEOFF): for a fixed-wing, the runway take-off and climb-out; the
+    flight ends when the vehicle reports the take-off done (LOITER, in the air). VFR_HUD airspeeds
+    are kept in the record (``airspeeds``: (sim s, airspeed, groundspeed))."""
+    takeoff_alt: float = 150.0
+    arm_timeout_s: float = 60.0
+    climb_timeout_s: float = 120.0
+
+
+def fly_takeoff(gcs: SimClockGcs, plan: TakeoffPlan, rec: FlightRecord) -> None:
+    gcs.wait_heartbeat()
+    rec.heartbeat_type = gcs.latest["HEARTBEAT"].type
+    gcs.arm(plan.arm_timeout_s)
+    rec.mark("armed", gcs)
+    rec.airspeeds = []
+    gcs.on_message = lambda msg: msg.get_type() == "VFR_HUD" and rec.airspeeds.append(
+        (gcs.sim_s, msg.airspeed, msg.groundspeed))
+    gcs.take_off(plan.takeoff_alt, plan.climb_timeout_s)
+    rec.mark("takeoff_done", gcs)
+
+
+@dataclass
 class MissionPlan:
     """Fly a mission file: upload, arm, start, follow to the end."""
     path: str

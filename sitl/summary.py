@@ -59,6 +59,9 @@ def summarise(procs, plan, rec) -> dict:
     if "hover_start" in w and "hover_end" in w and w["hover_end"] > w["hover_start"]:
         out["hover_speedup"] = round((rec.phases["hover_end"] - rec.phases["hover_start"])
                                      / (w["hover_end"] - w["hover_start"]), 2)
+    if "takeoff_done" in w and w["takeoff_done"] > w["armed"]:
+        out["climb_speedup"] = round((rec.phases["takeoff_done"] - rec.phases["armed"])
+                                     / (w["takeoff_done"] - w["armed"]), 2)
     armed_at = rec.phases.get("armed")
     if armed_at is None or not len(t):
         return out

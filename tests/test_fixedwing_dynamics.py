@@ -11,7 +11,7 @@ import math
 
 import pytest
 from sim_bridge.dynamics.fixedwing import FixedWing, level_trim, load_fixedwing, parse_fixedwing
-from sim_bridge.vehicle import VEHICLES_DIR
+from sim_bridge.vehicle import VEHICLES_DIR, load_vehicle
 from vocab.atmosphere import air, gravity
 
 A37 = VEHICLES_DIR / "a37.toml"
@@ -196,3 +196,48 @@ def test_the_a37_flies_in_lockstep_through_the_px4_simulator_api(tmp_path):
     assert truth["pos"][-1][2] == pytest.approx(-500.0, abs=1.0)
     assert np.mean(diff) * 100.0 == pytest.approx(0.5 * air(488.0 + 500.0).density * 120.0 ** 2, rel=2e-3)
     assert np.linalg.norm(truth["vel"][-1]) == pytest.approx(120.0, abs=0.3)
+
+
+# -- the wheels (sim_bridge/dynamics/gear.py) --
+
+def _on_runway(seconds: float, controls, body=None, until=None):
+    body = body or FixedWing(load_vehicle("a37"))
+    for _ in range(round(seconds / 0.004)):
+        body.step(0.004, controls, (0.0, 0.0, 0.0))
+        if until is not None and until(body):
+            break
+    return body
+
+
+def test_the_a37_stands_on_its_wheels_at_rest():
+    body = _on_runway(5.0, [0.0] * 16)
+    assert body.on_ground and not body.crashed
+    assert 1.08 < -body.p[2] < 1.2                       # the CG over the compressed struts
+    assert math.hypot(*body.v[:2]) < 0.01 and abs(body.v[2]) < 1e-3
+    assert abs(math.degrees(body.euler()[1]) - 1.2) < 0.5   # the nose strut carries less: 1.2 deg nose up
+
+
+def test_full_thrust_rolls_the_a37_to_lift_off_when_the_elevator_rotates_it():
+    controls = [0.0] * 16
+    controls[3] = 1.0
+    body = _on_runway(30.0, controls, until=lambda b: math.hypot(*b.v[:2]) > 50.0)
+    assert body.on_ground and 100.0 < body.p[0] < 250.0   # 50 m/s after a light jet's run
+    controls[1] = 0.6                                    # pull: positive pitch torque
+    body = _on_runway(10.0, controls, body, until=lambda b: not b.on_ground)
+    assert not body.on_ground and not body.crashed
+    assert abs(body.p[1]) < 0.1                          # straight: nothing pushed it sideways
+
+
+def test_the_brakes_stop_a_landing_roll_and_the_nose_wheel_steers():
+    vdef = load_vehicle("a37")
+    free, braked = FixedWing(vdef), FixedWing(vdef)
+    for body in (free, braked):
+        body.reset(position=body.rest_position(), velocity=(30.0, 0.0, 0.0))
+    controls = [0.0] * 16
+    _on_runway(20.0, controls, free)
+    controls[vdef.gear.brake_channel] = 1.0
+    controls[vdef.rudder.channel] = 0.5                  # nose wheel 7.5 deg right
+    _on_runway(20.0, controls, braked)
+    assert math.hypot(*braked.v[:2]) < 0.5 < math.hypot(*free.v[:2])
+    assert braked.p[1] > 5.0 and math.degrees(braked.euler()[2]) > 10.0   # turned right on the ground
+    assert 30.0 < braked.p[0] < 120.0                    # mu_brake 0.5 on the mains from 30 m/s

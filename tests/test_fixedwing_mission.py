@@ -36,14 +36,14 @@ def locate(it):
 
 @pytest.fixture(scope="module")
 def flight():
-    mission, follower, times = FixedWingMission(ITEMS, (0.0, 0.0), locate, SPEED), PathFollower(), {}
+    mission, follower, times = FixedWingMission(ITEMS, (0.0, 0.0, -ALT), locate, SPEED), PathFollower(), {}
 
     def profile(t, state, position):
-        before = len(mission.reached)
-        path = mission.step(t, position)
-        if len(mission.reached) > before:
-            times[mission.reached[-1]] = t
-        return follower.command(path, position, math.sqrt(sum(v * v for v in state.v_ned)))
+        before = mission.reached_count
+        cmd = mission.command(t, position, math.hypot(*state.v_ned[:2]), follower)
+        if mission.reached_count > before:
+            times[mission.reached] = t
+        return cmd.speed, cmd.gamma, cmd.chi
 
     run = bs.fly(load_vehicle("a37"), THEOREM_2, 560.0, profile=profile, start=(SPEED, ALT))
     return mission, times, run
@@ -51,7 +51,7 @@ def flight():
 
 def test_the_items_are_reached_in_order_and_the_last_loiter_holds(flight):
     mission, times, _ = flight
-    assert mission.reached == [0, 2, 3, 4]          # the DO_ item is not flown; LOITER_UNLIM never ends
+    assert mission.reached_log == [0, 1, 2, 3, 4]   # the DO_ item is passed at once; LOITER_UNLIM never ends
     assert not mission.finished
 
 

@@ -12,8 +12,9 @@ import any of them.
 Inside the FCC, the vehicle classes (``fcc/multirotor``, ``fcc/fixedwing``, one folder per
 class) sit over what every class shares: no shared module imports a class
 folder except the FCC's wiring (fcc/app.py), which picks the class, and the
-``CLASS_CROSSINGS`` named below (the navigator still builds the multirotor's
-behaviours itself; the fixed-wing class makes that a per-class choice).
+``CLASS_CROSSINGS`` named below (the multirotor's navigator in fcc/navigation
+still builds that class's behaviours itself; the airframe loader parses the
+fixed-wing class's ``[aircraft]`` section).
 
 The ground tools' design code reads the FCC's parameter table from
 vocab/fcc_parameters.json and the DO_SYSID encoding from vocab.sysid; the
@@ -42,6 +43,7 @@ CLASS_FOLDERS = ("fcc.multirotor", "fcc.fixedwing")
 CLASS_CROSSINGS = {
     ("fcc/navigation/navigator.py", "fcc.multirotor.behaviours"),
     ("fcc/navigation/mission.py", "fcc.multirotor.behaviours"),
+    ("fcc/airframes/__init__.py", "fcc.fixedwing.airframe"),     # the airframe picks the class: its section
 }
 
 

@@ -7,12 +7,12 @@ import sys
 
 import pytest
 
-from fcc.app import PARAM_GROUPS
+from fcc.app import all_param_groups
 from vocab.params import collect, fcc_table, from_metadata, metadata
 
 
 def test_the_shipped_table_is_the_fccs_current_one():
-    assert fcc_table() == collect(PARAM_GROUPS), \
+    assert fcc_table() == collect(all_param_groups()), \
         "vocab/fcc_parameters.json is stale: python -m fcc --param-metadata > vocab/fcc_parameters.json"
 
 

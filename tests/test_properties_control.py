@@ -41,7 +41,8 @@ from fcc.finite import NonFiniteInput
 from fcc.multirotor.guidance import Reference
 from fcc.topics import NavTarget
 
-AIRFRAMES = sorted(os.path.basename(f)[:-5] for f in glob.glob(os.path.join(FOLDER, "*.toml")))
+AIRFRAMES = sorted(name for name in (os.path.basename(f)[:-5] for f in glob.glob(os.path.join(FOLDER, "*.toml")))
+                   if load_airframe(name).vehicle_class == "multirotor")      # the rotor mixer's airframes
 CONTROL = (model.PARAMS, fl_accel.PARAMS, ffpid_accel.PARAMS, attitude.PARAMS, mixer.PARAMS, position.PARAMS)
 ACCEL = (model.PARAMS, fl_accel.PARAMS, ffpid_accel.PARAMS)
 TOL = 1e-9

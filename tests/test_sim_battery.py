@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from conftest import inst  # noqa: E402
 from sim_bridge.battery import OCV_TABLE, Battery, BatterySample, cell_ocv, isa_density, pack_current  # noqa: E402
-from sim_bridge.dynamics.frames import G  # noqa: E402
+from vocab.frames import G  # noqa: E402
 from sim_bridge.server import SimServer, battery_status_msg  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402
 from sim_bridge.truth_log import TruthLog  # noqa: E402

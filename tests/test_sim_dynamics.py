@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-from sim_bridge.dynamics.frames import G, quat_from_euler
+from vocab.frames import G, quat_from_euler
 from sim_bridge.dynamics.multirotor import Multirotor
 from sim_bridge.vehicle import VEHICLES_DIR, load_vehicle, parse_vehicle
 

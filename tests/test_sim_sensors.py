@@ -5,7 +5,7 @@ import statistics
 import pytest
 
 from sim_bridge import sensors as S
-from sim_bridge.dynamics.frames import G, ned_to_body, quat_from_euler
+from vocab.frames import G, ned_to_body, quat_from_euler
 from sim_bridge.sensors import Sensors, isa_pressure_pa
 from sim_bridge.simulation import GpsSample, SensorSample, Simulation, TruthSample
 from vocab.geodesy import geodetic_to_ned, ned_to_geodetic

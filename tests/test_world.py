@@ -17,7 +17,7 @@ from conftest import inst  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
 from fcc.topics import Bus, GripperCommand  # noqa: E402
 from sim_bridge.__main__ import build_parser  # noqa: E402
-from sim_bridge.dynamics.frames import G, quat_from_euler, quat_to_euler  # noqa: E402
+from vocab.frames import G, quat_from_euler, quat_to_euler  # noqa: E402
 from sim_bridge.scenario import load_scenario  # noqa: E402
 from sim_bridge.server import SimServer  # noqa: E402
 from sim_bridge.simulation import Simulation  # noqa: E402

@@ -1,12 +1,16 @@
 """FCC airframe definitions (``fcc/airframes/<name>.toml``), the counterpart of
-PX4's airframe scripts: MAVLink vehicle type, mixer geometry, and per-airframe
-parameter default overrides.
+PX4's airframe scripts: the vehicle class, MAVLink vehicle type, what the
+class's controllers know of the vehicle, and per-airframe parameter default
+overrides. The airframe picks the class (fcc/app.py builds that class's
+modules).
 
 File format::
 
     name = "quad_x"
+    class = "multirotor"           # default; or "fixedwing"
     mav_type = 2                   # MAV_TYPE
-    rotors = [[x, y, yaw_dir], ...] # FRD metres; yaw_dir +1 = CCW prop
+    rotors = [[x, y, yaw_dir], ...] # multirotor: FRD metres; yaw_dir +1 = CCW prop
+    [aircraft]                     # fixedwing: fcc/fixedwing/airframe.py
     [params]
     MDL_C_THR = 18.85              # name = number
 
@@ -19,7 +23,12 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 
+from fcc.fixedwing.airframe import parse_aircraft
+
 FOLDER = os.path.dirname(os.path.abspath(__file__))
+
+
+CLASSES = ("multirotor", "fixedwing")
 
 
 class AirframeError(ValueError):
@@ -30,8 +39,10 @@ class AirframeError(ValueError):
 class Airframe:
     name: str
     mav_type: int
-    rotors: tuple            # ((x, y, yaw_dir), ...)
+    rotors: tuple            # ((x, y, yaw_dir), ...); () for a fixed-wing
     params: dict = field(default_factory=dict)
+    vehicle_class: str = "multirotor"
+    aircraft: object = None  # fixedwing: fcc.fixedwing.airframe.Aircraft
 
 
 def _path(name: str) -> str:
@@ -62,7 +73,26 @@ def load_airframe(name: str) -> Airframe:
     mav_type = doc.get("mav_type")
     if not isinstance(mav_type, int) or isinstance(mav_type, bool) or mav_type < 0:
         fail("mav_type must be a non-negative integer (MAV_TYPE)")
-    rotors = doc.get("rotors")
+    vehicle_class = doc.get("class", "multirotor")
+    if vehicle_class not in CLASSES:
+        fail(f"class must be one of {', '.join(CLASSES)}, got {vehicle_class!r}")
+    rotors, aircraft = (), None
+    if vehicle_class == "multirotor":
+        rotors = _rotors(doc.get("rotors"), fail)
+    else:
+        aircraft = parse_aircraft(doc.get("aircraft"), fail)
+    params = doc.get("params", {})
+    if not isinstance(params, dict):
+        fail("[params] must be a table of NAME = number")
+    for key, value in params.items():
+        if not _number(value):
+            fail(f"params.{key}: expected a number, got {value!r}")
+    return Airframe(name=doc.get("name", os.path.basename(path)[:-5]), mav_type=mav_type, rotors=rotors,
+                    params={k: float(v) for k, v in params.items()}, vehicle_class=vehicle_class,
+                    aircraft=aircraft)
+
+
+def _rotors(rotors, fail) -> tuple:
     if not isinstance(rotors, list) or not rotors:
         fail("rotors must be a list of [x, y, yaw_dir]")
     for i, rotor in enumerate(rotors, 1):
@@ -70,12 +100,4 @@ def load_airframe(name: str) -> Airframe:
             fail(f"rotor {i}: expected [x, y, yaw_dir] numbers, got {rotor!r}")
         if rotor[2] not in (1, -1):
             fail(f"rotor {i}: yaw_dir must be +1 (CCW) or -1 (CW), got {rotor[2]!r}")
-    params = doc.get("params", {})
-    if not isinstance(params, dict):
-        fail("[params] must be a table of NAME = number")
-    for key, value in params.items():
-        if not _number(value):
-            fail(f"params.{key}: expected a number, got {value!r}")
-    return Airframe(name=doc.get("name", os.path.basename(path)[:-5]), mav_type=mav_type,
-                    rotors=tuple((float(x), float(y), int(d)) for x, y, d in rotors),
-                    params={k: float(v) for k, v in params.items()})
+    return tuple((float(x), float(y), int(d)) for x, y, d in rotors)

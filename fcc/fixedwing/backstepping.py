@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 
 from vocab.aero import Geometry, air_angles, control_moments, forces_and_moments
 from vocab.atmosphere import air, gravity
+from vocab.frames import ned_to_body, quat_to_euler
 from vocab.params import Param
 
 PARAMS = (
@@ -121,23 +122,17 @@ class _Derivative:
 
 def air_velocity_body(state: AircraftState):
     """R(q)^T (v_ned - wind_ned): the air-relative velocity in body axes (u, v, w)."""
-    qw, qx, qy, qz = state.q
-    vn, ve, vd = (a - w for a, w in zip(state.v_ned, state.wind_ned))
-    return ((1 - 2 * (qy * qy + qz * qz)) * vn + 2 * (qx * qy + qw * qz) * ve + 2 * (qx * qz - qw * qy) * vd,
-            2 * (qx * qy - qw * qz) * vn + (1 - 2 * (qx * qx + qz * qz)) * ve + 2 * (qy * qz + qw * qx) * vd,
-            2 * (qx * qz + qw * qy) * vn + 2 * (qy * qz - qw * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd)
+    return ned_to_body(state.q, *(a - w for a, w in zip(state.v_ned, state.wind_ned)))
 
 
 def flight_angles(state: AircraftState):
     """(V, alpha, beta, gamma, chi, mu) of the air-relative velocity (v_ned - wind_ned): the wind-axis
     quantities the cascade's equations are written in."""
-    qw, qx, qy, qz = state.q
     vn, ve, vd = (a - w for a, w in zip(state.v_ned, state.wind_ned))
     speed, alpha, beta = air_angles(*air_velocity_body(state))
     gamma = math.asin(max(-1.0, min(1.0, -vd / speed))) if speed > 0 else 0.0
     chi = math.atan2(ve, vn)
-    roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
+    roll, pitch, _ = quat_to_euler(state.q)
     sa, ca, sb, cb = math.sin(alpha), math.cos(alpha), math.sin(beta), math.cos(beta)
     st, ct, sp, cp = math.sin(pitch), math.cos(pitch), math.sin(roll), math.cos(roll)
     # Stevens and Lewis: sin(mu) cos(gamma) and cos(mu) cos(gamma) from the Euler and aerodynamic angles

@@ -4,7 +4,8 @@ The FCC connects to the simulator on TCP 4560 + instance (retrying while it
 starts), sends one HEARTBEAT, then for every HIL_SENSOR runs one loop tick
 and answers with HIL_ACTUATOR_CONTROLS stamped with the sensor's time: the
 simulator's ``time_usec`` *is* the FCC clock. HIL_GPS is turned into a GPS
-topic; HIL_STATE_QUATERNION (ground truth) is never read for control.
+topic; HIL_STATE_QUATERNION (ground truth) is never read for control. A
+pitot's differential pressure (bit 0x400) becomes the airspeed sensor topic.
 
 ``fields_updated`` decides which sensor topics a HIL_SENSOR carries, group
 by group, as PX4 does: a group counts only if all its bits are set. Every
@@ -34,12 +35,14 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc.topics import GripperCommand, SensorBaro, SensorBattery, SensorGps, SensorImu, SensorMag  # noqa: E402
+from fcc.topics import (GripperCommand, SensorAirspeed, SensorBaro, SensorBattery, SensorGps, SensorImu,  # noqa: E402
+                        SensorMag)
 from vocab import hil_codec, ports  # noqa: E402
 
 ACCEL_GYRO = 0x3F
 MAG = 0x1C0
 BARO = 0x200 | 0x800 | 0x1000
+DIFF_PRESSURE = 0x400        # a pitot's (fixed-wing); the temperature bit of BARO comes with it
 MODE_ARMED = 1 | 128
 FLAG_LOCKSTEP = 1
 UINT16_MAX = 65535
@@ -147,6 +150,8 @@ class SimLink:
         if bits & BARO == BARO and self._valid(msg.abs_pressure + msg.pressure_alt + msg.temperature):
             self.bus.publish(SensorBaro(t_us=t, pressure_hpa=msg.abs_pressure, alt_m=msg.pressure_alt,
                                         temperature_c=msg.temperature))
+        if bits & DIFF_PRESSURE and self._valid(msg.diff_pressure + msg.temperature):
+            self.bus.publish(SensorAirspeed(t_us=t, diff_pressure_hpa=msg.diff_pressure, temperature_c=msg.temperature))
         if bits & ACCEL_GYRO == ACCEL_GYRO and self._valid(msg.xacc + msg.yacc + msg.zacc + msg.xgyro
                                                             + msg.ygyro + msg.zgyro):
             self.bus.publish(SensorImu(t_us=t, ax=msg.xacc, ay=msg.yacc, az=msg.zacc,

@@ -23,6 +23,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc.multirotor.behaviours import Goto, Land, Rtl, Takeoff, corner  # noqa: E402
+from fcc.topics import MissionStatus  # noqa: E402
 from vocab.geodesy import geodetic_to_ned  # noqa: E402
 from vocab.mission_items import FRAME_LOCAL_NED, GLOBAL_FRAMES, RELATIVE_FRAMES  # noqa: E402
 
@@ -45,6 +46,13 @@ def local_point(item, pos, status):
         return math.nan, math.nan, z
     x, y, _ = geodetic_to_ned((pos.ref_lat, pos.ref_lon, pos.ref_alt), item.lat_deg, item.lon_deg, pos.ref_alt)
     return x, y, z
+
+
+def mission_status(now_us: int, runner, version) -> MissionStatus:
+    """The MissionStatus of a runner (this module's, or a vehicle class's with the same progress fields)."""
+    return MissionStatus(t_us=now_us, current=runner.current, reached=runner.reached,
+                         reached_count=runner.reached_count, reached_log=tuple(runner.reached_log),
+                         count=len(runner.items), finished=runner.finished, version=version)
 
 
 def _or(value, fallback):
@@ -180,7 +188,7 @@ class MissionRunner:
         x, y = _or(x, pos.x), _or(y, pos.y)
         start, self._last_point = self._last_point or (pos.x, pos.y), (x, y)
         forever = item.command == C.MAV_CMD_NAV_LOITER_UNLIM
-        return Goto(x, y, z, self.yaw, self.lim, speed=self.speed, hold_s=0.0 if forever else item.param1,
+        return Goto(x, y, z, self.yaw, self.lim, speed=self.speed, hold_s=item.param1 if item.command == C.MAV_CMD_NAV_LOITER_TIME else 0.0,
                     forever=forever, leg_from=start)
 
     def _takeoff(self, item, pos, status):
@@ -204,6 +212,7 @@ NAV_BUILDERS = {
     C.MAV_CMD_NAV_WAYPOINT: MissionRunner._waypoint,
     C.MAV_CMD_NAV_LOITER_TIME: MissionRunner._loiter,
     C.MAV_CMD_NAV_LOITER_UNLIM: MissionRunner._loiter,
+    C.MAV_CMD_NAV_LOITER_TURNS: MissionRunner._loiter,      # a multirotor reaches the point and goes on
     C.MAV_CMD_NAV_TAKEOFF: MissionRunner._takeoff,
     C.MAV_CMD_NAV_LAND: MissionRunner._land,
     C.MAV_CMD_NAV_RETURN_TO_LAUNCH: MissionRunner._rtl,

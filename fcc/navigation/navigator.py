@@ -14,8 +14,8 @@ import math
 
 from fcc.commander import ON_GROUND
 from fcc.multirotor.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
-from fcc.navigation.mission import MissionRunner
-from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, MissionStatus, NavRequest,
+from fcc.navigation.mission import MissionRunner, mission_status
+from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, NavRequest,
                         NavTarget, SysIdRequest, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
 from vocab import modes
@@ -172,12 +172,8 @@ class Navigator:
         self.runner.actions.clear()
 
     def _publish(self, now_us, t) -> None:
-        runner = self.runner
-        if runner is not None:
-            self.bus.publish(MissionStatus(t_us=now_us, current=runner.current, reached=runner.reached,
-                                           reached_count=runner.reached_count,
-                                           reached_log=tuple(runner.reached_log), count=len(runner.items),
-                                           finished=runner.finished, version=self._mission_version))
+        if self.runner is not None:
+            self.bus.publish(mission_status(now_us, self.runner, self._mission_version))
         if t is not None:
             t.t_us = now_us
             self.bus.publish(t)

@@ -14,7 +14,7 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from fcc.topics import (ActuatorControls, AttitudeSetpoint, NavTarget, SensorBaro, SensorBattery,  # noqa: E402
+from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, NavTarget, SensorBaro, SensorBattery,  # noqa: E402
                         SensorGps, SensorImu, SensorMag, TaskFault, TrajectorySetpoint, VehicleAttitude,
                         VehicleLocalPosition, VehicleStatus)
 from vocab import modes  # noqa: E402
@@ -229,8 +229,9 @@ class Telemetry:
         ctl = self.bus.get(ActuatorControls)
         _, _, alt = self._global(p.x, p.y, p.z)
         speed = math.hypot(p.vx, p.vy)
+        air = self.bus.get(AirData)         # a fixed-wing's pitot; a multirotor reports its ground speed
         throttle = int(round(100 * (ctl.thrust if ctl else 0.0)))
-        return mavlink.MAVLink_vfr_hud_message(speed, speed, int(round(math.degrees(a.yaw))) % 360, throttle,
+        return mavlink.MAVLink_vfr_hud_message(air.tas if air is not None and air.valid else speed, speed, int(round(math.degrees(a.yaw))) % 360, throttle,
                                                alt, -p.vz)
 
     def home_position(self):

@@ -1,7 +1,7 @@
 """Vehicle dynamics: one module per vehicle class, behind one interface.
 
 - :mod:`~sim_bridge.dynamics.multirotor` -- the multirotor of seed 004;
-- :mod:`~sim_bridge.dynamics.frames` -- frames and attitude helpers (shared);
+- :mod:`~vocab.frames` -- frames and attitude helpers (shared);
 - :mod:`~sim_bridge.dynamics.contact` -- contact surfaces and touchdowns (shared).
 
 The interface the simulation (sim_bridge/simulation.py) uses of a body:

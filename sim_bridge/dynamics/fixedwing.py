@@ -26,11 +26,16 @@ Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
 Integration: one RK4 step of (v, q, omega) per call, position as in the
 multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
 
-Ground: not modelled yet. The aircraft starts in the air (``start_level``:
-wings level at the model's own trim for a speed and altitude, found by
-:func:`level_trim`); reaching the ground (p_down >= 0) records a
-``Touchdown`` with its sink rate and stops the aircraft there
-(``on_ground``). Take-off roll, wheels and brakes come with the runway.
+Ground: with a ``[gear]`` table the aircraft stands, rolls, takes off and
+lands on its wheels (sim_bridge/dynamics/gear.py: spring-damper struts,
+rolling, braking and cornering friction, nose-wheel steering on the rudder
+channel, wheel brakes on their own channel); it starts at rest on them, or
+in the air (``start_level``: wings level at the model's own trim for a
+speed and altitude, found by :func:`level_trim`). ``on_ground`` while a
+wheel touches; each first contact after flight records a ``Touchdown``
+with the CG's sink rate. The CG reaching the runway (p_down >= 0: a
+belly landing, or a vehicle without gear touching down) stops the
+aircraft there.
 """
 from __future__ import annotations
 
@@ -42,11 +47,12 @@ from pathlib import Path
 from scipy.optimize import fsolve
 
 from sim_bridge.dynamics.contact import Touchdown
-from sim_bridge.dynamics.frames import ned_to_body, quat_from_euler, quat_to_euler
+from sim_bridge.dynamics.gear import GearDef, gear_forces, parse_gear, rest_height
 from sim_bridge.table import Table
 from sim_bridge.vehicle import BatteryDef, override_battery
 from vocab.aero import COEFFICIENTS, Geometry, air_angles, forces_and_moments
 from vocab.atmosphere import air, gravity
+from vocab.frames import ned_to_body, quat_from_euler, quat_to_euler
 
 SURFACES = ("aileron", "elevator", "rudder")
 HIL_CONTROLS = 16
@@ -81,6 +87,7 @@ class FixedWingDef:
     elevator: ControlSurface
     rudder: ControlSurface
     battery: BatteryDef = BatteryDef()        # the avionics' battery (the engines draw nothing from it)
+    gear: GearDef | None = None
     gripper = None                            # no payload gripper on this class
 
     @property
@@ -123,10 +130,12 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
         aero={k: aero.number(k, signed=True, default=0.0) for k in COEFFICIENTS},
         max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
         thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
-        battery=override_battery(BatteryDef(), top.get("battery", {}), path), **surfaces)
+        battery=override_battery(BatteryDef(), top.get("battery", {}), path),
+        gear=parse_gear(top.table("gear"), HIL_CONTROLS) if "gear" in data else None, **surfaces)
     for t in (top, mass, geometry, aero, thrust, surface_table):
         t.done()
-    channels = [vdef.thrust_channel] + [s.channel for s in surfaces.values()]
+    channels = [vdef.thrust_channel] + [s.channel for s in surfaces.values()] + (
+        [vdef.gear.brake_channel] if vdef.gear else [])
     if len(set(channels)) != len(channels):
         top.fail("surfaces", f"two actuators share a channel: {channels}")
     return vdef
@@ -151,7 +160,7 @@ def level_trim(vdef: FixedWingDef, speed: float, alt: float):
         alpha, de, thrust = x
         q = quat_from_euler(0.0, alpha, 0.0)
         d = body._accel_and_rates((speed, 0.0, 0.0, *q, 0.0, 0.0, 0.0), thrust, (0.0, de, 0.0), (0.0, 0.0, 0.0),
-                                  body._air())
+                                  body._air(), -math.inf)
         return d[0], d[2], d[8]
 
     x, _, ok, msg = fsolve(residual, (0.02, -0.02, 0.2 * vdef.max_thrust), full_output=True)
@@ -178,20 +187,30 @@ class FixedWing:
         self.touchdowns: list[Touchdown] = []
         self.t = 0.0
         self._engine = 1.0
+        self._wheels = (0.0, 0.0)     # (steering rad, brake 0..1), held over a step
+        self.crashed = False
+        gear = vdef.gear
+        self._gear_reach = max(math.sqrt(w.x * w.x + w.y * w.y + w.z * w.z) for w in gear.wheels) if gear else 0.0
         self.reset()
 
-    def reset(self, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
+    def rest_position(self):
+        """Where the aircraft stands at rest (NED): on its wheels, or on the ground without gear."""
+        gear = self.vehicle.gear
+        return (0.0, 0.0, -rest_height(gear, self.vehicle.mass, gravity(self.alt0)) if gear else 0.0)
+
+    def reset(self, position=None, velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
               omega=(0.0, 0.0, 0.0), thrust: float = 0.0, surfaces=(0.0, 0.0, 0.0)) -> None:
         """Set the state: ``thrust`` in N, ``surfaces`` (aileron, elevator, rudder) deflections in rad."""
         n = math.sqrt(sum(c * c for c in q))
         self.q = tuple(c / n for c in q)
+        position = self.rest_position() if position is None else position
         self.p, self.v = tuple(map(float, position)), tuple(map(float, velocity))
         self.omega = tuple(map(float, omega))
         self.thrust = float(thrust)
         self.surfaces = tuple(map(float, surfaces))
-        self.on_ground = self.p[2] >= 0.0
+        self.on_ground = self.p[2] >= 0.0 or self._gear(self.p[2], self._state())[1]
         self.accel_ned = self._accel_and_rates(self._state(), self.thrust, self.surfaces, (0.0, 0.0, 0.0),
-                                               self._air())[:3]
+                                               self._air(), self.p[2])[:3]
 
     def start_level(self, speed: float, alt: float, heading: float = 0.0) -> tuple[float, float]:
         """Put the aircraft at ``alt`` m AMSL (over ground at ``alt0``), flying level at ``speed`` m/s on
@@ -212,7 +231,13 @@ class FixedWing:
         sf1 = self._move_surfaces(dt, controls)
         sf_mid = tuple(0.5 * (a + b) for a, b in zip(sf0, sf1))
         self.t += dt
-        if not self.on_ground:
+        gear = self.vehicle.gear
+        if gear is not None:
+            steer = controls[self.vehicle.rudder.channel]
+            brake = controls[gear.brake_channel]
+            self._wheels = (gear.steer_max * _clamp(steer, -1.0, 1.0) if steer == steer else 0.0,
+                            _clamp(brake, 0.0, 1.0))
+        if not self.crashed:
             self._fly(dt, (self.thrust, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
         self.thrust, self.surfaces = thr_end, sf1
 
@@ -264,13 +289,23 @@ class FixedWing:
         h = self.alt0 - self.p[2]
         return air(h).density, gravity(h)
 
-    def _accel_and_rates(self, s, thrust, surfaces, wind, atmosphere):
-        """Time derivative of the 10-state (v, q, omega), seed 001 Eq. 1-3 with the forces above."""
+    def _gear(self, p_down, s):
+        """The wheels' body force and moment at stage state ``s`` and height ``p_down``, and their contact."""
+        if self.vehicle.gear is None:
+            return (0.0,) * 6, False
+        return gear_forces(self.vehicle.gear, p_down, s[:3], s[3:7], s[7:], *self._wheels)
+
+    def _accel_and_rates(self, s, thrust, surfaces, wind, atmosphere, p_down):
+        """Time derivative of the 10-state (v, q, omega), seed 001 Eq. 1-3 with the forces above (and the
+        wheels', the CG ``p_down`` m below the runway)."""
         vn, ve, vd, qw, qx, qy, qz, p, q, r = s
         rho, g = atmosphere
         fx, fy, fz, mx, my, mz = forces_and_moments(
             self.vehicle.aero, self._geometry, ned_to_body((qw, qx, qy, qz), vn - wind[0], ve - wind[1], vd - wind[2]),
             (p, q, r), surfaces, rho)
+        if self.vehicle.gear is not None and p_down > -self._gear_reach:
+            wheels = self._gear(p_down, s)[0]
+            fx, fy, fz, mx, my, mz = (a + b for a, b in zip((fx, fy, fz, mx, my, mz), wheels))
         fx += thrust
         m_inv = self._m_inv
         # R(q) f_b / m + g e_down
@@ -286,14 +321,18 @@ class FixedWing:
                 (izz * rx + ixz * rz) / self._det, ry / iyy, (ixz * rx + ixx * rz) / self._det)
 
     def _fly(self, h, thrusts, surfaces, wind):
-        """One RK4 step; the inputs at t, t + h/2 (both middle stages) and t + h."""
+        """One RK4 step; the inputs at t, t + h/2 (both middle stages) and t + h. The stages' heights
+        (for the wheels) are RK4's own for dp/dt = v: p0 + c h v(previous stage)."""
         atmosphere = self._air()
         s = self._state()
         deriv = self._accel_and_rates
-        k1 = deriv(s, thrusts[0], surfaces[0], wind, atmosphere)
-        k2 = deriv([a + 0.5 * h * b for a, b in zip(s, k1)], thrusts[1], surfaces[1], wind, atmosphere)
-        k3 = deriv([a + 0.5 * h * b for a, b in zip(s, k2)], thrusts[1], surfaces[1], wind, atmosphere)
-        k4 = deriv([a + h * b for a, b in zip(s, k3)], thrusts[2], surfaces[2], wind, atmosphere)
+        pd0 = self.p[2]
+        k1 = deriv(s, thrusts[0], surfaces[0], wind, atmosphere, pd0)
+        s2 = [a + 0.5 * h * b for a, b in zip(s, k1)]
+        k2 = deriv(s2, thrusts[1], surfaces[1], wind, atmosphere, pd0 + 0.5 * h * s[2])
+        s3 = [a + 0.5 * h * b for a, b in zip(s, k2)]
+        k3 = deriv(s3, thrusts[1], surfaces[1], wind, atmosphere, pd0 + 0.5 * h * s2[2])
+        k4 = deriv([a + h * b for a, b in zip(s, k3)], thrusts[2], surfaces[2], wind, atmosphere, pd0 + h * s3[2])
         h6 = h / 6.0
         vn, ve, vd, qw, qx, qy, qz, p, q, r = [a + h6 * (b + 2.0 * (c + d) + e)
                                                for a, b, c, d, e in zip(s, k1, k2, k3, k4)]
@@ -303,9 +342,15 @@ class FixedWing:
         self.q = (qw * n, qx * n, qy * n, qz * n)
         self.omega = (p, q, r)
         self.v = (vn, ve, vd)
-        self.accel_ned = deriv(self._state(), thrusts[2], surfaces[2], wind, atmosphere)[:3]
+        self.accel_ned = deriv(self._state(), thrusts[2], surfaces[2], wind, atmosphere, pd)[:3]
         if pd >= 0.0:
-            self.touchdowns.append(Touchdown(self.t, vd))
-            self.on_ground = True
+            if not self.on_ground:
+                self.touchdowns.append(Touchdown(self.t, vd))
+            self.on_ground = self.crashed = True
             pd, self.v, self.omega, self.accel_ned = 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        elif self.vehicle.gear is not None:
+            touching = self._gear(pd, self._state())[1]
+            if touching and not self.on_ground:
+                self.touchdowns.append(Touchdown(self.t, vd))
+            self.on_ground = touching
         self.p = (pn, pe, pd)

@@ -69,7 +69,7 @@ from __future__ import annotations
 import math
 
 from sim_bridge.dynamics.contact import GROUND, Surface, Touchdown
-from sim_bridge.dynamics.frames import G, ned_to_body, quat_from_euler, quat_to_euler, yawed
+from vocab.frames import G, ned_to_body, quat_from_euler, quat_to_euler, yawed
 from sim_bridge.vehicle import VehicleDef
 
 LEVEL_SNAP_RAD = 1e-7   # roll/pitch below this are set to exactly 0 while resting

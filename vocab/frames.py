@@ -1,4 +1,4 @@
-"""Frames and attitude helpers every vehicle class shares.
+"""Frames and attitude helpers every vehicle class shares, on both sides of the link.
 
 NED world (z down), FRD body; a quaternion ``q = (w, x, y, z)`` rotates body
 vectors into NED; Euler angles are ZYX (yaw, pitch, roll).
@@ -16,6 +16,14 @@ def ned_to_body(q, x: float, y: float, z: float):
     return ((1 - 2 * (qy * qy + qz * qz)) * x + 2 * (qx * qy + qw * qz) * y + 2 * (qx * qz - qw * qy) * z,
             2 * (qx * qy - qw * qz) * x + (1 - 2 * (qx * qx + qz * qz)) * y + 2 * (qy * qz + qw * qx) * z,
             2 * (qx * qz + qw * qy) * x + 2 * (qy * qz - qw * qx) * y + (1 - 2 * (qx * qx + qy * qy)) * z)
+
+
+def body_to_ned(q, x: float, y: float, z: float):
+    """R(q) [x, y, z]: a body vector expressed in NED."""
+    qw, qx, qy, qz = q
+    return ((1 - 2 * (qy * qy + qz * qz)) * x + 2 * (qx * qy - qw * qz) * y + 2 * (qx * qz + qw * qy) * z,
+            2 * (qx * qy + qw * qz) * x + (1 - 2 * (qx * qx + qz * qz)) * y + 2 * (qy * qz - qw * qx) * z,
+            2 * (qx * qz - qw * qy) * x + 2 * (qy * qz + qw * qx) * y + (1 - 2 * (qx * qx + qy * qy)) * z)
 
 
 def quat_to_euler(q):

@@ -1,0 +1,103 @@
+"""What a fixed-wing airframe file tells the FCC (``[aircraft]`` of fcc/airframes/<name>.toml).
+
+The controller's model of the aircraft -- mass, inertia, geometry, the stability-axis
+coefficients of vocab/aero.py, the engine -- and where its actuators are: aileron, elevator
+and rudder as HIL_ACTUATOR_CONTROLS channels with their deflection limits and the sign that
+turns a deflection (rad, trailing edge down) into PX4's command (+1 = a positive torque), the
+throttle and the wheel brakes. It is the FCC's knowledge, which may differ from the
+simulator's truth (sim_bridge/vehicles/<name>.toml), as a real aircraft's data sheet does.
+
+    [aircraft]
+    mass_kg = 2835.0
+    inertia_kg_m2 = [ixx, iyy, izz, ixz]
+    span_m = 10.3; chord_m = 1.67; area_m2 = 16.9
+    max_thrust_n = 25400.0; thrust_tau_s = 1.0
+    [aircraft.aero]      C_L0 = 0.2 ...   (vocab.aero.COEFFICIENTS; missing = 0)
+    [aircraft.channels]  aileron = [channel, max_deg, sign]; elevator; rudder; throttle = ch; brake = ch
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from fcc.fixedwing.backstepping import Airframe as Model
+from vocab.aero import COEFFICIENTS, Geometry
+
+SURFACES = ("aileron", "elevator", "rudder")
+CHANNELS = 16
+
+
+@dataclass(frozen=True)
+class Surface:
+    channel: int
+    max_rad: float
+    sign: float
+
+    def command(self, deflection: float) -> float:
+        """The -1..1 output that sets ``deflection`` (rad)."""
+        return max(-1.0, min(1.0, deflection / (self.sign * self.max_rad)))
+
+
+@dataclass(frozen=True)
+class Aircraft:
+    model: Model
+    surfaces: tuple[Surface, Surface, Surface]     # aileron, elevator, rudder
+    throttle_channel: int
+    brake_channel: int
+
+    @property
+    def n_outputs(self) -> int:
+        return 1 + max(self.throttle_channel, self.brake_channel, *(s.channel for s in self.surfaces))
+
+
+def _num(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def parse_aircraft(doc, fail) -> Aircraft:
+    """An Aircraft from the ``[aircraft]`` table; ``fail(msg)`` raises the loader's error."""
+    if not isinstance(doc, dict):
+        fail("a fixed-wing airframe needs an [aircraft] table")
+
+    def number(key, table=doc, where="aircraft", positive=True):
+        value = table.get(key)
+        if not _num(value) or (positive and not value > 0):
+            fail(f"{where}.{key}: expected a {'positive ' if positive else ''}number, got {value!r}")
+        return float(value)
+
+    inertia = doc.get("inertia_kg_m2")
+    if not (isinstance(inertia, list) and len(inertia) == 4 and all(map(_num, inertia))):
+        fail(f"aircraft.inertia_kg_m2: expected [ixx, iyy, izz, ixz], got {inertia!r}")
+    aero = doc.get("aero", {})
+    unknown = sorted(set(aero) - set(COEFFICIENTS)) if isinstance(aero, dict) else ["(not a table)"]
+    if unknown:
+        fail(f"aircraft.aero: unknown coefficients {unknown}")
+    coefficients = {k: number(k, aero, "aircraft.aero", positive=False) if k in aero else 0.0 for k in COEFFICIENTS}
+    channels = doc.get("channels")
+    if not isinstance(channels, dict):
+        fail("aircraft.channels: expected a table of the actuator channels")
+    surfaces = tuple(_surface(channels, name, fail) for name in SURFACES)
+    throttle, brake = (_channel(channels.get(k), f"aircraft.channels.{k}", fail) for k in ("throttle", "brake"))
+    used = [throttle, brake, *(s.channel for s in surfaces)]
+    if len(set(used)) != len(used):
+        fail(f"aircraft.channels: two actuators share a channel: {used}")
+    model = Model(coefficients, Geometry(number("span_m"), number("chord_m"), number("area_m2")), number("mass_kg"),
+                  tuple(float(v) for v in inertia), number("max_thrust_n"), number("thrust_tau_s"),
+                  tuple(s.max_rad for s in surfaces))
+    return Aircraft(model, surfaces, throttle, brake)
+
+
+def _channel(value, where, fail) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < CHANNELS:
+        fail(f"{where}: expected a channel 0..{CHANNELS - 1}, got {value!r}")
+    return value
+
+
+def _surface(channels, name, fail) -> Surface:
+    spec = channels.get(name)
+    if not (isinstance(spec, list) and len(spec) == 3 and all(map(_num, spec))):
+        fail(f"aircraft.channels.{name}: expected [channel, max_deg, sign], got {spec!r}")
+    channel, max_deg, sign = spec
+    if not 0 < max_deg <= 90 or sign not in (1, -1):
+        fail(f"aircraft.channels.{name}: max_deg must be in (0, 90] and sign +1 or -1, got {spec!r}")
+    return Surface(_channel(channel, f"aircraft.channels.{name}", fail), math.radians(max_deg), float(sign))

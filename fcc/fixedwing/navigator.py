@@ -1,0 +1,201 @@
+"""Fixed-wing navigator: the commander's mode -> a FlightPathSetpoint for fcc/fixedwing/control.py.
+
+As PX4's fixed-wing navigator and ArduPlane fly them:
+
+- TAKEOFF: the runway take-off along the heading at the mode's start to COM_TKO_ALT above home
+  (fcc/fixedwing/runway.py), then ``reached`` (the commander switches to LOITER);
+- LOITER: a circle of FWN_LOITER_R about where the mode began, at that height (a reposition
+  request moves its centre, as PX4's DO_REPOSITION does for a plane);
+- MISSION: the stored mission (fcc/fixedwing/mission.py) from its current item; after the last
+  item, a loiter where it ended;
+- RTL: with a landing sequence in the mission (DO_LAND_START) the mission from there; without
+  one, home at FWN_RTL_ALT above it (climbing first if lower) and a loiter over home;
+- LAND: the landing sequence if the mission has one, otherwise straight in to home.
+
+Published each step: the FlightPathSetpoint, NavTarget (the point flown to, ``reached``, and the
+take-off and landing flags the commander acts on), TrajectorySetpoint (its height and the
+cross-track error, for NAV_CONTROLLER_OUTPUT) and, with a mission, MissionStatus. On the ground
+and not taking off: phase IDLE.
+"""
+from __future__ import annotations
+
+import math
+
+from fcc.commander import ON_GROUND
+from fcc.fixedwing import guidance
+from fcc.fixedwing.guidance import Leg, Orbit, PathFollower, cross_track, passed
+from fcc.fixedwing.mission import FixedWingMission, land_start
+from fcc.fixedwing.phases import FLY, IDLE
+from fcc.fixedwing.runway import Command, Landing, Takeoff
+from fcc.navigation.mission import local_point, mission_status
+from fcc.topics import (FlightPathSetpoint, Mission, MissionSetCurrent, NavRequest, NavTarget,
+                        TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from vocab import modes
+from vocab.params import Param
+
+PARAMS = (
+    Param("FWN_RTL_ALT", 300.0, 30.0, 3000.0, "Fixed-wing RTL: height above home to return at (m)"),
+)
+NAN = math.nan
+
+
+class _Follow:
+    """A Leg or Orbit flown for good (a loiter), or a Leg then an Orbit about its end (a return)."""
+
+    def __init__(self, *paths):
+        self.paths = list(paths)
+
+    def command(self, t, pos, ground_speed, follower) -> Command:
+        if len(self.paths) > 1 and passed(self.paths[0], pos):
+            self.paths.pop(0)
+        path = self.paths[0]
+        return Command(*follower.command(path, pos, path.speed), FLY)
+
+    @property
+    def segment(self):
+        return self.paths[0]
+
+    finished = False
+
+
+class _Single:
+    """One runway segment (Takeoff or Landing) as a mode flies it."""
+
+    def __init__(self, segment):
+        self.segment = segment
+        self.finished = False
+
+    def command(self, t, pos, ground_speed, follower) -> Command:
+        cmd = self.segment.command(pos, follower)
+        self.finished = self.finished or self.segment.done(pos, ground_speed)
+        return cmd
+
+
+class FixedWingNavigator:
+    def __init__(self, bus, params):
+        self.bus = bus
+        self.configure(params)
+        self._mode = None
+        self.activity = None
+        self.mission = None            # the FixedWingMission flown in MISSION (its progress is reported)
+        self._version = None
+        self._serials = {"set_current": 0, "request": 0}
+        self._next_item = 0            # where MISSION starts (set-current requests move it)
+        self._speed = None
+
+    def configure(self, p) -> None:
+        self.p = p
+        self.follower = PathFollower({q.name: p[q.name] for q in guidance.PARAMS})
+        self.trim, self.radius, self.rtl_alt = p["FW_AIRSPD_TRIM"], p["FWN_LOITER_R"], p["FWN_RTL_ALT"]
+
+    def items(self):
+        m = self.bus.get(Mission)
+        return m.items if m is not None else ()
+
+    def update(self, now_us: int) -> None:
+        status, pos = self.bus.get(VehicleStatus), self.bus.get(VehicleLocalPosition)
+        att = self.bus.get(VehicleAttitude)
+        if status is None or pos is None or att is None:
+            return
+        self._follow_mission_changes()
+        mode = (status.main_mode, status.sub_mode)
+        here = (pos.x, pos.y, pos.z)
+        landing = isinstance(getattr(self.activity, "segment", None), Landing)
+        if not status.armed or (status.landed_state == ON_GROUND and mode not in (modes.TAKEOFF, modes.MISSION)
+                                and not landing):
+            self._mode, self.activity = None, None
+            self._publish(now_us, Command(0.0, 0.0, att.yaw, IDLE), here, here, False)
+            return
+        if mode != self._mode:
+            self._mode = mode
+            self.activity = self._enter(mode, status, here, att.yaw)
+        self._requests(here)
+        t = now_us * 1e-6
+        cmd = self.activity.command(t, here, math.hypot(pos.vx, pos.vy), self.follower)
+        if cmd is None:                             # the mission is over: loiter where it ended
+            self.activity = self._loiter(here)
+            cmd = self.activity.command(t, here, 0.0, self.follower)
+        if self._speed and cmd.phase == FLY:
+            cmd.speed = self._speed
+        self._publish(now_us, cmd, here, self._target(here), self.activity.finished)
+
+    def _enter(self, mode, status, here, yaw):
+        home = (status.home_x, status.home_y, status.home_z)
+        if mode == modes.TAKEOFF:
+            return _Single(Takeoff(here[:2], yaw, home[2], home[2] - status.takeoff_alt, self.trim, self.p))
+        if mode == modes.MISSION:
+            return self._start_mission(self._next_item, status, here, yaw)
+        if mode in (modes.RTL, modes.LAND):
+            ls = land_start(self.items())
+            if ls is not None:
+                return self._start_mission(ls, status, here, yaw)
+            if mode == modes.LAND:
+                return _Single(Landing(here, home, self.p))
+            alt = max(home[2] - here[2], self.rtl_alt) - home[2]
+            return _Follow(Leg(here[:2], home[:2], alt, self.trim), Orbit(home[:2], self.radius, True, alt, self.trim))
+        return self._loiter(here)
+
+    def _loiter(self, here, centre=None, alt=None):
+        centre = here[:2] if centre is None else centre
+        return _Follow(Orbit(centre, self.radius, True, -here[2] if alt is None else alt, self.trim))
+
+    def _start_mission(self, start, status, here, yaw):
+        pos = self.bus.get(VehicleLocalPosition)
+        self.mission = FixedWingMission(self.items(), here, lambda item: local_point(item, pos, status), self.trim,
+                                        self.p, start=start, heading=yaw, field_down=status.home_z,
+                                        home_ne=(status.home_x, status.home_y))
+        return self.mission
+
+    def _follow_mission_changes(self) -> None:
+        """A new mission restarts at item 0; set-current requests move where MISSION (re)starts."""
+        m = self.bus.get(Mission)
+        version = m.version if m is not None else None
+        if version != self._version:
+            self._version, self._next_item, self.mission = version, 0, None
+            if self._mode == modes.MISSION:
+                self._mode = None
+        req = self.bus.get(MissionSetCurrent)
+        if req is not None and req.serial != self._serials["set_current"]:
+            self._serials["set_current"] = req.serial
+            self._next_item = req.seq
+            if self._mode == modes.MISSION:
+                self._mode = None                   # re-plan from the new current item
+
+    def _requests(self, here) -> None:
+        req = self.bus.get(NavRequest)
+        if req is None or req.serial == self._serials["request"]:
+            return
+        self._serials["request"] = req.serial
+        if req.kind == "speed":
+            self._speed = req.speed if req.speed > 0 else None
+        elif req.kind == "reposition":
+            self.activity = self._loiter(here, (req.x, req.y), -(here[2] if math.isnan(req.z) else req.z))
+
+    def _target(self, here):
+        seg = getattr(self.activity, "segment", None)
+        if isinstance(seg, Leg):
+            return (*seg.b, -seg.alt)
+        if isinstance(seg, Orbit):
+            return (*seg.centre, -seg.alt)
+        if isinstance(seg, Landing):
+            return seg.aim
+        if isinstance(seg, Takeoff):
+            return (*seg.start, seg.alt)
+        return here
+
+    def _publish(self, now_us, cmd: Command, here, target, reached: bool) -> None:
+        seg = getattr(self.activity, "segment", None)
+        bus = self.bus
+        bus.publish(FlightPathSetpoint(t_us=now_us, speed=cmd.speed, gamma=cmd.gamma, chi=cmd.chi, phase=cmd.phase,
+                                       line_n=cmd.line[0], line_e=cmd.line[1], line_chi=cmd.line[2], brake=cmd.brake))
+        bus.publish(NavTarget(t_us=now_us, x=target[0], y=target[1], z=target[2], vx=NAN, vy=NAN, vz=NAN,
+                              yaw=cmd.chi, speed_h=cmd.speed, speed_up=0.0, speed_down=0.0, reached=reached,
+                              takeoff=isinstance(seg, Takeoff), landing=isinstance(seg, Landing), from_x=NAN,
+                              from_y=NAN, speed_end=0.0))
+        leg = seg.leg if isinstance(seg, (Takeoff, Landing)) else seg
+        xtrack = cross_track(leg, here) if isinstance(leg, Leg) else 0.0
+        bus.publish(TrajectorySetpoint(t_us=now_us, x=target[0], y=target[1], z=target[2], vx=NAN, vy=NAN,
+                                       vz=-cmd.speed * math.sin(cmd.gamma), ax=0.0, ay=0.0, az=0.0, yaw=cmd.chi,
+                                       yaw_rate=0.0, xtrack=xtrack))
+        if self.mission is not None:
+            bus.publish(mission_status(now_us, self.mission, self._version))

@@ -1,0 +1,11 @@
+"""The phases of a fixed-wing flight (FlightPathSetpoint.phase): who flies the aircraft in each.
+
+- IDLE: on the ground, not going anywhere -- engine idle, brakes on;
+- ROLL: the take-off roll -- full thrust, nose-wheel steering on the centreline, rotation at
+  FW_ROT_SPD (fcc/fixedwing/control.py's ground laws);
+- FLY: in the air -- the back-stepping cascade on (V, gamma, chi);
+- FLARE: the last metres of a landing -- back-stepping on a shallowing path, engine idle;
+- ROLLOUT: on the runway after touchdown -- engine idle, nose down, steering, brakes.
+"""
+IDLE, ROLL, FLY, FLARE, ROLLOUT = 0, 1, 2, 3, 4
+ON_RUNWAY = (IDLE, ROLL, ROLLOUT)

@@ -1,0 +1,49 @@
+"""The fixed-wing class as the FCC builds it: its parameters, modules and rows of the task table.
+
+Air data after the estimator, the navigator at 50 Hz, the controller (back-stepping in the air,
+ground laws on the runway) and the outputs at the IMU rate. Failsafes map to what a plane can
+do (fcc/commander.py's FAILSAFE_ACTIONS replaced): a critical battery returns (and lands with a
+landing sequence) instead of landing where it is; GPS loss loiters level on dead reckoning.
+No fallback control for this class yet: a raising navigator or air-data task lands through the
+normal stack, a raising controller or mixer stops the outputs (fcc/task_faults.py's STOP).
+"""
+from __future__ import annotations
+
+from fcc import land_detector
+from fcc.fixedwing import air_data, backstepping, control, guidance, land_detector as fw_land, mission, navigator, \
+    runway
+from fcc.fixedwing.air_data import AirDataModule
+from fcc.fixedwing.control import FixedWingControlModule
+from fcc.fixedwing.land_detector import FixedWingLandDetector
+from fcc.fixedwing.mixer import FixedWingMixer
+from fcc.fixedwing.navigator import FixedWingNavigator
+from fcc.scheduler import Task
+from fcc.task_faults import Reaction as r
+from vocab import modes
+
+PARAM_GROUPS = (land_detector.PARAMS, fw_land.PARAMS, air_data.PARAMS, backstepping.PARAMS, control.PARAMS,
+                guidance.PARAMS, mission.PARAMS, navigator.PARAMS, runway.PARAMS)
+FAILSAFE_ACTIONS = {
+    "battery_critical": ("Critical battery: returning to land", modes.RTL),
+    "gps_lost": ("GPS lost: loitering on dead reckoning", modes.LOITER),
+}
+
+
+def commander_options(p) -> dict:
+    return {"land_detector": FixedWingLandDetector(p), "failsafe_actions": FAILSAFE_ACTIONS}
+
+
+def build(bus, p, airframe) -> dict:
+    return {"air_data": AirDataModule(bus, p, airframe.aircraft), "navigator": FixedWingNavigator(bus, p),
+            "control": FixedWingControlModule(bus, p, airframe.aircraft),
+            "mixer": FixedWingMixer(bus, airframe.aircraft)}
+
+
+def tasks(m: dict) -> list[Task]:
+    """Budgets: twice each task's p99.9 CPU time in the A-37 mission (benchmarks/task_costs.py)."""
+    return [
+        Task("air_data", m["air_data"].update, 250, 150, 2, r.LAND),
+        Task("navigator", m["navigator"].update, 50, 600, 20, r.LAND),
+        Task("fw_control", m["control"].update, 250, 400, 50, r.STOP),
+        Task("mixer", m["mixer"].update, 250, 100, 60, r.STOP),
+    ]
