@@ -17,8 +17,9 @@ the weight), so simple ground laws fly -- ours, documented as choices:
 - wings level: aileron = FWR_K_ROLL (0 - phi) - FWR_K_P p;
 - pitch: held at zero (the nose wheel on the ground) and, in the take-off roll above FW_ROT_SPD,
   rotated to FW_TKO_PITCH: elevator = FWR_K_PITCH (theta_d - theta) - FWR_K_Q q;
-- throttle: full for the take-off roll, idle otherwise; brakes: on at IDLE (parked), the
-  navigator's in the roll-out.
+- throttle: full for the take-off roll, idle otherwise (and idle in the flare, where the
+  cascade keeps flying the path on the surfaces and the speed decays); brakes: on at IDLE
+  (parked), the navigator's in the roll-out.
 
 Commands are PX4's: -1..1 with +1 a positive roll/pitch/yaw torque; the cascade's deflections
 (rad) are converted with the airframe's surface limits and signs (fcc/fixedwing/airframe.py).
@@ -130,7 +131,11 @@ class FixedWingControlModule:
         out = self.cascade.update(dt, state, speed, gamma, chi)
         da, de, dr = (s.command(d) for s, d in zip(self.aircraft.surfaces, out.surfaces))
         d = out.desired
-        return da, de, dr, out.thrust / self.aircraft.model.max_thrust, 0.0, (d["mu_d"], d["alpha_d"] + gamma)
+        throttle = out.thrust / self.aircraft.model.max_thrust
+        if sp.phase == FLARE:          # the engine idles in the flare, as PX4 and ArduPlane do
+            throttle = 0.0
+            self.cascade.thrust = self.thrust
+        return da, de, dr, throttle, 0.0, (d["mu_d"], d["alpha_d"] + gamma)
 
     def _prefilter(self, speed, gamma, chi, dt):
         """The navigator's commands through a first-order low-pass (the course unwrapped first)."""

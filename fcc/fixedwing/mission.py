@@ -10,7 +10,9 @@
   converges from anywhere), and the count starts once it is within 10 % of the radius: param1
   turns of bearing swept, or param1 seconds, then the item is reached; UNLIM never ends;
 - NAV_LAND: the approach from the previous point, glide slope, flare and roll-out of
-  fcc/fixedwing/runway.py onto the item (lat = lon = 0: home); reached once stopped;
+  fcc/fixedwing/runway.py onto the item (lat = lon = 0: home); reached once stopped, and then
+  still flown (the roll-out, brakes on) until the commander disarms -- a mission never goes on
+  past a landing into a take-off run;
 - DO_LAND_START marks where the landing sequence begins (RTL and LAND jump there, the
   navigator's business); DO_CHANGE_SPEED (param2 > 0) sets the airspeed of the legs after it;
 - any other item is passed over: reached at once.
@@ -67,6 +69,7 @@ class FixedWingMission:
         self._loiter_t0 = None        # when the current loiter's count began
         self._bearing = 0.0           # the bearing from its centre at the last step
         self._swept = 0.0             # bearing swept since, in the loiter's direction (rad)
+        self._rolled_out = False      # the landing is done: its item reached, the roll-out held
 
     def _plan(self, items, point, locate, p, heading, field, home_ne):
         """[(seq, item, segment)]: a Leg, Orbit, Takeoff or Landing, or None for an item done at once."""
@@ -108,6 +111,9 @@ class FixedWingMission:
         """What to fly now (None once every item is done); records items as they are reached."""
         while not self.finished and self._done(t, pos_ned, ground_speed):
             self._report(self._segments[self._index][0])
+            if isinstance(self.segment, Landing):
+                self._rolled_out = True        # stays the current item: on the runway until disarmed
+                break
             self._index += 1
             self.current += 1
             self._loiter_t0, self._swept = None, 0.0
@@ -126,6 +132,8 @@ class FixedWingMission:
 
     def _done(self, t, pos, ground_speed) -> bool:
         _, item, seg = self._segments[self._index]
+        if self._rolled_out:
+            return False
         if seg is None:
             return True
         if isinstance(seg, (Takeoff, Landing)):

@@ -33,7 +33,7 @@ PARAMS = (
     Param("FW_TKO_CLIMB", 8.0, 1.0, 20.0, "Take-off: climb-out flight-path angle (deg)"),
     Param("FW_TKO_ACC_V", 10.0, 1.0, 100.0, "Take-off: done within this height of the target altitude (m)"),
     Param("FW_LND_ANG", 3.0, 1.0, 10.0, "Landing: glide slope (deg)"),
-    Param("FW_LND_AIRSPD", 60.0, 10.0, 150.0, "Landing: approach airspeed (m/s)"),
+    Param("FW_LND_AIRSPD", 65.0, 10.0, 150.0, "Landing: approach airspeed (m/s)"),
     Param("FW_LND_FLALT", 8.0, 1.0, 50.0, "Landing: flare height above the field (m)"),
     Param("FW_LND_SINK", 0.6, 0.1, 3.0, "Landing: sink rate at touchdown the flare aims for (m/s)"),
     Param("FW_LND_FL_SPD", 0.85, 0.5, 1.0, "Landing: speed command in the flare, fraction of the approach speed"),
