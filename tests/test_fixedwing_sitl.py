@@ -4,7 +4,9 @@ a MAVLink ground station (gcs_tools.simgcs): HEARTBEAT type, arming, NAV_TAKEOFF
 with VFR_HUD's airspeed from the pitot. Ground truth judges."""
 from __future__ import annotations
 
+import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,13 @@ from sitl.flight import TakeoffPlan, fly_takeoff, run_flight
 from sitl.processes import SitlConfig
 
 TAKEOFF_ALT = 150.0
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+C_LAND, C_LAND_START = mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_DO_LAND_START
+
+
+def missionfile_items(name: str):
+    from gcs_tools import missionfile
+    return missionfile.read(MISSIONS / f"{name}.waypoints").items
 
 
 @pytest.fixture(scope="module")
@@ -78,3 +87,82 @@ def test_vfr_hud_airspeed_is_the_pitots(flight):
     v = np.linalg.norm(truth["vel"], axis=1) if air is None else air
     errors = [abs(a - v[min(np.searchsorted(t, s), len(t) - 1)]) for s, a in samples]
     assert max(errors) < 2.0 and not math.isnan(max(errors))
+
+
+# -- a real ground station flies the A-37's mission: MAVSDK --
+
+def _first_touchdown(truth, after_s: float):
+    """(time, north, east, sink m/s) of the first wheel contact after ``after_s``."""
+    t, p, ground = truth["t"], truth["pos"], truth["on_ground"]
+    i = int(np.argmax((t > after_s) & ground))
+    sinks = [vz for ts, vz in truth["touchdowns"] if ts >= t[i] - 0.01]
+    return t[i], p[i, 0], p[i, 1], sinks[0]
+
+
+def test_mavsdk_flies_the_a37_circuit_to_a_touchdown_on_the_centreline(sitl_factory):
+    from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw
+
+    from test_mavsdk import Client, wait_until
+    procs = sitl_factory(inst(47), vehicle="a37")
+    c = Client(inst(47))
+    try:
+        wait_until(c.healthy, 30, "health all OK")
+        items = missionfile_items("a37_circuit")
+        mission = c.plugin(MissionRaw)
+        mission.upload_mission([MissionItem(i.seq, i.frame, i.command, int(i.seq == 0), i.autocontinue,
+                                            i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z, 0)
+                                for i in items])
+        c.action.arm()
+        mission.start_mission()
+        wait_until(lambda: c.telemetry.in_air(), 60, "in the air (take-off roll done)")
+        c.wait_landed_and_disarmed(300)
+    finally:
+        c.close()
+    procs.stop()
+    truth = dict(np.load(procs.truth_path))
+    airborne = truth["t"][np.argmax(~truth["on_ground"] & (truth["t"] > 1.0))]
+    _, north, east, sink = _first_touchdown(truth, airborne + 60.0)
+    assert -50.0 < north < 300.0              # the aim point is home (0, 0); the flare floats past it
+    assert abs(east) < 5.0                    # on the runway's centreline (the take-off run's line)
+    assert 0.0 < sink < 2.5                   # a landing, not an arrival
+    assert truth["euler"][-1][0] == pytest.approx(0.0, abs=0.05)   # stopped wings level, on its wheels
+
+
+# -- failsafe: link loss mid-mission --
+
+def test_link_loss_mid_mission_returns_home_and_loiters_over_it(tmp_path):
+    """A mission without a landing sequence; the ground station's heartbeat stops 60 s into it: RTL,
+    home at FWN_RTL_ALT (300 m) and a circle of FWN_LOITER_R about it."""
+    from gcs_tools.simgcs import GcsTimeout
+    from sitl.flight import MissionPlan
+    from vocab import modes
+    items = [i for i in missionfile_items("a37_circuit") if i.command not in (C_LAND_START, C_LAND)]
+    items = [dataclasses.replace(i, seq=k) for k, i in enumerate(items[:4])]   # take-off and three waypoints
+    cfg = SitlConfig(vehicle="a37", instance=inst(48), run_dir=str(tmp_path / "run"))
+    seen = {}
+
+    def script(gcs, plan, rec):
+        gcs.wait_heartbeat()
+        assert gcs.upload_mission(plan.items) == mavlink.MAV_MISSION_ACCEPTED
+        gcs.arm(60.0)
+        rec.mark("armed", gcs)
+        gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+        gcs.link_down = lambda sim_s: sim_s > rec.phases["armed"] + 60.0
+        try:
+            gcs.wait(lambda: gcs.mode == modes.RTL, 120.0, "RTL")
+        except GcsTimeout:
+            return
+        rec.mark("rtl", gcs)
+        seen["texts"] = list(gcs.statustexts)
+        gcs.hold(240.0)                        # home is ~3 km away: there and two thirds of a circle
+        rec.mark("end", gcs)
+    summary = run_flight(cfg, MissionPlan("a37 link loss", items), script=script)
+    assert "rtl" in summary["phases"], (summary.get("error"), summary.get("events"))
+    assert any("link lost" in text.lower() for _, _, text in seen["texts"])
+    truth = dict(np.load(tmp_path / "run" / "truth.npz"))
+    t, p = truth["t"], truth["pos"]
+    last = (t > summary["phases"]["end"] - 60.0) & (t <= summary["phases"]["end"])
+    radius = np.hypot(p[last, 0], p[last, 1])
+    height = -p[last, 2] + p[0, 2]
+    assert np.all(np.abs(radius - 1500.0) < 200.0)          # on the loiter circle about home
+    assert np.all(np.abs(height - 300.0) < 30.0)            # at the return altitude
