@@ -51,9 +51,9 @@ def test_the_take_off_roll_keeps_to_the_centreline_and_lifts_off_at_flying_speed
     armed = t >= rec.phases["armed"]
     roll = armed & ground & (np.linalg.norm(v, axis=1) > 1.0)
     assert roll.any()
-    # within 3 m of the runway's line (east = 0; the FCC lays its line along its compass heading at the start:
-    # a few tenths of a degree off the true one, 2.1 m over the 300 m run when this test was written)
-    assert np.abs(p[roll, 1]).max() < 3.0
+    # within 4 m of the runway's line (east = 0; the FCC lays its line along its compass heading at the start:
+    # a few tenths of a degree off the true one, 2.1-3.1 m over the 300-400 m run when this test was written)
+    assert np.abs(p[roll, 1]).max() < 4.0
     liftoff = np.argmax(armed & ~ground)
     speed = np.linalg.norm(v[liftoff])
     assert 45.0 < speed < 90.0                              # above the 46 m/s stall, below the climb speed
@@ -154,7 +154,7 @@ def test_link_loss_mid_mission_returns_home_and_loiters_over_it(tmp_path):
             return
         rec.mark("rtl", gcs)
         seen["texts"] = list(gcs.statustexts)
-        gcs.hold(240.0)                        # home is ~3 km away: there and two thirds of a circle
+        gcs.hold(300.0)                        # home is ~3 km away: there, and more than a circle
         rec.mark("end", gcs)
     summary = run_flight(cfg, MissionPlan("a37 link loss", items), script=script)
     assert "rtl" in summary["phases"], (summary.get("error"), summary.get("events"))

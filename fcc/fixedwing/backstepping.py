@@ -62,6 +62,8 @@ PARAMS = (
     Param("BS_K1", 1.0, 0.01, 20.0, "Back-stepping flight-path gain k1 (1/s), seed 001"),
     Param("BS_K2", 1.0, 0.01, 50.0, "Back-stepping aerodynamic-angle gain k2 (1/s), seed 001"),
     Param("BS_K3", 1.0, 0.01, 100.0, "Back-stepping body-rate gain k3 (1/s), seed 001"),
+    Param("BS_K3_LAT", 0.0, 0.0, 100.0, "Back-stepping body-rate gain of the roll and yaw axes (1/s); 0 = BS_K3 "
+          "(the seed's one k3), ours"),
     Param("BS_LAW", 0, 0, 2, "Back-stepping law: 0 Theorem 1, 1 Theorem 2 (no cross term), 2 filtered cross term",
           integer=True),
     Param("BS_XF_TAU", 1.0, 0.01, 20.0, "Time constant (s) of the filtered law's cross-term low-pass, ours"),
@@ -165,7 +167,9 @@ class BacksteppingController:
         self.af = airframe
         p = {q.name: q.default for q in PARAMS} | dict(params or {})
         self.k_v, self.w_c = p["BS_K_V"], p["BS_W_C"]
-        self.k1, self.k2, self.k3 = p["BS_K1"], p["BS_K2"], p["BS_K3"]
+        self.k1, self.k2 = p["BS_K1"], p["BS_K2"]
+        k3_lat = p["BS_K3_LAT"] or p["BS_K3"]
+        self.k3 = (k3_lat, p["BS_K3"], k3_lat)          # per body axis p, q, r
         self.law, self.xf_tau = int(p["BS_LAW"]), p["BS_XF_TAU"]
         self.mu_max, self.alpha_max = math.radians(p["BS_MU_MAX"]), math.radians(p["BS_ALPHA_MAX"])
         self.w_max = math.radians(p["BS_W_MAX"])
@@ -254,7 +258,7 @@ class BacksteppingController:
         ixx, iyy, izz, ixz = af.inertia
         p, q, r = state.omega
         e3 = (p - w_d[0], q - w_d[1], r - w_d[2])
-        a = [dw - self.k3 * e - x for dw, e, x in zip(dw_d, e3, cross)]   # the wanted angular acceleration
+        a = [dw - k * e - x for dw, e, x, k in zip(dw_d, e3, cross, self.k3)]   # the wanted angular acceleration
         hx, hy, hz = ixx * p - ixz * r, iyy * q, izz * r - ixz * p
         torque = (ixx * a[0] - ixz * a[2] + q * hz - r * hy, iyy * a[1] + r * hx - p * hz,
                   izz * a[2] - ixz * a[0] + p * hy - q * hx)
