@@ -9,7 +9,8 @@ seed claims beside what we measured, and writes the figures in the seed's form t
 runs/fixedwing_quality): desired and actual V, gamma, chi (Figs. 3-4, 9), tracking errors
 (Figs. 8, 10, 12), aerodynamic angles (Figs. 5, 11), body rates (Fig. 6), thrust and saturation
 (Fig. 8) and surfaces. Also the in-process speed (simulated seconds per wall second) of the
-aircraft and its controller -- not yet a lockstep SITL figure: the FCC does not fly the class yet.
+aircraft and its controller alone; the lockstep SITL figure of the FCC flying the A-37 is
+``python benchmarks/lockstep_speed.py --vehicle a37``.
 """
 from __future__ import annotations
 

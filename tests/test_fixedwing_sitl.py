@@ -95,8 +95,8 @@ def _first_touchdown(truth, after_s: float):
     """(time, north, east, sink m/s) of the first wheel contact after ``after_s``."""
     t, p, ground = truth["t"], truth["pos"], truth["on_ground"]
     i = int(np.argmax((t > after_s) & ground))
-    sinks = [vz for ts, vz in truth["touchdowns"] if ts >= t[i] - 0.01]
-    return t[i], p[i, 0], p[i, 1], sinks[0]
+    _, sink = min(truth["touchdowns"], key=lambda td: abs(td[0] - t[i]))     # logged between truth samples
+    return t[i], p[i, 0], p[i, 1], sink
 
 
 def test_mavsdk_flies_the_a37_circuit_to_a_touchdown_on_the_centreline(sitl_factory):
@@ -120,6 +120,7 @@ def test_mavsdk_flies_the_a37_circuit_to_a_touchdown_on_the_centreline(sitl_fact
         c.close()
     procs.stop()
     truth = dict(np.load(procs.truth_path))
+    assert len(truth["touchdowns"]), ("no touchdown", truth["t"][-1], truth["pos"][-1])
     airborne = truth["t"][np.argmax(~truth["on_ground"] & (truth["t"] > 1.0))]
     _, north, east, sink = _first_touchdown(truth, airborne + 60.0)
     assert -50.0 < north < 300.0              # the aim point is home (0, 0); the flare floats past it

@@ -27,7 +27,7 @@ from fcc.fixedwing.guidance import Leg, Orbit, PathFollower, cross_track, passed
 from fcc.fixedwing.mission import FixedWingMission, land_start
 from fcc.fixedwing.phases import FLY, IDLE
 from fcc.fixedwing.runway import Command, Landing, Takeoff
-from fcc.navigation.mission import local_point, mission_status
+from fcc.navigation.mission import local_point, mission_status, new_request
 from fcc.topics import (FlightPathSetpoint, Mission, MissionSetCurrent, NavRequest, NavTarget,
                         TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab import modes
@@ -154,18 +154,16 @@ class FixedWingNavigator:
             self._version, self._next_item, self.mission = version, 0, None
             if self._mode == modes.MISSION:
                 self._mode = None
-        req = self.bus.get(MissionSetCurrent)
-        if req is not None and req.serial != self._serials["set_current"]:
-            self._serials["set_current"] = req.serial
+        req = new_request(self.bus, MissionSetCurrent, self._serials, "set_current")
+        if req is not None:
             self._next_item = req.seq
             if self._mode == modes.MISSION:
                 self._mode = None                   # re-plan from the new current item
 
     def _requests(self, here) -> None:
-        req = self.bus.get(NavRequest)
-        if req is None or req.serial == self._serials["request"]:
+        req = new_request(self.bus, NavRequest, self._serials, "request")
+        if req is None:
             return
-        self._serials["request"] = req.serial
         if req.kind == "speed":
             self._speed = req.speed if req.speed > 0 else None
         elif req.kind == "reposition":

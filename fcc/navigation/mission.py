@@ -48,6 +48,16 @@ def local_point(item, pos, status):
     return x, y, z
 
 
+def new_request(bus, topic, serials: dict, key: str):
+    """The latest ``topic`` message on the bus if its ``serial`` is one not yet acted on (then
+    remembered in ``serials[key]``), else None: how a navigator takes each request once."""
+    req = bus.get(topic)
+    if req is None or req.serial == serials[key]:
+        return None
+    serials[key] = req.serial
+    return req
+
+
 def mission_status(now_us: int, runner, version) -> MissionStatus:
     """The MissionStatus of a runner (this module's, or a vehicle class's with the same progress fields)."""
     return MissionStatus(t_us=now_us, current=runner.current, reached=runner.reached,

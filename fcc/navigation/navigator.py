@@ -14,7 +14,7 @@ import math
 
 from fcc.commander import ON_GROUND
 from fcc.multirotor.behaviours import Goto, Land, Limits, Rtl, Takeoff, target
-from fcc.navigation.mission import MissionRunner, mission_status
+from fcc.navigation.mission import MissionRunner, mission_status, new_request
 from fcc.topics import (GripperCommand, HomeRequest, Mission, MissionSetCurrent, NavRequest,
                         NavTarget, SysIdRequest, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
@@ -136,18 +136,16 @@ class Navigator:
             self.runner = MissionRunner(self.mission_items(), 0, self.lim, self.end_action)
             if self._mode == modes.MISSION:
                 self._mode = None
-        req = self.bus.get(MissionSetCurrent)
-        if req is not None and req.serial != self._serials["set_current"]:
-            self._serials["set_current"] = req.serial
+        req = new_request(self.bus, MissionSetCurrent, self._serials, "set_current")
+        if req is not None:
             if self.runner is None:
                 self.runner = MissionRunner(self.mission_items(), req.seq, self.lim, self.end_action)
             self.runner.set_current(req.seq)
 
     def _requests(self, status, pos, att) -> None:
-        req = self.bus.get(NavRequest)
-        if req is None or req.serial == self._serials["request"]:
+        req = new_request(self.bus, NavRequest, self._serials, "request")
+        if req is None:
             return
-        self._serials["request"] = req.serial
         if req.kind == "speed":
             self._speed = req.speed if req.speed > 0 else None
         elif req.kind == "reposition":
