@@ -1,6 +1,6 @@
 """``sitl``: the launcher.
 
-    sitl run  [--speed 1|N|max] [--vehicle quad_x|x8] [--instance N]
+    sitl run  [--speed 1|N|max] [--vehicle quad_x|x8|a37] [--instance N]
         start sim_bridge + fcc in lockstep and leave them up for ground stations
     sitl fault KIND [key=value ...] [--instance N]
         inject a fault into a running simulator now, e.g.
@@ -39,7 +39,8 @@ def _gust(text: str) -> dict:
 
 
 def _common(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--vehicle", default="quad_x", help="quad_x (Iris-like) or x8 (seed-004 octorotor)")
+    ap.add_argument("--vehicle", default="quad_x",
+                    help="quad_x (Iris-like), x8 (seed-004 octorotor) or a37 (seed-001 fixed-wing)")
     ap.add_argument("--instance", type=int, default=0, help="shifts every port by N")
     ap.add_argument("--seed", type=int, default=0, help="seed of every noise source")
     ap.add_argument("--wind-speed", type=float, default=0.0, help="steady wind (m/s)")
