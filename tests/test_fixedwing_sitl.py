@@ -167,3 +167,59 @@ def test_link_loss_mid_mission_returns_home_and_loiters_over_it(tmp_path):
     height = -p[last, 2] + p[0, 2]
     assert np.all(np.abs(radius - 1500.0) < 200.0)          # on the loiter circle about home
     assert np.all(np.abs(height - 300.0) < 30.0)            # at the return altitude
+
+
+# -- MAVProxy flies it too; a lost link with a landing sequence lands --
+
+def test_mavproxy_loads_arms_and_flies_the_a37_circuit_to_the_runway(sitl_factory, tmp_path):
+    from mavproxy_driver import STARTUP_S, MavProxy
+    from test_peers_fly_missions import MISSION_MODE, _landed_and_disarmed
+    from conftest import mavlink_client
+    from vocab import ports
+    n = inst(49)
+    procs = sitl_factory(n, vehicle="a37")
+    watch = mavlink_client(n)
+    mp = MavProxy(ports.GCS + n, tmp_path)
+    try:
+        mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
+        since = mp.send(f"wp load {MISSIONS / 'a37_circuit.waypoints'}")
+        mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", since)
+        since = mp.send("arm throttle")
+        mp.expect(r"ARMED", since, timeout_s=30, repeat="arm throttle")
+        since = mp.send(f"mode {MISSION_MODE}")
+        mp.expect(rf"Mode\({MISSION_MODE}\)", since, timeout_s=10)
+        _landed_and_disarmed(watch, timeout_s=300.0)
+    finally:
+        mp.close()
+    procs.stop()
+    truth = dict(np.load(procs.truth_path))
+    airborne = truth["t"][np.argmax(~truth["on_ground"] & (truth["t"] > 1.0))]
+    _, north, east, sink = _first_touchdown(truth, airborne + 60.0)
+    assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
+
+
+def test_link_loss_with_a_landing_sequence_returns_and_lands_on_the_runway(tmp_path):
+    """The whole circuit; the link is lost 60 s in, on the first leg: RTL flies the mission's landing
+    sequence (DO_LAND_START on), as PX4's RTL does with one, and the A-37 lands and disarms."""
+    from sitl.flight import MissionPlan
+    from vocab import modes
+    items = missionfile_items("a37_circuit")
+    cfg = SitlConfig(vehicle="a37", instance=inst(50), run_dir=str(tmp_path / "run"))
+
+    def script(gcs, plan, rec):
+        gcs.wait_heartbeat()
+        assert gcs.upload_mission(plan.items) == mavlink.MAV_MISSION_ACCEPTED
+        gcs.arm(60.0)
+        rec.mark("armed", gcs)
+        gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+        gcs.link_down = lambda sim_s: sim_s > rec.phases["armed"] + 60.0
+        gcs.wait(lambda: gcs.mode == modes.RTL, 120.0, "RTL")
+        rec.mark("rtl", gcs)
+        gcs.wait(lambda: not gcs.armed, 600.0, "landed and disarmed")
+        rec.mark("disarmed", gcs)
+    summary = run_flight(cfg, MissionPlan("a37 link loss, landing sequence", items), script=script)
+    assert "disarmed" in summary["phases"], (summary.get("error"), summary.get("events"))
+    truth = dict(np.load(tmp_path / "run" / "truth.npz"))
+    t_touch, north, east, sink = _first_touchdown(truth, summary["phases"]["rtl"])
+    assert t_touch > summary["phases"]["rtl"] + 60.0          # it flew the approach, not a crash
+    assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
