@@ -223,3 +223,34 @@ def test_link_loss_with_a_landing_sequence_returns_and_lands_on_the_runway(tmp_p
     t_touch, north, east, sink = _first_touchdown(truth, summary["phases"]["rtl"])
     assert t_touch > summary["phases"]["rtl"] + 60.0          # it flew the approach, not a crash
     assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
+
+
+def test_low_battery_returns_and_flies_the_landing_sequence(tmp_path):
+    """The avionics battery drops to 2 % of its charge 60 s into the circuit (3.41 V a cell, below
+    BAT_LOW_CELL): "Low battery" and RTL, which on a mission with a landing sequence flies it; the
+    A-37 lands and disarms."""
+    import json
+
+    from sitl.flight import MissionPlan
+    from vocab import modes
+    faults = json.dumps([{"kind": "battery_drain", "soc_drop": 0.97, "at_s": 60.0}])   # to 2 %: 3.41 V a cell
+    cfg = SitlConfig(vehicle="a37", instance=inst(51), run_dir=str(tmp_path / "run"),
+                     sim_args=["--faults-json", faults])
+
+    def script(gcs, plan, rec):
+        gcs.wait_heartbeat()
+        assert gcs.upload_mission(plan.items) == mavlink.MAV_MISSION_ACCEPTED
+        gcs.arm(60.0)
+        rec.mark("armed", gcs)
+        gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+        gcs.wait(lambda: gcs.mode == modes.RTL, 120.0, "RTL")
+        rec.mark("rtl", gcs)
+        gcs.wait(lambda: not gcs.armed, 600.0, "landed and disarmed")
+        rec.mark("disarmed", gcs)
+    summary = run_flight(cfg, MissionPlan("a37 low battery", missionfile_items("a37_circuit")), script=script)
+    assert "disarmed" in summary["phases"], (summary.get("error"), summary.get("events"))
+    assert any("low battery" in text.lower() for _, _, text in summary["events"])
+    truth = dict(np.load(tmp_path / "run" / "truth.npz"))
+    t_touch, north, east, sink = _first_touchdown(truth, summary["phases"]["rtl"])
+    assert t_touch > summary["phases"]["rtl"] + 60.0
+    assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5

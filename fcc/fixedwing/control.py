@@ -125,9 +125,9 @@ class FixedWingControlModule:
             if status.home_valid and status.home_z - pos.z < p["FW_MIN_ALT"] and not _near_runway(sp):
                 gamma = max(gamma, 0.0)
         speed, gamma, chi = self._prefilter(speed, gamma, sp.chi, dt)
-        state = AircraftState(self._smooth((pos.vx, pos.vy, pos.vz), dt), (att.qw, att.qx, att.qy, att.qz), (att.p, att.q, att.r),
-                              pos.ref_alt - pos.z,
-                              (air.wind_n, air.wind_e, air.wind_d) if p["FWC_USE_WIND"] else (0.0, 0.0, 0.0))
+        wind = (air.wind_n, air.wind_e, air.wind_d) if p["FWC_USE_WIND"] else (0.0, 0.0, 0.0)
+        state = AircraftState(self._smooth((pos.vx, pos.vy, pos.vz), dt), (att.qw, att.qx, att.qy, att.qz),
+                              (att.p, att.q, att.r), pos.ref_alt - pos.z, wind)
         out = self.cascade.update(dt, state, speed, gamma, chi)
         da, de, dr = (s.command(d) for s, d in zip(self.aircraft.surfaces, out.surfaces))
         d = out.desired
