@@ -18,7 +18,8 @@
   turns (16 m/s of wind in calm air in a 60 deg bank, the A-37 lost) -- the angles must come
   from a measurement that does not pass through the wind estimate.
 
-The back-stepping controller is given this wind (its docstring says why it needs one).
+The back-stepping controller can be given this wind (FWC_USE_WIND; its docstring says why it
+needs one in a gust, fcc/fixedwing/control.py why it is off by default).
 """
 from __future__ import annotations
 

@@ -31,12 +31,15 @@ derives it on the true state):
   navigator makes at a segment change went through as an impulse;
 - a low-passed velocity (FWC_V_TAU): the position estimator's velocity steps at each 10 Hz GPS
   fix, and through the derivative chain every step was a 0.2-0.9 aileron spike;
-- stiffer inner loops than the seed's k = 1 (the a37 airframe's BS_K1/K2/K3, with their reason);
+- stiffer inner loops than the seed's k = 1, stiffer in pitch than in roll and yaw (the a37
+  airframe's BS_K1/K2/K3/K3_LAT, with their reasons), and an attitude filter that leans on its
+  gyros in sustained turns (the airframe's EKF_ATT_KP/KI);
 - no wind estimate by default (FWC_USE_WIND): with the first air-data wind estimate the A-37 was
   lost in its first turn although the estimate was within 1.2 m/s of the calm truth; with zero
   wind and the true state the same FCC flew the box of missions/a37_circuit.waypoints.
-On the estimated state the A-37 takes off and climbs out (tests/test_fixedwing_sitl.py) and still
-departs controlled flight in its first 90 deg turn: open work.
+With those, on its estimated state, the A-37 flies missions/a37_circuit.waypoints from the take-off
+roll to the roll-out, and its failsafes (tests/test_fixedwing_sitl.py). Without GPS it does not
+fly yet: the shared estimator's manoeuvre compensation needs the GPS velocity.
 """
 from __future__ import annotations
 
