@@ -130,7 +130,35 @@ def evaluate(truth, items, rec, origin) -> dict:
         t = truth["t"]
         end = truth["pos"][np.searchsorted(t, rec.phases["disarmed"]).clip(0, len(t) - 1)]
         out["land_error_m"] = float(math.hypot(end[0] - target[0], end[1] - target[1]))
+    if target is not None:
+        out.update(runway_touchdown(truth, target))
     return out
+
+
+def runway_touchdown(truth, aim, run_speed: float = 10.0, flight_s: float = 30.0) -> dict:
+    """A runway landing judged as ArduPlane and PX4 users judge one: for a vehicle that took off with
+    a ground run (on its wheels above ``run_speed`` m/s), its first wheel contact after ``flight_s``
+    in the air -- how far past the aim point ``aim`` (north, east) along the take-off run's line, how
+    far off that line, and the sink rate. {} for a vehicle that took off vertically."""
+    t, p, v, ground = truth["t"], truth["pos"], truth["vel"], truth["on_ground"]
+    speed = np.hypot(v[:, 0], v[:, 1])
+    if not len(t) or not (ground & (speed > run_speed)).any() or ground.all():
+        return {}
+    start, liftoff = int(np.argmax(ground & (speed > 1.0))), int(np.argmax(~ground))
+    line = p[liftoff, :2] - p[start, :2]
+    if np.hypot(*line) < 1.0:
+        return {}
+    line = line / np.hypot(*line)
+    after = (t > t[liftoff] + flight_s) & ground
+    if not after.any():
+        return {}
+    i = int(np.argmax(after))
+    rel = p[i, :2] - np.asarray(aim)
+    touchdowns = np.asarray(truth["touchdowns"], dtype=float).reshape(-1, 2)
+    sink = touchdowns[np.argmin(np.abs(touchdowns[:, 0] - t[i])), 1] if len(touchdowns) else math.nan
+    return {"runway_past_aim_m": float(rel @ line),
+            "runway_off_centreline_m": float(rel[1] * line[0] - rel[0] * line[1]),     # right of the line +
+            "runway_sink_mps": float(sink)}
 
 
 def max_tilt_deg(truth) -> float:

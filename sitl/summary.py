@@ -99,6 +99,10 @@ def format_summary(s: dict) -> str:
         lines.append(f"  cross-track error max {s['max_cross_track_m']:.3f} m, RMS {s['rms_cross_track_m']:.3f} m")
     if "land_error_m" in s:
         lines.append(f"  landed {s['land_error_m']:.3f} m from the mission's land point")
+    if "runway_past_aim_m" in s:
+        lines.append(f"  runway touchdown {s['runway_past_aim_m']:.1f} m past the aim point, "
+                     f"{s['runway_off_centreline_m']:+.2f} m off the centreline (right +), "
+                     f"sink {s['runway_sink_mps']:.2f} m/s")
     if "touchdown_distance_m" in s:
         lines.append(f"  touchdown {s['touchdown_distance_m']:.3f} m from the take-off point"
                      + (f" at {s['touchdown_speed_mps']:.2f} m/s" if "touchdown_speed_mps" in s else ""))

@@ -254,3 +254,18 @@ def test_low_battery_returns_and_flies_the_landing_sequence(tmp_path):
     t_touch, north, east, sink = _first_touchdown(truth, summary["phases"]["rtl"])
     assert t_touch > summary["phases"]["rtl"] + 60.0
     assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
+
+
+def test_the_summary_judges_a_runway_landing_past_the_aim_point_and_off_the_centreline():
+    from gcs_tools.mission_eval import runway_touchdown
+    t = np.arange(0.0, 100.0, 0.5)
+    ground = (t < 10.0) | (t >= 80.0)
+    speed = np.where(t < 10.0, 6.0 * t, 60.0)
+    north = np.where(t < 80.0, np.cumsum(speed) * 0.5 - 3000.0, 20.0)   # north along the runway, lands at 20 m
+    pos = np.stack([north, np.where(t >= 80.0, 1.5, 0.0), np.zeros_like(t)], axis=1)
+    vel = np.stack([speed, np.zeros_like(t), np.zeros_like(t)], axis=1)
+    truth = {"t": t, "pos": pos, "vel": vel, "on_ground": ground, "touchdowns": np.array([[79.99, 0.8]])}
+    out = runway_touchdown(truth, (0.0, 0.0))
+    assert out == pytest.approx({"runway_past_aim_m": 20.0, "runway_off_centreline_m": 1.5, "runway_sink_mps": 0.8})
+    hover = dict(truth, vel=np.zeros_like(vel))                       # took off vertically: not judged
+    assert runway_touchdown(hover, (0.0, 0.0)) == {}
