@@ -139,7 +139,7 @@ def runway_touchdown(truth, aim, run_speed: float = 10.0, flight_s: float = 30.0
     """A runway landing judged as ArduPlane and PX4 users judge one: for a vehicle that took off with
     a ground run (on its wheels above ``run_speed`` m/s), its first wheel contact after ``flight_s``
     in the air -- how far past the aim point ``aim`` (north, east) along the take-off run's line, how
-    far off that line, and the sink rate. {} for a vehicle that took off vertically."""
+    far off that line, the sink rate and when. {} for a vehicle that took off vertically."""
     t, p, v, ground = truth["t"], truth["pos"], truth["vel"], truth["on_ground"]
     speed = np.hypot(v[:, 0], v[:, 1])
     if not len(t) or not (ground & (speed > run_speed)).any() or ground.all():
@@ -158,7 +158,7 @@ def runway_touchdown(truth, aim, run_speed: float = 10.0, flight_s: float = 30.0
     sink = touchdowns[np.argmin(np.abs(touchdowns[:, 0] - t[i])), 1] if len(touchdowns) else math.nan
     return {"runway_past_aim_m": float(rel @ line),
             "runway_off_centreline_m": float(rel[1] * line[0] - rel[0] * line[1]),     # right of the line +
-            "runway_sink_mps": float(sink)}
+            "runway_sink_mps": float(sink), "runway_touchdown_s": float(t[i])}
 
 
 def max_tilt_deg(truth) -> float:

@@ -88,7 +88,8 @@ class MissionPlan:
     land_timeout_s: float = 120.0
 
 
-def fly_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
+def start_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
+    """Upload the plan's mission, arm and start it (phases 'armed', 'mission_start')."""
     gcs.wait_heartbeat()
     result = gcs.upload_mission(plan.items)
     if result != mavlink.MAV_MISSION_ACCEPTED:
@@ -99,6 +100,10 @@ def fly_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
     if result != mavlink.MAV_RESULT_ACCEPTED:
         raise RuntimeError(f"mission start refused (MAV_RESULT {result})")
     rec.mark("mission_start", gcs)
+
+
+def fly_mission(gcs: SimClockGcs, plan: MissionPlan, rec: FlightRecord) -> None:
+    start_mission(gcs, plan, rec)
     last = len(plan.items) - 1
     gcs.wait(lambda: any(seq == last for _, seq in gcs.reached) or not gcs.armed, plan.mission_timeout_s,
              "mission complete")

@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from conftest import inst
-from sitl.flight import TakeoffPlan, fly_takeoff, run_flight
+from sitl.flight import TakeoffPlan, fly_takeoff, run_flight, start_mission
 from sitl.processes import SitlConfig
 
 TAKEOFF_ALT = 150.0
@@ -91,12 +91,12 @@ def test_vfr_hud_airspeed_is_the_pitots(flight):
 
 # -- a real ground station flies the A-37's mission: MAVSDK --
 
-def _first_touchdown(truth, after_s: float):
-    """(time, north, east, sink m/s) of the first wheel contact after ``after_s``."""
-    t, p, ground = truth["t"], truth["pos"], truth["on_ground"]
-    i = int(np.argmax((t > after_s) & ground))
-    _, sink = min(truth["touchdowns"], key=lambda td: abs(td[0] - t[i]))     # logged between truth samples
-    return t[i], p[i, 0], p[i, 1], sink
+def _touchdown(truth):
+    """(time, metres past the aim point at home, metres off the take-off run's line, sink m/s)."""
+    from gcs_tools.mission_eval import runway_touchdown
+    r = runway_touchdown(truth, (0.0, 0.0))
+    assert r, "no runway touchdown after the flight"
+    return r["runway_touchdown_s"], r["runway_past_aim_m"], r["runway_off_centreline_m"], r["runway_sink_mps"]
 
 
 def test_mavsdk_flies_the_a37_circuit_to_a_touchdown_on_the_centreline(sitl_factory):
@@ -121,8 +121,7 @@ def test_mavsdk_flies_the_a37_circuit_to_a_touchdown_on_the_centreline(sitl_fact
     procs.stop()
     truth = dict(np.load(procs.truth_path))
     assert len(truth["touchdowns"]), ("no touchdown", truth["t"][-1], truth["pos"][-1])
-    airborne = truth["t"][np.argmax(~truth["on_ground"] & (truth["t"] > 1.0))]
-    _, north, east, sink = _first_touchdown(truth, airborne + 60.0)
+    _, north, east, sink = _touchdown(truth)
     assert -50.0 < north < 300.0              # the aim point is home (0, 0); the flare floats past it
     assert abs(east) < 5.0                    # on the runway's centreline (the take-off run's line)
     assert 0.0 < sink < 2.5                   # a landing, not an arrival
@@ -143,11 +142,7 @@ def test_link_loss_mid_mission_returns_home_and_loiters_over_it(tmp_path):
     seen = {}
 
     def script(gcs, plan, rec):
-        gcs.wait_heartbeat()
-        assert gcs.upload_mission(plan.items) == mavlink.MAV_MISSION_ACCEPTED
-        gcs.arm(60.0)
-        rec.mark("armed", gcs)
-        gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+        start_mission(gcs, plan, rec)
         gcs.link_down = lambda sim_s: sim_s > rec.phases["armed"] + 60.0
         try:
             gcs.wait(lambda: gcs.mode == modes.RTL, 120.0, "RTL")
@@ -172,29 +167,13 @@ def test_link_loss_mid_mission_returns_home_and_loiters_over_it(tmp_path):
 # -- MAVProxy flies it too; a lost link with a landing sequence lands --
 
 def test_mavproxy_loads_arms_and_flies_the_a37_circuit_to_the_runway(sitl_factory, tmp_path):
-    from mavproxy_driver import STARTUP_S, MavProxy
-    from test_peers_fly_missions import MISSION_MODE, _landed_and_disarmed
-    from conftest import mavlink_client
-    from vocab import ports
+    from test_peers_fly_missions import mavproxy_flies
     n = inst(49)
     procs = sitl_factory(n, vehicle="a37")
-    watch = mavlink_client(n)
-    mp = MavProxy(ports.GCS + n, tmp_path)
-    try:
-        mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
-        since = mp.send(f"wp load {MISSIONS / 'a37_circuit.waypoints'}")
-        mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", since)
-        since = mp.send("arm throttle")
-        mp.expect(r"ARMED", since, timeout_s=30, repeat="arm throttle")
-        since = mp.send(f"mode {MISSION_MODE}")
-        mp.expect(rf"Mode\({MISSION_MODE}\)", since, timeout_s=10)
-        _landed_and_disarmed(watch, timeout_s=300.0)
-    finally:
-        mp.close()
+    mavproxy_flies(n, MISSIONS / "a37_circuit.waypoints", tmp_path, timeout_s=300.0)
     procs.stop()
     truth = dict(np.load(procs.truth_path))
-    airborne = truth["t"][np.argmax(~truth["on_ground"] & (truth["t"] > 1.0))]
-    _, north, east, sink = _first_touchdown(truth, airborne + 60.0)
+    _, north, east, sink = _touchdown(truth)
     assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
 
 
@@ -207,11 +186,7 @@ def test_link_loss_with_a_landing_sequence_returns_and_lands_on_the_runway(tmp_p
     cfg = SitlConfig(vehicle="a37", instance=inst(50), run_dir=str(tmp_path / "run"))
 
     def script(gcs, plan, rec):
-        gcs.wait_heartbeat()
-        assert gcs.upload_mission(plan.items) == mavlink.MAV_MISSION_ACCEPTED
-        gcs.arm(60.0)
-        rec.mark("armed", gcs)
-        gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+        start_mission(gcs, plan, rec)
         gcs.link_down = lambda sim_s: sim_s > rec.phases["armed"] + 60.0
         gcs.wait(lambda: gcs.mode == modes.RTL, 120.0, "RTL")
         rec.mark("rtl", gcs)
@@ -220,7 +195,7 @@ def test_link_loss_with_a_landing_sequence_returns_and_lands_on_the_runway(tmp_p
     summary = run_flight(cfg, MissionPlan("a37 link loss, landing sequence", items), script=script)
     assert "disarmed" in summary["phases"], (summary.get("error"), summary.get("events"))
     truth = dict(np.load(tmp_path / "run" / "truth.npz"))
-    t_touch, north, east, sink = _first_touchdown(truth, summary["phases"]["rtl"])
+    t_touch, north, east, sink = _touchdown(truth)
     assert t_touch > summary["phases"]["rtl"] + 60.0          # it flew the approach, not a crash
     assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
 
@@ -238,11 +213,7 @@ def test_low_battery_returns_and_flies_the_landing_sequence(tmp_path):
                      sim_args=["--faults-json", faults])
 
     def script(gcs, plan, rec):
-        gcs.wait_heartbeat()
-        assert gcs.upload_mission(plan.items) == mavlink.MAV_MISSION_ACCEPTED
-        gcs.arm(60.0)
-        rec.mark("armed", gcs)
-        gcs.command_ok(mavlink.MAV_CMD_MISSION_START, 0, 0)
+        start_mission(gcs, plan, rec)
         gcs.wait(lambda: gcs.mode == modes.RTL, 120.0, "RTL")
         rec.mark("rtl", gcs)
         gcs.wait(lambda: not gcs.armed, 600.0, "landed and disarmed")
@@ -251,7 +222,7 @@ def test_low_battery_returns_and_flies_the_landing_sequence(tmp_path):
     assert "disarmed" in summary["phases"], (summary.get("error"), summary.get("events"))
     assert any("low battery" in text.lower() for _, _, text in summary["events"])
     truth = dict(np.load(tmp_path / "run" / "truth.npz"))
-    t_touch, north, east, sink = _first_touchdown(truth, summary["phases"]["rtl"])
+    t_touch, north, east, sink = _touchdown(truth)
     assert t_touch > summary["phases"]["rtl"] + 60.0
     assert -50.0 < north < 300.0 and abs(east) < 5.0 and 0.0 < sink < 2.5
 
@@ -266,6 +237,7 @@ def test_the_summary_judges_a_runway_landing_past_the_aim_point_and_off_the_cent
     vel = np.stack([speed, np.zeros_like(t), np.zeros_like(t)], axis=1)
     truth = {"t": t, "pos": pos, "vel": vel, "on_ground": ground, "touchdowns": np.array([[79.99, 0.8]])}
     out = runway_touchdown(truth, (0.0, 0.0))
-    assert out == pytest.approx({"runway_past_aim_m": 20.0, "runway_off_centreline_m": 1.5, "runway_sink_mps": 0.8})
+    assert out == pytest.approx({"runway_past_aim_m": 20.0, "runway_off_centreline_m": 1.5, "runway_sink_mps": 0.8,
+                                 "runway_touchdown_s": 80.0})
     hover = dict(truth, vel=np.zeros_like(vel))                       # took off vertically: not judged
     assert runway_touchdown(hover, (0.0, 0.0)) == {}

@@ -36,22 +36,28 @@ def _landed_and_disarmed(conn, timeout_s=120.0) -> None:
     raise AssertionError("vehicle did not land and disarm")
 
 
-def test_mavproxy_loads_arms_and_flies_the_square(sitl_factory, tmp_path):
-    n = inst(27)
-    sitl_factory(n)
+def mavproxy_flies(n: int, mission: Path, cwd, timeout_s: float = 120.0) -> None:
+    """MAVProxy loads ``mission``, arms and switches to AUTO.MISSION on the SITL of instance ``n``;
+    returns once the vehicle has landed and disarmed (watched on the API port)."""
     watch = mavlink_client(n)                  # API port: watches the flight while MAVProxy flies it
-    mp = MavProxy(ports.GCS + n, tmp_path)
+    mp = MavProxy(ports.GCS + n, cwd)
     try:
         mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
-        since = mp.send(f"wp load {MISSIONS / 'square.waypoints'}")
+        since = mp.send(f"wp load {mission}")
         mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", since)
         since = mp.send("arm throttle")
         mp.expect(r"ARMED", since, timeout_s=30, repeat="arm throttle")
         since = mp.send(f"mode {MISSION_MODE}")
         mp.expect(rf"Mode\({MISSION_MODE}\)", since, timeout_s=10)
-        _landed_and_disarmed(watch)
+        _landed_and_disarmed(watch, timeout_s)
     finally:
         mp.close()
+
+
+def test_mavproxy_loads_arms_and_flies_the_square(sitl_factory, tmp_path):
+    n = inst(27)
+    sitl_factory(n)
+    mavproxy_flies(n, MISSIONS / "square.waypoints", tmp_path)
 
 
 @pytest.mark.parametrize("name", ["survey"])
