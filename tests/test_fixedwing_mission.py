@@ -68,3 +68,14 @@ def test_the_loiters_keep_their_direction_count_and_radius(flight):
         assert (bearing[-1] > bearing[0]) == clockwise, seq
     climb = (t > times[3] - 5) & (t < times[3])
     assert np.all(np.abs(-pos[climb, 2] - 1200.0) < 5.0)     # the leg to item 3 climbed to its height
+
+
+def test_a_home_row_before_the_take_off_is_not_flown_from_the_runway():
+    """MAVProxy uploads a WPL file's home row as item 0 (a NAV_WAYPOINT at home): on the ground the
+    mission starts with the take-off roll, not with a leg to home."""
+    from fcc.fixedwing.phases import ROLL
+    items = (item(0, C.MAV_CMD_NAV_WAYPOINT, 0.3, -0.2, alt=0.0), item(1, C.MAV_CMD_NAV_TAKEOFF, 0, 0, alt=150.0),
+             item(2, C.MAV_CMD_NAV_WAYPOINT, 3000, 0, alt=250.0))
+    mission = FixedWingMission(items, (0.0, 0.0, 0.0), locate, SPEED, on_ground=True)
+    cmd = mission.command(0.0, (0.0, 0.0, 0.0), 0.0, PathFollower())
+    assert cmd.phase == ROLL and mission.current == 1 and mission.reached_log == [0]

@@ -42,8 +42,14 @@ PARAMS = (
 )
 C = mavlink
 LOITERS = (C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TURNS, C.MAV_CMD_NAV_LOITER_TIME)
+NAV = (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LAND, *LOITERS)
 ON_CIRCLE = 0.1                  # within this fraction of the radius the loiter's count starts
 REACHED_LOG = 64
+
+
+def _first_takeoff(items) -> int:
+    """The index of the first NAV_TAKEOFF (0 without one)."""
+    return next((i for i, it in enumerate(items) if it.command == C.MAV_CMD_NAV_TAKEOFF), 0)
 
 
 def land_start(items) -> int | None:
@@ -57,32 +63,40 @@ class FixedWingMission:
     ``params``: the parameter store or a dict of overrides (PARAMS, runway.PARAMS, guidance.PARAMS)."""
 
     def __init__(self, items, start_pos, locate, speed: float, params=None, start: int = 0,
-                 heading: float = 0.0, field_down: float | None = None, home_ne=(0.0, 0.0)):
+                 heading: float = 0.0, field_down: float | None = None, home_ne=(0.0, 0.0), on_ground=False):
         p = _with_defaults(params)
         self.items = items
         self.speed, self.radius, self.bank = speed, p["FWN_LOITER_R"], math.radians(p["FWN_BANK_PLAN"])
         self.current = min(max(start, 0), len(items))
         self.reached, self.reached_count, self.reached_log = -1, 0, []
         field = start_pos[2] if field_down is None else field_down
-        self._segments = self._plan(items[self.current:], tuple(start_pos), locate, p, heading, field, home_ne)
+        todo = items[self.current:]
+        self._segments = self._plan(todo, tuple(start_pos), locate, p, heading, field, home_ne,
+                                    _first_takeoff(todo) if on_ground else 0)
         self._index = 0
         self._loiter_t0 = None        # when the current loiter's count began
         self._bearing = 0.0           # the bearing from its centre at the last step
         self._swept = 0.0             # bearing swept since, in the loiter's direction (rad)
         self._rolled_out = False      # the landing is done: its item reached, the roll-out held
 
-    def _plan(self, items, point, locate, p, heading, field, home_ne):
-        """[(seq, item, segment)]: a Leg, Orbit, Takeoff or Landing, or None for an item done at once."""
+    def _plan(self, items, point, locate, p, heading, field, home_ne, runway_at=0):
+        """[(seq, item, segment)]: a Leg, Orbit, Takeoff or Landing, or None for an item done at once.
+        NAV items before index ``runway_at`` (the first NAV_TAKEOFF of a mission started on the
+        ground) are passed at once: MAVProxy and Mission Planner upload the home row as item 0, a
+        NAV_WAYPOINT at home that ArduPlane never flies -- flown, it sent the A-37 down the runway
+        at full thrust on the cascade for 2.7 km."""
         segments, speed = [], self.speed
-        for item in items:
+        for k, item in enumerate(items):
             cmd, seg = item.command, None
-            if cmd == C.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
+            if k < runway_at and cmd in NAV:
+                pass
+            elif cmd == C.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
                 speed = item.param2
             elif cmd == C.MAV_CMD_NAV_TAKEOFF:
                 _, _, d = locate(item)
                 seg = Takeoff(point[:2], heading, field, d, speed, p)
                 point = (point[0], point[1], d)
-            elif cmd in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LAND, *LOITERS):
+            elif cmd in NAV:
                 n, e, d = locate(item)
                 if math.isnan(n):
                     n, e = home_ne if cmd == C.MAV_CMD_NAV_LAND else point[:2]

@@ -143,7 +143,8 @@ class FixedWingNavigator:
         pos = self.bus.get(VehicleLocalPosition)
         self.mission = FixedWingMission(self.items(), here, lambda item: local_point(item, pos, status), self.trim,
                                         self.p, start=start, heading=yaw, field_down=status.home_z,
-                                        home_ne=(status.home_x, status.home_y))
+                                        home_ne=(status.home_x, status.home_y),
+                                        on_ground=status.landed_state == ON_GROUND)
         return self.mission
 
     def _follow_mission_changes(self) -> None:
