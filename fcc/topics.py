@@ -67,8 +67,9 @@ class SensorAirspeed(Msg):
 class AirData(Msg):
     """A fixed-wing's air data (fcc/fixedwing/air_data.py): indicated and true airspeed (m/s), the
     estimated wind (NED m/s), angle of attack and sideslip (rad), air density (kg/m^3); ``valid``
-    while the pitot is fresh."""
-    __slots__ = ("t_us", "ias", "tas", "wind_n", "wind_e", "wind_d", "alpha", "beta", "rho", "valid")
+    while the pitot is fresh; ``flying`` while the airspeed is high enough for the angles and the
+    wind to be estimated."""
+    __slots__ = ("t_us", "ias", "tas", "wind_n", "wind_e", "wind_d", "alpha", "beta", "rho", "valid", "flying")
 
 
 class FlightPathSetpoint(Msg):

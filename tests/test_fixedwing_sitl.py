@@ -164,6 +164,50 @@ def test_link_loss_mid_mission_returns_home_and_loiters_over_it(tmp_path):
     assert np.all(np.abs(height - 300.0) < 30.0)            # at the return altitude
 
 
+def test_gps_loss_mid_mission_loiters_level_on_dead_reckoning(tmp_path):
+    """GPS stops for good 100 s into the mission, on a leg, in a 5 m/s wind: "GPS lost" and LOITER
+    on dead reckoning (air data and the wind learnt before the loss): a steady level circle from
+    where it was, for 200 s, holding its height, and its position estimate still near the truth."""
+    import json
+
+    from sitl.flight import MissionPlan
+    from vocab import modes
+    items = [i for i in missionfile_items("a37_circuit") if i.command not in (C_LAND_START, C_LAND)]
+    items = [dataclasses.replace(i, seq=k) for k, i in enumerate(items[:4])]
+    faults = json.dumps([{"kind": "sensor_stop", "target": "gps", "at_s": 100.0}])
+    cfg = SitlConfig(vehicle="a37", instance=inst(52), run_dir=str(tmp_path / "run"),
+                     sim_args=["--faults-json", faults, "--env", json.dumps({"wind_speed": 5.0, "wind_dir_deg": 45.0})])
+
+    def script(gcs, plan, rec):
+        start_mission(gcs, plan, rec)
+        gcs.wait(lambda: any("gps lost" in text.lower() for _, _, text in gcs.statustexts), 150.0, "GPS lost")
+        gcs.wait(lambda: gcs.mode == modes.LOITER, 5.0, "LOITER")
+        rec.mark("loiter", gcs)
+        gcs.hold(200.0)
+        rec.mark("end", gcs)
+    summary = run_flight(cfg, MissionPlan("a37 GPS loss", items), script=script)
+    assert "end" in summary["phases"], (summary.get("error"), summary.get("events"))
+    truth = dict(np.load(tmp_path / "run" / "truth.npz"))
+    t, p, euler = truth["t"], truth["pos"], truth["euler"]
+    lost, end = summary["phases"]["loiter"], summary["phases"]["end"]
+    loiter = (t > lost) & (t <= end)
+    height = -p[loiter, 2] + p[0, 2]
+    assert np.all(np.abs(height - height[0]) < 40.0)                  # level
+    bank = np.degrees(np.abs(euler[loiter, 0]))
+    assert np.percentile(bank, 95) < 40.0 and bank.max() < 70.0       # a steady turn (~28 deg), not a spiral
+    assert np.all(np.linalg.norm(truth["vel"][loiter], axis=1) > 70.0)  # flying, well above the stall
+    log = dict(np.load(tmp_path / "run" / "fcc_log.npz"))
+    log_t = log["VehicleLocalPosition.t_us"] * 1e-6
+    k = np.searchsorted(log_t, end, side="right") - 1                 # the last estimate, and the truth then
+    j = min(np.searchsorted(t, log_t[k]), len(t) - 1)
+    drift = math.hypot(log["VehicleLocalPosition.x"][k] - p[j, 0] + p[0, 0],
+                       log["VehicleLocalPosition.y"][k] - p[j, 1] + p[0, 1])
+    assert log_t[k] > lost + 150.0
+    assert drift < 600.0                                              # dead reckoning: 200 s at ~90 m/s
+    centre = p[loiter][:, :2].mean(axis=0)                              # about one full circle and more
+    assert np.hypot(*(centre - p[np.searchsorted(t, lost), :2])) < 2500.0   # circling where it lost the GPS
+
+
 # -- MAVProxy flies it too; a lost link with a landing sequence lands --
 
 def test_mavproxy_loads_arms_and_flies_the_a37_circuit_to_the_runway(sitl_factory, tmp_path):

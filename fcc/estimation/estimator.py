@@ -8,6 +8,17 @@ since the last tick, and runs the Luenberger acceleration observer with the
 throttle and attitude the controllers actually commanded. Sensors only:
 ground truth never enters here.
 
+Dead reckoning on air data (a flying fixed-wing whose position has no GPS fix, the AirData topic
+fresh): the attitude filter's manoeuvre acceleration is then the centripetal one of the air
+velocity v_b = (u, 0, u tan alpha) in body axes, R (omega x v_b), as ArduPilot's DCM
+takes it from the airspeed without GPS (dv_b/dt, the airspeed's own change, is left out, as
+there); and the position filter's horizontal velocity is corrected towards R v_b plus the wind
+learnt while GPS was good (PositionEstimator.update_air_velocity). The sideslip is taken as
+zero (coordinated flight, as DCM takes it): the synthetic one, from the small side force
+C_Ybeta beta, swung +-13 deg in a turn and put 20 m/s of sideways velocity in. Without either, a turn on the
+high-passed a_pos is read as tilt within seconds (the A-37 in a 45 deg bank: roll 5-10 deg and
+ground velocity 20 m/s off after 10 s, then lost).
+
 Totality (fcc/finite.py): the filters reject bad samples and clamp dt
 themselves (each counts its rejections in ``rejected``), so the module
 passes every sample on, and the IMU stamp difference as it is. Its own
@@ -26,8 +37,8 @@ from fcc.estimation.accel_observer import AccelObserver
 from fcc.estimation.attitude import AttitudeEstimator
 from fcc.estimation.position import PositionEstimator
 from fcc.model import G, ned_to_lld
-from fcc.topics import (AccelEstimate, ActuatorControls, SensorBaro, SensorGps, SensorImu, SensorMag,
-                        VehicleAttitude, VehicleLocalPosition)
+from fcc.topics import (AccelEstimate, ActuatorControls, AirData, SensorAirspeed, SensorBaro, SensorGps,
+                        SensorImu, SensorMag, VehicleAttitude, VehicleLocalPosition)
 from vocab.params import Param
 
 PARAMS = (
@@ -50,7 +61,7 @@ class EstimatorModule:
         self.obs = AccelObserver(params)
         self._last_t = None
         self._last_imu = None
-        self._seen = {SensorMag: None, SensorBaro: None, SensorGps: None}
+        self._seen = {SensorMag: None, SensorBaro: None, SensorGps: None, SensorAirspeed: None}
         self._accel_corr = [0.0, 0.0, 0.0]
         self._accel_int = [0.0, 0.0, 0.0]
         self._accel_hist = deque(maxlen=ACCEL_HIST_LEN)
@@ -85,8 +96,11 @@ class EstimatorModule:
         mag = self._new(SensorMag)
         if mag is not None:
             att.update_mag(mag.x, mag.y, mag.z)
-        att.update_imu(imu.gx, imu.gy, imu.gz, imu.ax, imu.ay, imu.az, dt,
-                       self._manoeuvre_accel(dt, imu.t_us))
+        air = self._dead_reckoning_air()
+        manoeuvre = self._manoeuvre_accel(dt, imu.t_us)
+        if air is not None:
+            manoeuvre = att.body_to_ned(*_centripetal(imu, att, _air_velocity(air)))
+        att.update_imu(imu.gx, imu.gy, imu.gz, imu.ax, imu.ay, imu.az, dt, manoeuvre)
         if not att.initialised:
             return
         an, ae, ad = att.body_to_ned(imu.ax, imu.ay, imu.az)
@@ -94,12 +108,23 @@ class EstimatorModule:
         baro = self._new(SensorBaro)
         if baro is not None:
             pos.update_baro(baro.t_us, baro.alt_m)
+        if self._new(SensorAirspeed) is not None and air is not None:
+            vn, ve, _ = att.body_to_ned(*_air_velocity(air))
+            pos.update_air_velocity(vn + air.wind_n, ve + air.wind_e)
         gps = self._new(SensorGps)
         if gps is not None:
             self._difference_gps(gps)
             pos.update_gps(gps.t_us, gps.lat_deg, gps.lon_deg, gps.alt_m, gps.vn, gps.ve, gps.vd, gps.fix_type)
         self._observe(imu, dt)
         self._publish(now_us)
+
+    def _dead_reckoning_air(self):
+        """The AirData to dead-reckon on (module docstring), or None: with a GPS fix, on the ground,
+        or without air data (a multirotor)."""
+        air = self.bus.get(AirData)
+        if air is None or not (air.valid and air.flying) or self.pos.xy_valid or not self.att.initialised:
+            return None
+        return air
 
     def _manoeuvre_accel(self, dt: float, t_us: int):
         """The attitude filter's manoeuvre compensation: the position filter's
@@ -195,3 +220,16 @@ class EstimatorModule:
         self.bus.publish(VehicleLocalPosition(
             t_us=now_us, x=p.x, y=p.y, z=p.z, vx=p.vx, vy=p.vy, vz=p.vz, ax=p.ax, ay=p.ay, az=p.az,
             xy_valid=p.xy_valid, z_valid=p.z_valid, ref_lat=p.ref_lat, ref_lon=p.ref_lon, ref_alt=p.ref_alt))
+
+
+def _air_velocity(air):
+    """The air velocity in body axes (m/s): (u, 0, u tan alpha), u the true airspeed, in
+    coordinated flight (module docstring)."""
+    return air.tas, 0.0, air.tas * math.tan(air.alpha)
+
+
+def _centripetal(imu, att, v):
+    """omega x v (body axes, m/s^2) with the bias-corrected gyro."""
+    p, q, r = imu.gx - att.bx, imu.gy - att.by, imu.gz - att.bz
+    u, v, w = v
+    return q * w - r * v, r * u - p * w, p * v - q * u

@@ -25,6 +25,14 @@ Estimation", 2006, Sec. 7.3):
   equation and its gain is applied x n when a fix arrives; against the exact
   periodic Riccati solution this is within 6 % for the defaults.
 
+- dead reckoning (a fixed-wing without GPS): the air-relative velocity turned into NED plus the
+  wind learnt while GPS was good, horizontal velocity only, H = [0, 1, 0], R = EKF_AIR_V_STD^2,
+  every T = 1/EKF_BARO_HZ (the pitot's rate, it comes with the baro), no delay, with the
+  gain of the (v, b) part of (1) alone (a velocity says nothing of the position)
+  (``update_air_velocity``). Ours, after PX4 EKF2's airspeed fusion, which keeps a plane's
+  velocity bounded without GPS; the measurement's errors (the held wind, the synthetic angle of
+  attack) are slow, not white, so EKF_AIR_V_STD is large.
+
 Innovation is measurement minus H s; s += K * innovation.
 
 GPS delay: a fix received at ``t_us`` was valid at t_us - EKF_GPS_DELAY. A
@@ -95,6 +103,8 @@ PARAMS = (
     Param("EKF_GPS_DELAY", 0.1, 0.0, 0.5, "GPS measurement age at its t_us (s)."),
     Param("EKF_GPS_HZ", 10.0, 1.0, 50.0, "GPS rate (Hz) assumed for the steady-state gains."),
     Param("EKF_BARO_HZ", 50.0, 1.0, 250.0, "Baro rate (Hz) assumed for the steady-state gains."),
+    Param("EKF_AIR_V_STD", 2.0, 0.1, 50.0,
+          "Dead reckoning: air-data velocity (air velocity plus the held wind) noise std as used (m/s)."),
     Param("EKF_GPS_GATE", 10.0, 1.0, 100.0,
           "GPS horizontal position innovation gate (standard deviations)."),
     Param("EKF_REF_T", 10.0, 0.0, 600.0,
@@ -112,14 +122,17 @@ _A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]])
 
 
 def steady_state_gain(t, q_acc, q_bias, h, r):
-    """Steady-state Kalman gain K (3 x m) and innovation covariance S (m x m)
-    of model (1) with measurements h (m x 3), noise covariance r, every t s."""
-    qc = np.diag([0.0, q_acc, q_bias])
-    m = np.zeros((6, 6))                      # Van Loan: expm([[-A, Qc], [0, A^T]] t)
-    m[:3, :3], m[:3, 3:], m[3:, 3:] = -_A, qc, _A.T
+    """Steady-state Kalman gain K (n x m) and innovation covariance S (m x m)
+    of model (1) with measurements h (m x n), noise covariance r, every t s.
+    n = 3: the whole model; n = 2: its (v, b) part alone, for a velocity that
+    is measured without a position (position is then unobservable)."""
+    n = h.shape[1]
+    a, qc = _A[3 - n:, 3 - n:], np.diag([0.0, q_acc, q_bias][3 - n:])
+    m = np.zeros((2 * n, 2 * n))              # Van Loan: expm([[-A, Qc], [0, A^T]] t)
+    m[:n, :n], m[:n, n:], m[n:, n:] = -a, qc, a.T
     e = scipy.linalg.expm(m * t)
-    f = e[3:, 3:].T
-    q = f @ e[:3, 3:]
+    f = e[n:, n:].T
+    q = f @ e[:n, n:]
     p = scipy.linalg.solve_discrete_are(f.T, h.T, q, r)
     s = h @ p @ h.T + r
     return p @ h.T @ np.linalg.inv(s), s
@@ -138,7 +151,7 @@ class PositionEstimator:
     __slots__ = ("x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "bx", "by", "bz",
                  "ref_lat", "ref_lon", "ref_alt", "rejected",
                  "_cx", "_cy", "_cz", "_cvx", "_cvy", "_cvz",
-                 "_kh", "_kvg", "_kb", "_gate2", "_delay", "_delay_us", "_tout_us",
+                 "_kh", "_kvg", "_kb", "_ka", "_gate2", "_delay", "_delay_us", "_tout_us",
                  "_buf", "_n", "_t_us", "_dt_us", "_synced",
                  "_baro_ref", "_gps_ok_us", "_baro_ok_us", "_gps_bad_since",
                  "_ref_t_us", "_ref_until_us", "_ref_n", "_ref_sum")
@@ -160,6 +173,9 @@ class PositionEstimator:
         self._kh = tuple(float(k) for k in kh.ravel())           # rows p, v, b; cols pos, vel
         self._kvg = tuple(float(k) for k in (n * kv[:, 1:]).ravel())
         self._kb = tuple(float(k) for k in kv[:, 0])
+        ka, _ = steady_state_gain(1.0 / p["EKF_BARO_HZ"], q_acc, q_bias, np.array([[1.0, 0.0]]),
+                                  np.array([[p["EKF_AIR_V_STD"] ** 2]]))
+        self._ka = (0.0,) + tuple(float(k) for k in ka[:, 0])     # position is not corrected
         self._gate2 = p["EKF_GPS_GATE"] ** 2 * float(sh[0, 0])
         self._delay = p["EKF_GPS_DELAY"]
         self._delay_us = self._delay * 1e6
@@ -274,6 +290,12 @@ class PositionEstimator:
         self._set_clock(self._clock(t_us))
         self._baro_ref = ref
         self._baro_ok_us = self._t_us
+
+    def update_air_velocity(self, vn, ve):
+        """Dead reckoning: the horizontal ground velocity air data imply (NED m/s), now."""
+        ka, yx, yy = self._ka, vn - self.vx, ve - self.vy
+        if not self._correct(((0, ka[0] * yx, ka[1] * yx, ka[2] * yx), (1, ka[0] * yy, ka[1] * yy, ka[2] * yy))):
+            self._reject()
 
     def update_gps(self, t_us, lat, lon, alt, vn, ve, vd, fix_type):
         """GPS fix received at FCC time t_us (deg, deg, m AMSL, NED m/s).

@@ -13,7 +13,9 @@
   pitot's), turned into NED; the ground velocity less it is one sample of the wind, low-passed
   with FWA_WIND_TAU. Only the horizontal wind is kept (ours; PX4's wind estimator assumes the
   same): a vertical one would be indistinguishable from the angle-of-attack model's error.
-  Estimated only in flight (TAS above FWA_WIND_SPD), held on the ground. An earlier version
+  Estimated only in flight (TAS above FWA_WIND_SPD), held on the ground, and held while the
+  position has no GPS fix (the estimator then dead-reckons on this wind: it must not learn its
+  own drift back as wind, fcc/estimation/estimator.py). An earlier version
   took alpha from the ground velocity less the wind estimate itself: that loop diverged in
   turns (16 m/s of wind in calm air in a 60 deg bank, the A-37 lost) -- the angles must come
   from a measurement that does not pass through the wind estimate.
@@ -79,12 +81,17 @@ class AirDataModule:
         tas = math.sqrt(2.0 * qc / rho)
         dt = 0.0 if self._last_us is None else (now_us - self._last_us) * 1e-6
         self._last_us = now_us
-        if tas > self.min_speed and 0.0 < dt < 1.0:
+        flying = tas > self.min_speed
+        if flying and 0.0 < dt < 1.0:
             self._angles(qc, dt)
-            an, ae, _ = body_to_ned(q, tas, tas * math.tan(self.beta), tas * math.tan(self.alpha))
-            k = 1.0 - math.exp(-dt / self.tau)
-            self.wind[0] += k * (pos.vx - an - self.wind[0])
-            self.wind[1] += k * (pos.vy - ae - self.wind[1])
+            if pos.xy_valid:
+                self._learn_wind(q, tas, pos, dt)
         self.bus.publish(AirData(t_us=now_us, ias=math.sqrt(2.0 * qc / RHO0), tas=tas, wind_n=self.wind[0],
                                  wind_e=self.wind[1], wind_d=0.0, alpha=self.alpha, beta=self.beta, rho=rho,
-                                 valid=now_us - pitot.t_us <= self.timeout_us))
+                                 valid=now_us - pitot.t_us <= self.timeout_us, flying=flying))
+
+    def _learn_wind(self, q, tas: float, pos, dt: float) -> None:
+        an, ae, _ = body_to_ned(q, tas, tas * math.tan(self.beta), tas * math.tan(self.alpha))
+        k = 1.0 - math.exp(-dt / self.tau)
+        self.wind[0] += k * (pos.vx - an - self.wind[0])
+        self.wind[1] += k * (pos.vy - ae - self.wind[1])

@@ -38,8 +38,8 @@ derives it on the true state):
   lost in its first turn although the estimate was within 1.2 m/s of the calm truth; with zero
   wind and the true state the same FCC flew the box of missions/a37_circuit.waypoints.
 With those, on its estimated state, the A-37 flies missions/a37_circuit.waypoints from the take-off
-roll to the roll-out, and its failsafes (tests/test_fixedwing_sitl.py). Without GPS it does not
-fly yet: the shared estimator's manoeuvre compensation needs the GPS velocity.
+roll to the roll-out, and its failsafes (tests/test_fixedwing_sitl.py), GPS loss included: the
+estimator then dead-reckons on air data (fcc/estimation/estimator.py) and the navigator circles.
 """
 from __future__ import annotations
 

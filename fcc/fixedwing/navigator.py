@@ -5,7 +5,11 @@ As PX4's fixed-wing navigator and ArduPlane fly them:
 - TAKEOFF: the runway take-off along the heading at the mode's start to COM_TKO_ALT above home
   (fcc/fixedwing/runway.py), then ``reached`` (the commander switches to LOITER);
 - LOITER: a circle of FWN_LOITER_R about where the mode began, at that height (a reposition
-  request moves its centre, as PX4's DO_REPOSITION does for a plane);
+  request moves its centre, as PX4's DO_REPOSITION does for a plane); with the GPS lost (the
+  commander's failsafe) the circle starts where the aircraft is, its centre abeam on the right,
+  so it rolls straight into a steady turn on dead reckoning -- PX4's GPS-failure loiter is a
+  fixed-bank circle from where it is too -- instead of first turning out to a circle about
+  itself (a 60-75 deg bank there, which dead reckoning follows worst);
 - MISSION: the stored mission (fcc/fixedwing/mission.py) from its current item; after the last
   item, a loiter where it ended;
 - RTL: with a landing sequence in the mission (DO_LAND_START) the mission from there; without
@@ -28,7 +32,7 @@ from fcc.fixedwing.mission import FixedWingMission, land_start
 from fcc.fixedwing.phases import FLY, IDLE
 from fcc.fixedwing.runway import Command, Landing, Takeoff
 from fcc.navigation.mission import local_point, mission_status, new_request
-from fcc.topics import (FlightPathSetpoint, Mission, MissionSetCurrent, NavRequest, NavTarget,
+from fcc.topics import (FlightPathSetpoint, HealthStatus, Mission, MissionSetCurrent, NavRequest, NavTarget,
                         TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab import modes
 from vocab.params import Param
@@ -133,6 +137,9 @@ class FixedWingNavigator:
                 return _Single(Landing(here, home, self.p))
             alt = max(home[2] - here[2], self.rtl_alt) - home[2]
             return _Follow(Leg(here[:2], home[:2], alt, self.trim), Orbit(home[:2], self.radius, True, alt, self.trim))
+        health = self.bus.get(HealthStatus)
+        if health is not None and health.gps_lost:
+            return self._loiter(here, (here[0] - self.radius * math.sin(yaw), here[1] + self.radius * math.cos(yaw)))
         return self._loiter(here)
 
     def _loiter(self, here, centre=None, alt=None):
