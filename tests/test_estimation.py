@@ -256,6 +256,24 @@ def test_reference_point_and_conversions_round_trip():
     assert not est.xy_valid and not est.z_valid
 
 
+def test_dead_reckoning_on_air_velocity_bounds_the_velocity_and_learns_the_acceleration_error():
+    """No GPS, a 0.2 m/s^2 error on the NED acceleration (a tilt error of ~1.2 deg), air data saying
+    90 m/s north at 50 Hz: the velocity stays on the air data and the bias state takes the error;
+    on the acceleration alone it would be 12 m/s off after 60 s. A NaN velocity is refused."""
+    est = PositionEstimator()
+    est.vx = 90.0
+    for k in range(250 * 60):
+        est.predict(0.2, -0.2, 0.0, DT)
+        if k % 5 == 0:
+            est.update_air_velocity(90.0, 0.0)
+    assert (est.vx, est.vy) == pytest.approx((90.0, 0.0), abs=0.1)
+    assert (est.bx, est.by) == pytest.approx((0.2, -0.2), abs=0.02)
+    assert est.x == pytest.approx(90.0 * 60.0, abs=30.0)
+    state = (est.x, est.vx, est.bx, est.rejected)
+    est.update_air_velocity(math.nan, 0.0)
+    assert (est.x, est.vx, est.bx, est.rejected) == state[:3] + (state[3] + 1,)
+
+
 def test_gps_glitch_is_gated_then_reset_after_timeout():
     est = PositionEstimator()
     errs = fly_position(est, 25.0, lambda t: (ZERO, ZERO, ZERO), glitch=(15.0, 25.0, 20.0), seed=8)
