@@ -208,6 +208,32 @@ def test_gps_loss_mid_mission_loiters_level_on_dead_reckoning(tmp_path):
     assert np.hypot(*(centre - p[np.searchsorted(t, lost), :2])) < 2500.0   # circling where it lost the GPS
 
 
+def test_a_new_current_item_during_the_take_off_roll_is_flown_after_the_take_off(tmp_path):
+    """MISSION_SET_CURRENT 2 while the A-37 rolls (1 s after the start, on the ground): the roll and
+    climb-out go on along the runway, and after the take-off (item 0) the mission flies to item 2,
+    skipping item 1 (flown at once, the roll would turn towards a waypoint off the runway)."""
+    from sitl.flight import MissionPlan
+    cfg = SitlConfig(vehicle="a37", instance=inst(53), run_dir=str(tmp_path / "run"))
+    seen = {}
+
+    def script(gcs, plan, rec):
+        start_mission(gcs, plan, rec)
+        gcs.hold(1.0)
+        seen["rolling"] = gcs.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+        gcs.mav.mission_set_current_send(1, 1, 2)
+        gcs.wait(lambda: any(seq == 2 for _, seq in gcs.reached), 240.0, "item 2")
+        seen["reached"] = [seq for _, seq in gcs.reached]
+        rec.mark("end", gcs)
+    summary = run_flight(cfg, MissionPlan("a37 set current in the roll", missionfile_items("a37_circuit")),
+                         script=script)
+    assert "end" in summary["phases"], (summary.get("error"), summary.get("events"))
+    assert seen["rolling"]
+    assert seen["reached"] == [0, 2]
+    truth = dict(np.load(tmp_path / "run" / "truth.npz"))
+    rolling = truth["on_ground"].astype(bool) & (truth["t"] > summary["phases"]["mission_start"])
+    assert rolling.any() and np.abs(truth["pos"][rolling, 1] - truth["pos"][0, 1]).max() < 4.0   # on the centreline
+
+
 # -- MAVProxy flies it too; a lost link with a landing sequence lands --
 
 def test_mavproxy_loads_arms_and_flies_the_a37_circuit_to_the_runway(sitl_factory, tmp_path):

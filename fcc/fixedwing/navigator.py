@@ -11,7 +11,11 @@ As PX4's fixed-wing navigator and ArduPlane fly them:
   fixed-bank circle from where it is too -- instead of first turning out to a circle about
   itself (a 60-75 deg bank there, which dead reckoning follows worst);
 - MISSION: the stored mission (fcc/fixedwing/mission.py) from its current item; after the last
-  item, a loiter where it ended;
+  item, a loiter where it ended. A new current item (MISSION_SET_CURRENT) re-plans from it at
+  once in the air, but not on the runway: during a take-off (roll and climb-out) it is flown
+  once the take-off is done, and after a touchdown it waits for the next start -- a plane on
+  its wheels cannot turn towards a waypoint (ours; flown at once, the roll veered off the
+  runway);
 - RTL: with a landing sequence in the mission (DO_LAND_START) the mission from there; without
   one, home at FWN_RTL_ALT above it (climbing first if lower) and a loiter over home;
 - LAND: the landing sequence if the mission has one, otherwise straight in to home.
@@ -85,6 +89,8 @@ class FixedWingNavigator:
         self._version = None
         self._serials = {"set_current": 0, "request": 0}
         self._next_item = 0            # where MISSION starts (set-current requests move it)
+        self._replan = False           # a set-current request waiting for the runway to be left
+        self._phase = IDLE             # the phase of the last command
         self._speed = None
 
     def configure(self, p) -> None:
@@ -121,6 +127,7 @@ class FixedWingNavigator:
             cmd = self.activity.command(t, here, 0.0, self.follower)
         if self._speed and cmd.phase == FLY:
             cmd.speed = self._speed
+        self._phase = cmd.phase
         self._publish(now_us, cmd, here, self._target(here), self.activity.finished)
 
     def _enter(self, mode, status, here, yaw):
@@ -164,9 +171,16 @@ class FixedWingNavigator:
                 self._mode = None
         req = new_request(self.bus, MissionSetCurrent, self._serials, "set_current")
         if req is not None:
-            self._next_item = req.seq
+            self._next_item, self._replan = req.seq, True
+        if self._replan and not self._on_runway():
+            self._replan = False
             if self._mode == modes.MISSION:
                 self._mode = None                   # re-plan from the new current item
+
+    def _on_runway(self) -> bool:
+        """Taking off, or landed after a landing's touchdown (the mission's own runway segments)."""
+        seg = getattr(self.mission, "segment", None) if self._mode == modes.MISSION else None
+        return isinstance(seg, Takeoff) or (isinstance(seg, Landing) and self._phase != FLY)
 
     def _requests(self, here) -> None:
         req = new_request(self.bus, NavRequest, self._serials, "request")
