@@ -214,15 +214,18 @@ def test_a_new_current_item_during_the_take_off_roll_is_flown_after_the_take_off
     skipping item 1 (flown at once, the roll would turn towards a waypoint off the runway)."""
     from sitl.flight import MissionPlan
     cfg = SitlConfig(vehicle="a37", instance=inst(53), run_dir=str(tmp_path / "run"))
-    seen = {}
+    seen, nav = {}, []
 
     def script(gcs, plan, rec):
+        tap = gcs.on_message
+        gcs.on_message = lambda msg: (tap(msg), msg.get_type() == "NAV_CONTROLLER_OUTPUT" and nav.append(
+            (gcs.sim_s, msg.target_bearing, msg.wp_dist, msg.xtrack_error)))
         start_mission(gcs, plan, rec)
         gcs.hold(1.0)
         seen["rolling"] = gcs.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
         gcs.mav.mission_set_current_send(1, 1, 2)
         gcs.wait(lambda: any(seq == 2 for _, seq in gcs.reached), 240.0, "item 2")
-        seen["reached"] = [seq for _, seq in gcs.reached]
+        seen["reached"], seen["t_takeoff"] = [seq for _, seq in gcs.reached], gcs.reached[0][0]
         rec.mark("end", gcs)
     summary = run_flight(cfg, MissionPlan("a37 set current in the roll", missionfile_items("a37_circuit")),
                          script=script)
@@ -232,6 +235,18 @@ def test_a_new_current_item_during_the_take_off_roll_is_flown_after_the_take_off
     truth = dict(np.load(tmp_path / "run" / "truth.npz"))
     rolling = truth["on_ground"].astype(bool) & (truth["t"] > summary["phases"]["mission_start"])
     assert rolling.any() and np.abs(truth["pos"][rolling, 1] - truth["pos"][0, 1]).max() < 4.0   # on the centreline
+    # NAV_CONTROLLER_OUTPUT on the leg to item 2: bearing and distance to its waypoint, as the truth has them
+    from vocab.geodesy import DEFAULT_HOME, geodetic_to_ned
+    target = missionfile_items("a37_circuit")[2]
+    wn, we, _ = geodetic_to_ned(DEFAULT_HOME, target.x * 1e-7, target.y * 1e-7, 0.0)
+    leg = [(t, b, d, x) for t, b, d, x in nav if seen["t_takeoff"] + 2.0 < t < summary["phases"]["end"] - 2.0]
+    assert len(leg) > 20
+    for t, bearing, dist, xtrack in leg:
+        n, e = truth["pos"][min(np.searchsorted(truth["t"], t), len(truth["t"]) - 1), :2] - truth["pos"][0, :2]
+        true_dist = math.hypot(wn - n, we - e)
+        assert abs(dist - true_dist) < 0.02 * true_dist + 20.0
+        assert abs(math.remainder(bearing - math.degrees(math.atan2(we - e, wn - n)), 360.0)) < 3.0
+        assert abs(xtrack) < 300.0 and math.isfinite(xtrack)
 
 
 # -- MAVProxy flies it too; a lost link with a landing sequence lands --
