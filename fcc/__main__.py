@@ -23,7 +23,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--gcs-sync-hz", type=float, default=0.0,
                     help="hold GCS lockstep with a scripted ground station on the API port at this sim rate")
     ap.add_argument("--report", default=None, help="write scheduler/link statistics as JSON here on exit")
-    ap.add_argument("--log", default=None, help="write the flight log (topics, .npz) here on exit")
+    ap.add_argument("--log", default=None,
+                    help="write the whole run's topics as columns (.npz) here on exit (the ULog flight logs "
+                         "are written as it flies, in the state folder's log/)")
+    ap.add_argument("--log-info", action="append", default=[], metavar="KEY=VALUE",
+                    help="add KEY to the ULog's info block (repeatable; the launcher adds the simulator's seed)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a parameter for this run (not stored)")
     ap.add_argument("--task-times", action="store_true",
@@ -51,6 +55,17 @@ def _pairs(items, flag: str, sep: str = "=") -> dict:
     return out
 
 
+def _info(items) -> dict:
+    """``KEY=VALUE`` arguments of --log-info: integers as such, the rest as text."""
+    out = {}
+    for item in items:
+        key, found, value = item.partition("=")
+        if not found or not key.strip():
+            raise SystemExit(f"--log-info expects KEY=VALUE, got {item!r}")
+        out[key.strip()] = int(value) if value.strip().lstrip("-").isdigit() else value
+    return out
+
+
 def terminate(signum, frame):
     raise SystemExit(0)
 
@@ -60,7 +75,7 @@ def build(args) -> FlightControlComputer:
     fcc = FlightControlComputer(args.vehicle, instance=args.instance, state_dir=args.state_dir or f"state/{args.instance}",
                                 gcs_sync_hz=args.gcs_sync_hz, overrides=_pairs(args.param, "--param"),
                                 task_faults=_pairs(args.task_fault, "--task-fault", "@"),
-                                task_slow=_pairs(args.task_slow, "--task-slow"))
+                                task_slow=_pairs(args.task_slow, "--task-slow"), log_info=_info(args.log_info))
     if args.task_times:
         fcc.scheduler.record_run_times()
     return fcc

@@ -15,6 +15,7 @@ visits what was made since.
 from __future__ import annotations
 
 import gc
+import importlib.metadata
 import json
 import os
 
@@ -38,6 +39,7 @@ from fcc.services import offboard  # noqa: E402
 from fcc.services.commands import CommandService  # noqa: E402
 from fcc.services.intervals import IntervalService  # noqa: E402
 from fcc.services.link import LinkService  # noqa: E402
+from fcc.services.log_transfer import LogTransferService  # noqa: E402
 from fcc.services.offboard import OffboardService  # noqa: E402
 from fcc.services.params import CAPABILITY_BITS as PARAM_CAPABILITIES  # noqa: E402
 from fcc.services.params import ParamService  # noqa: E402
@@ -75,16 +77,27 @@ def _collect_garbage(now_us: int) -> None:
     gc.collect()
 
 
+def _version() -> str:
+    try:
+        return importlib.metadata.version("pysitl")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
 class FlightControlComputer:
     def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
                  gcs_sync_hz: float = 0.0, overrides: dict | None = None, task_faults: dict | None = None,
-                 task_slow: dict | None = None):
+                 task_slow: dict | None = None, log_info: dict | None = None):
         """``task_faults`` {task: sim s} / ``task_slow`` {task: us}: test hooks,
-        fcc.task_faults.inject."""
+        fcc.task_faults.inject; ``log_info``: more keys for the ULog's info block (the launcher's
+        simulator seed)."""
         self.airframe = load_airframe(airframe)
         self.vehicle_class = CLASSES[self.airframe.vehicle_class]
         self.state_dir = state_dir
         self.overrides = dict(overrides or {})
+        self.log_info = {"sys_name": "pysitl", "ver_sw": _version(), "ver_hw": "SITL", "sys_airframe": airframe,
+                         "sys_vehicle_class": self.airframe.vehicle_class, "sys_mav_type": self.airframe.mav_type,
+                         **(log_info or {})}
         self.injected = (dict(task_faults or {}), dict(task_slow or {}))
         self.link = SimLink(None, instance, mav_type=self.airframe.mav_type)
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -101,7 +114,10 @@ class FlightControlComputer:
     def _boot(self) -> None:
         """Everything a reboot rebuilds: parameters (re-read from disk), bus,
         modules, services, scheduler. The links -- the simulator socket and
-        the ground-station sockets -- stay, as a board's radios would."""
+        the ground-station sockets -- stay, as a board's radios would; the
+        flight log being written is closed (a reboot starts a new one)."""
+        if getattr(self, "logger", None) is not None:
+            self.logger.close()
         self.params = ParamStore(collect(param_groups(self.airframe.vehicle_class)), self.airframe.params,
                                  path=os.path.join(self.state_dir, "params.json"))
         for name, value in self.overrides.items():
@@ -131,7 +147,8 @@ class FlightControlComputer:
         self.class_modules = cls.build(bus, p, self.airframe)
         for name, module in self.class_modules.items():
             setattr(self, name, module)
-        self.logger = logger.TopicLogger(bus)
+        self.logger = logger.TopicLogger(bus, log_dir=self.log_dir, info=self.log_info)
+        self.logger.configure(p)
         self.modules = (self.estimator, self.health, self.commander, *self.class_modules.values(), self.logger)
 
     def _build_gcs(self) -> None:
@@ -149,6 +166,7 @@ class FlightControlComputer:
         LinkService(self.clock).register(self.router)
         self.param_service = ParamService(self.params, self.router)
         self.param_service.register()
+        LogTransferService(self.log_dir, self.router, writing=lambda: self.logger.ulog_path).register()
         self.mission = MissionService(self.bus, self.router, self.commands,
                                       MissionStore(os.path.join(self.state_dir, "mission.json")), self.params,
                                       self.clock)
@@ -240,7 +258,13 @@ class FlightControlComputer:
             "links": {ep.name: {k: getattr(ep.stats, k) for k in ep.stats.__slots__} for ep in self.endpoints},
         }
 
+    @property
+    def log_dir(self) -> str:
+        """Where the flight logs (ULog) are written and served from."""
+        return os.path.join(self.state_dir, "log")
+
     def shutdown(self, report_path: str | None = None, log_path: str | None = None) -> None:
+        self.logger.close()
         self.link.close()
         for ep in self.endpoints:
             ep.close()

@@ -11,6 +11,10 @@ yaw angle only (seed 004, Eq. 1).
 """
 from __future__ import annotations
 
+from collections import deque
+
+LOG_EVENTS_KEPT = 256
+
 
 class Msg:
     """Base: keyword construction, readable repr, a dict for logs.
@@ -259,11 +263,12 @@ class Bus:
     ground station must not miss, even two in one tick) are queued instead.
     """
 
-    __slots__ = ("_latest", "_events")
+    __slots__ = ("_latest", "_events", "_log_events")
 
     def __init__(self):
         self._latest: dict[type, Msg] = {}
         self._events: list[tuple[int, str]] = []
+        self._log_events: deque = deque(maxlen=LOG_EVENTS_KEPT)
 
     def publish(self, msg: Msg) -> None:
         self._latest[type(msg)] = msg
@@ -272,9 +277,16 @@ class Bus:
         return self._latest.get(topic)
 
     def emit(self, severity: int, text: str) -> None:
-        """Queue an event for the ground station (MAV_SEVERITY, text)."""
+        """Queue an event for the ground station (MAV_SEVERITY, text), and for the flight log."""
         self._events.append((severity, text))
+        self._log_events.append((severity, text))
 
     def drain_events(self) -> list[tuple[int, str]]:
         events, self._events = self._events, []
+        return events
+
+    def drain_log_events(self) -> list[tuple[int, str]]:
+        """The events since the logger's last call (the newest LOG_EVENTS_KEPT while it does not run)."""
+        events = list(self._log_events)
+        self._log_events.clear()
         return events

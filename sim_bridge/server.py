@@ -94,7 +94,9 @@ class SimServer:
         self._seq = 0
         self.truth_interval_us = 0
         self._next_truth_us = 0
-        self.log = TruthLog(truth_log, sim, truth_rate_hz) if truth_log else None
+        self.log = TruthLog(truth_log, sim, truth_rate_hz, info={"sys_name": "pysitl sim_bridge",
+                                                                "sim_vehicle": sim.vehicle.name,
+                                                                "sim_seed": sim.seed}) if truth_log else None
         self.steps = 0
         self.pause = time.sleep      # the pacing wait (sitl.one_process serves ground stations in it)
         self.control_port = ports.SIM_CONTROL + instance

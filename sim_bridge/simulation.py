@@ -97,6 +97,7 @@ class Simulation:
         self.start_commands = None      # (elevator, throttle) commands holding an in-air start's trim
         if start:
             self._start_in_air(start, home[2])
+        self.seed = seed
         self.env = Environment(env, seed)
         self.sensors = Sensors(sensors, seed, home, rate_hz)
         self.rate_hz = float(rate_hz)

@@ -1,7 +1,14 @@
 """Ground-truth recording for evaluation (never sent to the FCC's control path).
 
-The simulator samples its true state at a fixed rate and writes one ``.npz``
-when the run ends: ``t`` (s), ``pos``/``vel`` (NED, m and m/s), ``quat``
+Streamed as it runs, a ULog beside the ``.npz`` path (``truth.npz`` -> ``truth.ulg``,
+vocab/ulog.py), so a ``kill -9`` of the simulator loses at most FLUSH_S of simulated time:
+topic ``truth`` (timestamp = sim time us; ``n, e, d`` m, ``vn, ve, vd`` m/s NED, ``qw, qx,
+qy, qz`` body->NED, ``on_ground`` 0/1, ``battery_v, battery_a, battery_soc``), topic
+``touchdown`` (``v_down`` m/s, at each touchdown's time) and each fault event as a logged
+string; the info block holds the vehicle and the seed. The world's arrays (below) are in the
+``.npz`` only.
+
+The simulator also writes one ``.npz`` when the run ends: ``t`` (s), ``pos``/``vel`` (NED, m and m/s), ``quat``
 (w, x, y, z body->NED), ``euler`` (roll, pitch, yaw rad), ``on_ground``, and
 ``touchdowns`` (rows of sim time s, vertical speed m/s). ``sitl fly`` and the
 tests compute accuracy figures from it. Battery, at the same instants:
@@ -25,6 +32,12 @@ import os
 
 import numpy as np
 
+from vocab.ulog import ULogWriter
+
+FLUSH_S = 0.5
+TRUTH_FIELDS = ("n", "e", "d", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "on_ground", "battery_v", "battery_a",
+                "battery_soc")
+
 
 def quat_to_euler(q):
     """Z-Y-X Euler angles (roll, pitch, yaw) of arrays of (w, x, y, z) quaternions."""
@@ -38,13 +51,17 @@ def quat_to_euler(q):
 class TruthLog:
     """Collects truth samples every ``1/rate_hz`` of sim time."""
 
-    def __init__(self, path: str, sim, rate_hz: float = 50.0):
+    def __init__(self, path: str, sim, rate_hz: float = 50.0, info: dict | None = None):
         self.path = path
         self.sim = sim
         self.every = max(1, int(round(sim.rate_hz / rate_hz)))
         self.rows = []
         self.world_rows = []
         self._n = 0
+        self._touchdowns = self._faults = 0
+        self.ulog = ULogWriter(os.path.splitext(path)[0] + ".ulg", sim.time_usec,
+                               {"truth": [("double", f) for f in TRUTH_FIELDS], "touchdown": [("double", "v_down")]},
+                               info=info, flush_every_us=int(FLUSH_S * 1e6))
 
     def record(self) -> None:
         self._n += 1
@@ -53,12 +70,26 @@ class TruthLog:
         body = self.sim.body
         t = self.sim.time_usec
         bat = self.sim.battery
-        self.rows.append((t / 1e6, *body.p, *body.v, *body.q, float(body.on_ground),
-                          bat.voltage, bat.current, bat.soc))
+        row = (*body.p, *body.v, *body.q, float(body.on_ground), bat.voltage, bat.current, bat.soc)
+        self.rows.append((t / 1e6, *row))
+        self.ulog.data("truth", t, row)
+        self._stream_events()
+        self.ulog.tick(t)
         if self.sim.world is not None:
             self.world_rows.append(self.sim.world.sample(t / 1e6))
 
+    def _stream_events(self) -> None:
+        """Touchdowns and fault events since the last sample."""
+        touchdowns, events = self.sim.body.touchdowns, self.sim.fault_events
+        for t, v_down in touchdowns[self._touchdowns:]:
+            self.ulog.data("touchdown", round(t * 1e6), (v_down,))
+        for t, text in events[self._faults:]:
+            self.ulog.text(6, round(t * 1e6), text)
+        self._touchdowns, self._faults = len(touchdowns), len(events)
+
     def write(self) -> None:
+        self._stream_events()
+        self.ulog.close()
         data = np.array(self.rows, dtype=float).reshape(-1, 15)
         events = self.sim.fault_events
         touchdowns = np.array([(t, vz) for t, vz in self.sim.body.touchdowns], dtype=float).reshape(-1, 2)

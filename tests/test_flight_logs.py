@@ -1,0 +1,132 @@
+"""Flight logs that survive a crash: a ``kill -9`` of the FCC, or of the simulator, 5 s into a
+flight leaves a ULog (the FCC's, in its state folder's log/) and a truth ULog that pyulog opens,
+each holding the flight up to at most a second before the kill. Two processes (TCP), so that
+one can die alone; the ground station is pymavlink on the wall clock, as a user's would be."""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as M
+from pyulog import ULog
+
+from conftest import inst
+from gcs_tools.link import Link, default_url
+
+LOSS_MAX_S = 1.0
+
+
+def _take_off_then_wait(link: Link, flight_s: float) -> int:
+    """Arm (once the estimator lets us), take off to 10 m, fly ``flight_s`` above 3 m: the FCC's
+    boot time (ms) then, as the vehicle reported it."""
+    deadline = time.monotonic() + 60.0
+    while True:
+        link.send(link.command_msg(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+        ack = link.recv("COMMAND_ACK", 1.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM)
+        if ack is not None and ack.result == M.MAV_RESULT_ACCEPTED:
+            break
+        assert time.monotonic() < deadline, "could not arm"
+    link.send(link.command_msg(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 10.0))
+    up = link.recv("LOCAL_POSITION_NED", 60.0, lambda m: m.z < -3.0)
+    assert up is not None, "no take-off"
+    now = link.recv("LOCAL_POSITION_NED", 60.0, lambda m: m.time_boot_ms >= up.time_boot_ms + flight_s * 1e3)
+    assert now is not None
+    return now.time_boot_ms
+
+
+def _crash(sitl_factory, n: int, victim: str):
+    procs = sitl_factory(n, processes=2)
+    link = Link.connect(default_url(n), 30.0)
+    try:
+        seen_ms = _take_off_then_wait(link, 5.0)
+        getattr(procs, victim).send_signal(signal.SIGKILL)
+        getattr(procs, victim).wait(10)
+    finally:
+        link.close()
+        procs.stop()
+    return procs, seen_ms
+
+
+def _last_position(path: str):
+    log = ULog(path)
+    pos = log.get_dataset("vehicle_local_position").data
+    return pos["timestamp"][-1] * 1e-6, pos
+
+
+def test_kill_9_of_the_fcc_leaves_its_ulog_up_to_a_second_before(sitl_factory):
+    procs, seen_ms = _crash(sitl_factory, inst(54), "fcc")
+    log_dir = os.path.join(procs.cfg.run_dir, "state", "log")
+    ulogs = sorted(os.listdir(log_dir))
+    assert ulogs == ["0001.ulg"]
+    last_s, pos = _last_position(os.path.join(log_dir, ulogs[0]))
+    truth = ULog(os.path.join(procs.cfg.run_dir, "truth.ulg")).get_dataset("truth").data
+    # lockstep: the simulator stopped where the FCC did (its last 50 Hz sample); the FCC was at least
+    # where the ground station last saw it
+    killed_s = max(truth["timestamp"][-1] * 1e-6, seen_ms * 1e-3)
+    assert truth["timestamp"][-1] * 1e-6 >= seen_ms * 1e-3 - 0.02
+    assert killed_s - last_s <= LOSS_MAX_S
+    assert np.min(pos["z"]) < -3.0                                # the flight is in it
+    assert not os.path.exists(procs.fcc_log)                      # the columns only come with a clean exit
+
+
+def test_kill_9_of_the_simulator_leaves_the_truth_ulog_up_to_a_second_before(sitl_factory):
+    procs, seen_ms = _crash(sitl_factory, inst(55), "sim")
+    truth_log = ULog(os.path.join(procs.cfg.run_dir, "truth.ulg"))
+    truth = truth_log.get_dataset("truth").data
+    fcc_last_s, _ = _last_position(os.path.join(procs.cfg.run_dir, "state", "log", "0001.ulg"))
+    assert fcc_last_s >= seen_ms * 1e-3 - 0.1         # the FCC saw the link go and closed its log
+    assert fcc_last_s - truth["timestamp"][-1] * 1e-6 <= LOSS_MAX_S
+    assert np.min(truth["d"]) < -3.0
+    assert truth_log.msg_info_dict["sim_vehicle"] == "quad_x"
+    assert not os.path.exists(procs.truth_path)
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    """The bundled square, flown by ``sitl fly``: its ULog and truth ULog."""
+    from sitl.flight import MissionPlan, fly_mission, run_flight
+    from sitl.processes import SitlConfig
+    from gcs_tools import missionfile
+    run = tmp_path_factory.mktemp("square") / "run"
+    items = missionfile.read(os.path.join(os.path.dirname(__file__), "..", "missions", "square.waypoints")).items
+    summary = run_flight(SitlConfig(instance=inst(56), run_dir=str(run), seed=3), MissionPlan("square", items),
+                         script=fly_mission)
+    assert summary.get("ok"), summary.get("error")
+    return run
+
+
+def test_the_ulog_of_a_flight_holds_its_topics_parameters_events_and_info(flown):
+    log = ULog(str(flown / "state" / "log" / "0001.ulg"))
+    names = {d.name for d in log.data_list}
+    assert {"vehicle_local_position", "vehicle_attitude", "vehicle_status", "actuator_controls",
+            "sensor_battery", "trajectory_setpoint"} <= names
+    info = log.msg_info_dict
+    assert (info["sys_name"], info["ver_hw"], info["sys_airframe"], info["sim_seed"]) == ("pysitl", "SITL", "quad_x", 3)
+    assert log.initial_parameters["LOG_RATE_HZ"] == 25.0 and log.initial_parameters["SDLOG_MODE"] == 0
+    texts = [m.message for m in log.logged_messages]
+    assert texts[0] == "Armed" and texts[-1] == "Disarmed" and "Landing detected" in texts
+    status = log.get_dataset("vehicle_status").data
+    assert status["armed"][0] == 1.0 and status["armed"][-1] == 0.0       # SDLOG_MODE 0: arming to disarming
+    pos = log.get_dataset("vehicle_local_position").data
+    assert np.all(np.diff(pos["timestamp"].astype(np.int64)) == 40_000)   # LOG_RATE_HZ 25
+    columns = np.load(flown / "fcc_log.npz")
+    t = columns["VehicleLocalPosition.t_us"]
+    k = np.searchsorted(t, pos["timestamp"][100])
+    assert columns["VehicleLocalPosition.x"][k] == pos["x"][100]           # the same samples, bit for bit
+
+
+def test_pyulogs_own_tools_list_every_topic_and_message(flown):
+    import subprocess
+    import sys
+    path = str(flown / "state" / "log" / "0001.ulg")
+    tool = lambda name: os.path.join(os.path.dirname(sys.executable), name)    # noqa: E731 -- pyulog's scripts
+    info = subprocess.run([tool("ulog_info"), path], capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0, info.stderr
+    for topic in ("vehicle_local_position", "vehicle_attitude", "vehicle_status", "health_status"):
+        assert topic in info.stdout
+    messages = subprocess.run([tool("ulog_messages"), path], capture_output=True, text=True, timeout=60)
+    assert messages.returncode == 0 and "INFO: Armed" in messages.stdout and "Disarmed" in messages.stdout
