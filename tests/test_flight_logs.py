@@ -130,3 +130,33 @@ def test_pyulogs_own_tools_list_every_topic_and_message(flown):
         assert topic in info.stdout
     messages = subprocess.run([tool("ulog_messages"), path], capture_output=True, text=True, timeout=60)
     assert messages.returncode == 0 and "INFO: Armed" in messages.stdout and "Disarmed" in messages.stdout
+
+
+def test_mavproxy_lists_and_downloads_a_flights_ulog_byte_for_byte_at_speed_1(sitl_factory, tmp_path):
+    """MAVProxy's `log list` and `log download` (the MAVLink log protocol) against the FCC at speed 1:
+    a flight of a few seconds on the ground (armed to disarmed: one ULog), then the file as on disk."""
+    from mavproxy_driver import STARTUP_S, MavProxy
+    from vocab import ports
+    n = inst(57)
+    procs = sitl_factory(n, speed=1.0)
+    mp = MavProxy(ports.GCS + n, tmp_path)
+    try:
+        mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
+        since = mp.send("arm throttle")
+        mp.expect(r"ARMED", since, timeout_s=30, repeat="arm throttle")
+        time.sleep(2.0)                                      # speed 1: two seconds of log
+        since = mp.send("disarm")
+        mp.expect(r"DISARMED", since, timeout_s=10)
+        path = os.path.join(procs.cfg.run_dir, "state", "log", "0001.ulg")
+        size = os.path.getsize(path)
+        since = mp.send("log list")
+        mp.expect(rf"Log 1\s+numLogs 1 lastLog 1 size {size}", since, timeout_s=10)
+        t0 = time.monotonic()
+        since = mp.send("log download 1 flight.ulg")
+        mp.expect(rf"Finished downloading flight.ulg \({size} bytes", since, timeout_s=30)
+        took_s = time.monotonic() - t0
+    finally:
+        mp.close()
+    assert (tmp_path / "flight.ulg").read_bytes() == open(path, "rb").read()
+    assert ULog(str(tmp_path / "flight.ulg")).get_dataset("vehicle_status").data["armed"][0] == 1.0
+    print(f"MAVProxy downloaded {size} bytes in {took_s:.2f} s")

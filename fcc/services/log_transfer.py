@@ -6,33 +6,43 @@
   over the files of the log folder (fcc/logger.py names them so they sort by age).
 - LOG_REQUEST_DATA (id, ofs, count) -> LOG_DATA of up to 90 bytes each from ``ofs`` on, for
   ``count`` bytes or to the end of the file; at the end of the file one LOG_DATA with count 0
-  (PX4 does the same: MAVProxy and QGC take it, or a short last chunk, as the end). A new
-  request replaces the running one (that is how clients ask again for what they missed).
-  An unknown id gets the count-0 LOG_DATA at once. The log being written in flight can be
+  (PX4 does the same: MAVProxy and QGC take it, or a short last chunk, as the end). Requests
+  for the log being sent queue behind the running one -- MAVProxy asks for up to 20 missing
+  ranges at once, where PX4 serves only the last -- and a request for another log replaces
+  them. An unknown id gets the count-0 LOG_DATA at once. The log being written in flight can be
   downloaded too: its size is taken at the request.
 - LOG_REQUEST_END stops the transfer; LOG_ERASE deletes every log but the one being written.
 
 Sending runs at wall-clock speed whatever the lockstep pacing (DESIGN.md 'Time'): a burst
 answers the request at once, the rest goes out from the 50 Hz ticker at LOG_MSGS_PER_MS on the
-endpoint's clock (about 450 kB/s of file), so the loop is never held up for long.
+endpoint's clock (180 kB/s of file), so the loop is never held up for long. Faster, MAVProxy
+(Python, one message at a time) fell behind and its socket dropped a quarter of the messages.
 """
 from __future__ import annotations
 
 import os
+from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
 CHUNK = 90
-LOG_MSGS_PER_MS = 5.0
-LOG_BURST = 200
+LOG_MSGS_PER_MS = 2.0
+LOG_BURST = 64
 
 
 class _Transfer:
-    __slots__ = ("log_id", "data", "ofs", "end", "credit", "last_us", "ep")
+    """One log being sent: its bytes, the range being sent (``end`` None between ranges) and the
+    ranges asked for after it."""
+    __slots__ = ("log_id", "data", "ofs", "end", "ranges", "credit", "last_us", "ep")
 
-    def __init__(self, log_id, data, ofs, end, ep):
-        self.log_id, self.data, self.ofs, self.end, self.ep = log_id, data, ofs, end, ep
+    def __init__(self, log_id, data, ep):
+        self.log_id, self.data, self.ep = log_id, data, ep
+        self.ofs, self.end, self.ranges = 0, None, deque()
         self.credit, self.last_us = float(LOG_BURST), ep.now_us()
+
+    def ask(self, ofs: int, count: int) -> None:
+        end = min(len(self.data), ofs + count)
+        self.ranges.append((min(ofs, end), end))
 
 
 class LogTransferService:
@@ -75,10 +85,11 @@ class LogTransferService:
         if not 1 <= msg.id <= len(logs):
             ep.send(mavlink.MAVLink_log_data_message(msg.id, msg.ofs, 0, bytes(CHUNK)))
             return
-        with open(logs[msg.id - 1], "rb") as f:
-            data = f.read()
-        end = min(len(data), msg.ofs + msg.count)
-        self.transfer = _Transfer(msg.id, data, min(msg.ofs, end), end, ep)
+        job = self.transfer
+        if job is None or job.log_id != msg.id or job.ep is not ep:
+            with open(logs[msg.id - 1], "rb") as f:
+                job = self.transfer = _Transfer(msg.id, f.read(), ep)
+        job.ask(msg.ofs, msg.count)
         self.tick(0)
 
     def tick(self, now_us: int) -> None:
@@ -88,15 +99,22 @@ class LogTransferService:
         t = job.ep.now_us()
         job.credit = min(job.credit + (t - job.last_us) * LOG_MSGS_PER_MS * 1e-3, LOG_BURST)
         job.last_us = t
-        while job.credit >= 1.0 and job.ofs < job.end:
-            chunk = job.data[job.ofs: min(job.ofs + CHUNK, job.end)]
-            job.ep.send(mavlink.MAVLink_log_data_message(job.log_id, job.ofs, len(chunk), chunk.ljust(CHUNK, b"\0")))
-            job.ofs += len(chunk)
+        while job.credit >= 1.0:
+            if job.end is None:                      # between ranges: the next one, or done
+                if not job.ranges:
+                    self.transfer = None
+                    return
+                job.ofs, job.end = job.ranges.popleft()
+            if job.ofs < job.end:
+                chunk = job.data[job.ofs: min(job.ofs + CHUNK, job.end)]
+                job.ep.send(mavlink.MAVLink_log_data_message(job.log_id, job.ofs, len(chunk),
+                                                             chunk.ljust(CHUNK, b"\0")))
+                job.ofs += len(chunk)
+            else:                                    # the range is sent; at the end of the file, say so
+                if job.end == len(job.data):
+                    job.ep.send(mavlink.MAVLink_log_data_message(job.log_id, job.end, 0, bytes(CHUNK)))
+                job.end = None
             job.credit -= 1.0
-        if job.ofs >= job.end and job.credit >= 1.0:
-            if job.end == len(job.data):       # the end of the file: say so
-                job.ep.send(mavlink.MAVLink_log_data_message(job.log_id, job.end, 0, bytes(CHUNK)))
-            self.transfer = None
 
     def _end(self, msg, ep) -> None:
         self.transfer = None
