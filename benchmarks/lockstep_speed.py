@@ -44,7 +44,15 @@ class _Capture:
 
 
 def breakdown(vehicle: str, sim_s: float = 40.0) -> None:
-    """Per-stage cost of one tick, in-process, during take-off and hover."""
+    """Per-stage cost of one tick, in-process, during take-off and hover, with the flight log
+    (ULog, fcc/logger.py) written and without it, one after the other."""
+    costs = {mode: _breakdown(vehicle, sim_s, mode) for mode in (0, -1)}
+    on, off = costs[0], costs[-1]
+    print(f"\nthe flight log's cost: {on - off:+.1f} us per tick of compute with the ULog written (SDLOG_MODE 0) "
+          f"against none (-1): {on:.1f} against {off:.1f} us, {100 * (on - off) / off:+.1f} %")
+
+
+def _breakdown(vehicle: str, sim_s: float, sdlog_mode: int) -> float:
     from time import perf_counter as pc
 
     from fcc.app import FlightControlComputer
@@ -52,7 +60,8 @@ def breakdown(vehicle: str, sim_s: float = 40.0) -> None:
     from sim_bridge.simulation import Simulation
     sim = Simulation(vehicle)
     server = SimServer(sim)
-    fcc = FlightControlComputer(vehicle, instance=19, state_dir=tempfile.mkdtemp())
+    fcc = FlightControlComputer(vehicle, instance=19, state_dir=tempfile.mkdtemp(),
+                                overrides={"SDLOG_MODE": sdlog_mode})
     fcc.link.sock = _Capture()
     cost = dict.fromkeys(("sim decode", "fcc decode", "fcc tasks", "fcc encode", "sim step+sensors+encode"), 0.0)
     data, n = server._outgoing(), int(sim_s * 1e6 / PERIOD_US)
@@ -81,11 +90,18 @@ def breakdown(vehicle: str, sim_s: float = 40.0) -> None:
         for key, dt in zip(cost, (t4 - t3, t1 - t0, t2 - t1, t3 - t2, t5 - t4)):
             cost[key] += dt
     total = sum(cost.values())
-    print(f"\nin-process breakdown, {vehicle}, {n} ticks (take-off + hover), us per tick:")
+    logger = next(r for r in fcc.scheduler.report() if r["name"] == "logger")
+    fcc.logger.close()
+    for ep in fcc.endpoints:           # the next run binds the same ports
+        ep.close()
+    print(f"\nin-process breakdown, {vehicle}, {n} ticks (take-off + hover), SDLOG_MODE {sdlog_mode}, us per tick:")
     for key, value in cost.items():
         print(f"  {key:<26}{value / n * 1e6:7.1f}")
     print(f"  {'total compute':<26}{total / n * 1e6:7.1f}  (= {PERIOD_US / (total / n * 1e6):.1f}x real time before IPC)")
+    print(f"  of it the logger task       {logger['mean_us'] * logger['runs'] / n:7.1f}  "
+          f"({logger['runs']} runs of {logger['mean_us']:.1f} us)")
     print(fcc.scheduler.table())
+    return total / n * 1e6
 
 
 def main() -> int:

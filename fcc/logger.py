@@ -22,8 +22,10 @@ A scheduler task samples the latest message of each logged topic at LOG_RATE_HZ.
 """
 from __future__ import annotations
 
+import operator
 import os
 import re
+import struct
 from array import array
 
 import numpy as np
@@ -63,17 +65,33 @@ def _number(value) -> float:
     return float(value) if isinstance(value, (int, float)) else NAN
 
 
+class _Column:
+    """How one topic is sampled: its fields read at once, packed as one row of doubles (time stamp
+    first) for the columns; the ULog packs the same values."""
+    __slots__ = ("name", "read", "row", "rows")
+
+    def __init__(self, topic):
+        names = fields(topic)
+        self.name = ulog_name(topic)
+        self.read = operator.attrgetter("t_us", *names)
+        self.row = struct.Struct(f"<{len(names) + 1}d")
+        self.rows = array("d")
+
+
 class TopicLogger:
     """Rows go into one flat ``array('d')`` per topic, not a list per row: a
     list is an object the garbage collector must visit, and a flight's worth
     of them made every full collection slower (32 ms pauses, counted as
-    overruns of whichever task they fell in)."""
+    overruns of whichever task they fell in). A sample is packed once and
+    appended whole, so a value that is no number (None, text) cannot leave
+    half a row: that sample is packed again with NaN for it."""
 
     def __init__(self, bus, topics=LOGGED, log_dir: str | None = None, info: dict | None = None):
         self.bus = bus
         self.topics = topics
         self.fields = {topic: fields(topic) for topic in topics}
-        self.rows = {topic: array("d") for topic in topics}
+        self.columns = [(topic, _Column(topic)) for topic in topics]
+        self.rows = {topic: column.rows for topic, column in self.columns}
         self.log_dir, self.info = log_dir, dict(info or {})
         self.ulog: ULogWriter | None = None
         self._params, self._logged_params = None, {}
@@ -93,15 +111,20 @@ class TopicLogger:
         get = self.bus.get
         closing = self._open_or_close(now_us, get(VehicleStatus))
         ulog = self.ulog
-        for topic in self.topics:
+        for topic, column in self.columns:
             msg = get(topic)
             if msg is None:
                 continue
-            values = [_number(getattr(msg, f)) for f in self.fields[topic]]
-            self.rows[topic].append(_number(msg.t_us))
-            self.rows[topic].extend(values)
+            values = column.read(msg)
+            try:
+                packed = column.row.pack(*values)
+            except struct.error:
+                values = [_number(v) for v in values]
+                packed = column.row.pack(*values)
+            column.rows.frombytes(packed)
             if ulog is not None:
-                ulog.data(ulog_name(topic), msg.t_us if isinstance(msg.t_us, int) else now_us, values)
+                t_us = values[0]
+                ulog.data(column.name, t_us if isinstance(t_us, int) and t_us >= 0 else now_us, values[1:])
         events = self.bus.drain_log_events()
         if ulog is not None:
             for severity, text in events:

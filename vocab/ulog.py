@@ -29,7 +29,7 @@ VERSION = 1
 SYNC = bytes((0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12))
 TYPES = {"int8_t": "b", "uint8_t": "B", "int16_t": "h", "uint16_t": "H", "int32_t": "i", "uint32_t": "I",
          "int64_t": "q", "uint64_t": "Q", "float": "f", "double": "d", "bool": "?", "char": "c"}
-LEVELS = {"emergency": 0, "alert": 1, "critical": 2, "error": 3, "warning": 4, "notice": 5, "info": 6, "debug": 7}
+DATA = ord("D")
 
 
 def _message(kind: str, payload: bytes) -> bytes:
@@ -68,6 +68,7 @@ class ULogWriter:
         self.flush_every_us, self.max_buffer = flush_every_us, max_buffer
         self._formats = {}
         self._ids = {}
+        self._live = {}              # topic name -> (pack, payload size, msg_id) once subscribed
         self._buf = bytearray()
         self._last_flush_us = start_us
         self.bytes_written = 0
@@ -96,11 +97,12 @@ class ULogWriter:
 
     def data(self, name: str, timestamp_us: int, values) -> None:
         """One sample of a topic: its fields' values in the declared order."""
-        fmt = self._formats[name]
-        msg_id = self._ids.get(name)
-        if msg_id is None:
-            msg_id = self.subscribe(name)
-        self._buf += fmt.pack(fmt.size - 3, ord("D"), msg_id, timestamp_us, *values)
+        live = self._live.get(name)
+        if live is None:
+            fmt = self._formats[name]
+            live = self._live[name] = (fmt.pack, fmt.size - 3, self.subscribe(name))
+        pack, size, msg_id = live
+        self._buf += pack(size, DATA, msg_id, timestamp_us, *values)
 
     def text(self, level: int, timestamp_us: int, text: str) -> None:
         """A logged string; ``level`` as MAV_SEVERITY and syslog have it (0 emergency .. 7 debug)."""
