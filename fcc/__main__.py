@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log", default=None,
                     help="write the whole run's topics as columns (.npz) here on exit (the ULog flight logs "
                          "are written as it flies, in the state folder's log/)")
+    ap.add_argument("--tlog", default=None, help="record the ground-station links here (.tlog, as MAVProxy does)")
     ap.add_argument("--log-info", action="append", default=[], metavar="KEY=VALUE",
                     help="add KEY to the ULog's info block (repeatable; the launcher adds the simulator's seed)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
@@ -75,7 +76,8 @@ def build(args) -> FlightControlComputer:
     fcc = FlightControlComputer(args.vehicle, instance=args.instance, state_dir=args.state_dir or f"state/{args.instance}",
                                 gcs_sync_hz=args.gcs_sync_hz, overrides=_pairs(args.param, "--param"),
                                 task_faults=_pairs(args.task_fault, "--task-fault", "@"),
-                                task_slow=_pairs(args.task_slow, "--task-slow"), log_info=_info(args.log_info))
+                                task_slow=_pairs(args.task_slow, "--task-slow"), log_info=_info(args.log_info),
+                                tlog=args.tlog)
     if args.task_times:
         fcc.scheduler.record_run_times()
     return fcc

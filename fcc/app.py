@@ -48,6 +48,7 @@ from fcc.services.telemetry import Telemetry  # noqa: E402
 from fcc.task_faults import Reaction, TaskFaultMonitor, inject  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
 from vocab.params import collect  # noqa: E402
+from vocab.tlog import TlogWriter  # noqa: E402
 
 LOOP_HZ = 250.0
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -87,10 +88,10 @@ def _version() -> str:
 class FlightControlComputer:
     def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
                  gcs_sync_hz: float = 0.0, overrides: dict | None = None, task_faults: dict | None = None,
-                 task_slow: dict | None = None, log_info: dict | None = None):
+                 task_slow: dict | None = None, log_info: dict | None = None, tlog: str | None = None):
         """``task_faults`` {task: sim s} / ``task_slow`` {task: us}: test hooks,
         fcc.task_faults.inject; ``log_info``: more keys for the ULog's info block (the launcher's
-        simulator seed)."""
+        simulator seed); ``tlog``: record the ground-station links there (vocab/tlog.py)."""
         self.airframe = load_airframe(airframe)
         self.vehicle_class = CLASSES[self.airframe.vehicle_class]
         self.state_dir = state_dir
@@ -104,6 +105,9 @@ class FlightControlComputer:
         self.endpoints = default_endpoints(instance, mav, self.clock, gcs_on_sim_clock=gcs_sync_hz > 0)
         if gcs_sync_hz > 0:
             self.endpoints[1].sync_period_us = int(1e6 / gcs_sync_hz)
+        self.tlog = TlogWriter(tlog) if tlog else None
+        for ep in self.endpoints:
+            ep.tlog = self.tlog
         self._reboot_pending = False
         self._boot()
 
@@ -268,6 +272,8 @@ class FlightControlComputer:
         self.link.close()
         for ep in self.endpoints:
             ep.close()
+        if self.tlog is not None:
+            self.tlog.close()
         if log_path:
             self.logger.write(log_path, self.params)
         if report_path:

@@ -116,11 +116,13 @@ def link_options(parser, with_defaults: bool) -> None:
                         help="SITL instance: shifts the default port by N")
     parser.add_argument("--timeout", type=float, default=default(VEHICLE_TIMEOUT_S), metavar="S",
                         help=f"seconds to wait for the vehicle (default {VEHICLE_TIMEOUT_S:g})")
+    parser.add_argument("--tlog", default=default(None), metavar="FILE",
+                        help="record the link as a .tlog (MAVProxy's format: mavlogdump.py, MAVExplorer)")
 
 
 @contextlib.contextmanager
 def _connected(args):
-    link = Link.connect(args.connect or default_url(args.instance), args.timeout)
+    link = Link.connect(args.connect or default_url(args.instance), args.timeout, tlog=args.tlog)
     try:
         yield link
     finally:

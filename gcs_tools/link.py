@@ -11,6 +11,9 @@ other users through :meth:`Link.take`, read first. pymavlink's own
 Timeouts are wall-clock seconds: these clients are ground stations, and a
 ground station's timers run on its own clock (DESIGN.md, 'Time').
 
+``record(path)`` keeps a .tlog of the link (vocab/tlog.py, MAVProxy's format): every frame sent
+(through pymavlink's send callback, whoever sends it) and every frame received.
+
 The link never sends HEARTBEATs: a vehicle starts its GCS-loss timer on the
 first GCS heartbeat (DESIGN.md), and a short-lived command-line tool would
 trip it when it exits.
@@ -27,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_tools.errors import GcsError  # noqa: E402
 from vocab import ports  # noqa: E402
+from vocab.tlog import TlogWriter  # noqa: E402
 
 BACKLOG = 1000
 PROBE_S = 1.0
@@ -59,19 +63,33 @@ class Link:
         self.backlog = deque(maxlen=BACKLOG)
         self.heartbeat = None        # the vehicle's first HEARTBEAT (autopilot type, target)
         self.target_system = self.target_component = 1
+        self.tlog = None
+
+    def record(self, path: str) -> None:
+        """Record the link from now on as a .tlog at ``path``."""
+        self.tlog = TlogWriter(path)
+        self.mav.set_send_callback(lambda msg: self.tlog.write(msg.get_msgbuf(), to_vehicle=True))
+
+    def _read(self, blocking: bool, timeout_s: float | None = None):
+        m = self.conn.recv_match(blocking=blocking, timeout=timeout_s)
+        if m is not None and self.tlog is not None and m.get_type() != "BAD_DATA":
+            self.tlog.write(m.get_msgbuf(), to_vehicle=False)
+        return m
 
     @classmethod
-    def connect(cls, url: str, timeout_s: float) -> "Link":
-        """Open ``url`` (pymavlink form) and wait for a vehicle on it."""
+    def connect(cls, url: str, timeout_s: float, tlog: str | None = None) -> "Link":
+        """Open ``url`` (pymavlink form) and wait for a vehicle on it; with ``tlog``, recording from the start."""
         try:
             conn = mavutil.mavlink_connection(url, source_system=SOURCE_SYSTEM, source_component=SOURCE_COMPONENT)
         except Exception as exc:  # noqa: BLE001 -- pymavlink raises OSError, ValueError or its own
             raise GcsError(f"cannot open {url}: {exc}") from None
         link = cls(conn)
+        if tlog:
+            link.record(tlog)
         try:
             link.wait_vehicle(url, timeout_s)
         except GcsError:
-            conn.close()
+            link.close()
             raise
         return link
 
@@ -117,7 +135,7 @@ class Link:
                 return m
         deadline = time.monotonic() + timeout_s
         while (left := deadline - time.monotonic()) > 0:
-            m = self.conn.recv_match(blocking=True, timeout=left)
+            m = self._read(True, left)
             if m is None or m.get_type() == "BAD_DATA":
                 continue
             if match(m):
@@ -137,7 +155,7 @@ class Link:
     def flush(self, types) -> None:
         """Drop answers of ``types`` left over from earlier exchanges (also those
         still in the socket), so an operation only sees replies to itself."""
-        while (m := self.conn.recv_match(blocking=False)) is not None:
+        while (m := self._read(False)) is not None:
             if m.get_type() != "BAD_DATA":
                 self.backlog.append(m)
         self.take(types)
@@ -155,4 +173,6 @@ class Link:
         return m.target_system in (0, self.mav.srcSystem) and m.target_component in (0, self.mav.srcComponent)
 
     def close(self) -> None:
+        if self.tlog is not None:
+            self.tlog.close()
         self.conn.close()

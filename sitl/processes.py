@@ -77,6 +77,7 @@ class SitlProcesses:
         self.truth_path = os.path.join(cfg.run_dir, "truth.npz")
         self.fcc_report = os.path.join(cfg.run_dir, "fcc_report.json")
         self.fcc_log = os.path.join(cfg.run_dir, "fcc_log.npz")
+        self.tlog = os.path.join(cfg.run_dir, "gcs.tlog")
         self.sim = None
         self.fcc = None
         self._logs = []
@@ -90,7 +91,8 @@ class SitlProcesses:
                    "--truth-log", self.truth_path, *cfg.sim_args]
         fcc_args = ["--vehicle", cfg.airframe or cfg.vehicle, "--instance", str(cfg.instance),
                    "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report,
-                   "--log", self.fcc_log, "--log-info", f"sim_seed={cfg.seed}", "--log-info", f"sim_vehicle={cfg.vehicle}",
+                   "--log", self.fcc_log, "--tlog", self.tlog,
+                   "--log-info", f"sim_seed={cfg.seed}", "--log-info", f"sim_vehicle={cfg.vehicle}",
                    *cfg.fcc_args]
         if cfg.gcs_on_sim_clock:
             fcc_args += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]

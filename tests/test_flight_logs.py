@@ -160,3 +160,59 @@ def test_mavproxy_lists_and_downloads_a_flights_ulog_byte_for_byte_at_speed_1(si
     assert (tmp_path / "flight.ulg").read_bytes() == open(path, "rb").read()
     assert ULog(str(tmp_path / "flight.ulg")).get_dataset("vehicle_status").data["armed"][0] == 1.0
     print(f"MAVProxy downloaded {size} bytes in {took_s:.2f} s")
+
+
+# -- tlogs: the ground-station link, as MAVProxy records it --
+
+def _tlog_frames(path):
+    """(direction bits, message name) of every frame of a .tlog, read by pymavlink's own parser."""
+    import struct
+    from pymavlink.dialects.v20 import common as mavlink
+    parser = mavlink.MAVLink(None)
+    data, out, k = open(path, "rb").read(), [], 0
+    while k + 8 < len(data):
+        stamp, = struct.unpack(">Q", data[k:k + 8])
+        stx, length, flags = data[k + 8], data[k + 9], data[k + 10]
+        size = 12 + length + (13 if flags & 1 else 0) if stx == 0xFD else 8 + length     # MAVLink 2 / 1
+        msg = parser.parse_char(data[k + 8:k + 8 + size])
+        out.append((stamp & 3, msg.get_type()))
+        k += 8 + size
+    return out
+
+
+def _mavlogdump(path, types):
+    import subprocess
+    import sys
+    tool = os.path.join(os.path.dirname(sys.executable), "mavlogdump.py")
+    run = subprocess.run([sys.executable, tool, "--types", types, str(path)], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    return run.stdout.splitlines()
+
+
+def test_sitl_records_the_ground_station_link_as_a_tlog_both_ways(flown):
+    tlog = flown / "gcs.tlog"
+    frames = _tlog_frames(tlog)
+    to_vehicle = {name for bits, name in frames if bits == 1}
+    from_vehicle = {name for bits, name in frames if bits == 0}
+    assert {"MISSION_COUNT", "COMMAND_LONG", "TIMESYNC"} <= to_vehicle
+    assert {"HEARTBEAT", "MISSION_ACK", "COMMAND_ACK", "LOCAL_POSITION_NED"} <= from_vehicle
+    acks = _mavlogdump(tlog, "COMMAND_ACK")
+    assert any("command : 400, result : 0" in line for line in acks)       # the arming, accepted
+    from pymavlink import mavutil                                         # what MAVExplorer loads a tlog with
+    log = mavutil.mavlink_connection(str(tlog))
+    count = sum(1 for _ in iter(lambda: log.recv_match(type="MISSION_ITEM_INT"), None))
+    assert count == 8                                                     # the square's items, as uploaded
+
+
+def test_gcs_commands_record_their_link_with_tlog(sitl_factory, tmp_path, capsys):
+    from gcs_tools.cli import main
+    n = inst(58)
+    sitl_factory(n)
+    square = os.path.join(os.path.dirname(__file__), "..", "missions", "square.waypoints")
+    assert main(["--instance", str(n), "--tlog", str(tmp_path / "upload.tlog"), "upload", square]) == 0
+    frames = _tlog_frames(tmp_path / "upload.tlog")
+    assert [name for bits, name in frames if bits == 1 and name.startswith("MISSION_")][:2] == [
+        "MISSION_COUNT", "MISSION_ITEM_INT"]
+    assert {"MISSION_REQUEST_INT", "MISSION_ACK"} <= {name for bits, name in frames if bits == 0}
+    assert len(_mavlogdump(tmp_path / "upload.tlog", "MISSION_ITEM_INT")) == 8

@@ -8,7 +8,7 @@ markers ('S'). Every message is ``uint16 size, uint8 type`` and its payload, lit
 pyulog (PX4's reader) does not take formats after the definitions, so every topic that may be
 logged is declared up front and subscribed when it first appears.
 
-Streaming: messages go into a buffer that is written to the file (one ``os.write``) when
+Streaming (vocab/stream_file.py): messages go into a buffer that is written to the file when
 ``flush_every_us`` of log time have passed since the last write, or the buffer holds
 ``max_buffer`` bytes; each write ends with a sync marker, so a reader that meets a torn
 message can find the next one. The file is opened unbuffered, so after a ``kill -9`` of the
@@ -21,8 +21,9 @@ so this one is ours and small; tests/test_ulog.py reads it back with pyulog fiel
 """
 from __future__ import annotations
 
-import os
 import struct
+
+from vocab.stream_file import StreamFile
 
 MAGIC = b"ULog\x01\x12\x35"
 VERSION = 1
@@ -69,11 +70,9 @@ class ULogWriter:
         self._formats = {}
         self._ids = {}
         self._live = {}              # topic name -> (pack, payload size, msg_id) once subscribed
-        self._buf = bytearray()
+        self._file = StreamFile(path)
+        self._buf = self._file.buf
         self._last_flush_us = start_us
-        self.bytes_written = 0
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         out = self._buf
         out += MAGIC + bytes((VERSION,)) + struct.pack("<Q", start_us)
         out += _message("B", bytes(16) + bytes(24))             # no compat/incompat flags, no appended data
@@ -85,7 +84,7 @@ class ULogWriter:
             out += _message("F", f"{name}:uint64_t timestamp;{body}".encode())
         for name, value in (params or {}).items():
             out += _message("P", _key_value(param_type(value), name, value))
-        self._write()
+        self._file.flush()
 
     def subscribe(self, name: str) -> int:
         """The msg_id of topic ``name`` (declared at construction), subscribing it the first time."""
@@ -117,20 +116,14 @@ class ULogWriter:
         if now_us - self._last_flush_us >= self.flush_every_us or len(self._buf) >= self.max_buffer:
             self._last_flush_us = now_us
             self._buf += _message("S", SYNC)
-            self._write()
+            self._file.flush()
+
+    @property
+    def bytes_written(self) -> int:
+        return self._file.bytes_written
 
     def close(self) -> None:
-        if self._fd is not None:
-            self._write()
-            os.close(self._fd)
-            self._fd = None
-
-    def _write(self) -> None:
-        data = memoryview(bytes(self._buf))
-        self._buf.clear()
-        while data:
-            data = data[os.write(self._fd, data):]
-        self.bytes_written += len(data.obj)
+        self._file.close()
 
 
 def _code(type_name: str) -> str:

@@ -16,6 +16,10 @@ processes that endpoint's messages until the matching reply
 TIMESYNC(tc1!=0, ts1=now) arrives (the standard TIMESYNC answer). Whatever
 the ground station sent in reaction to the telemetry of that instant is then
 applied at exactly that instant, which makes scripted flights reproducible.
+
+With a ``tlog`` (vocab/tlog.py's TlogWriter, shared by the endpoints) every frame an endpoint
+sends, and every good frame it receives, is recorded: the ground-station link as MAVProxy
+records it.
 """
 from __future__ import annotations
 
@@ -71,6 +75,7 @@ class GcsEndpoint:
         self.sync_period_us = 0
         self._next_sync_us = 0
         self.on_wall_clock = clock is wall_clock_us    # served as messages arrive (Router.serve)
+        self.tlog = None                                 # a TlogWriter recording this link, or None
         self.next_stream_us = 0                         # when a stream is next due here (Router.send_streams)
 
     def now_us(self) -> int:
@@ -82,8 +87,11 @@ class GcsEndpoint:
         return None if self.gcs_heartbeat_us is None else self.clock() - self.gcs_heartbeat_us
 
     def send(self, msg) -> None:
+        frame = msg.pack(self.mav)
+        if self.tlog is not None:
+            self.tlog.write(frame, to_vehicle=False)
         try:
-            self.sock.sendto(msg.pack(self.mav), self.remote)
+            self.sock.sendto(frame, self.remote)
             self.stats.tx_msgs += 1
         except OSError:
             pass  # nobody listening yet: UDP drops it, as on a radio link
@@ -115,6 +123,8 @@ class GcsEndpoint:
                 continue
             if kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
                 self.gcs_heartbeat_us = self.clock()
+            if self.tlog is not None:
+                self.tlog.write(msg.get_msgbuf(), to_vehicle=True)
             good.append(msg)
         if good:
             self.remote = addr
