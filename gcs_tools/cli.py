@@ -43,7 +43,7 @@ import os
 import sys
 import time
 
-from gcs_tools import missionfile, report, sysid_client
+from gcs_tools import flight_log, missionfile, report, sysid_client
 from gcs_tools.errors import FileFormatError, GcsError
 from gcs_tools.link import Link, default_url, enum_name, mavlink as C, mavutil
 from gcs_tools.mission_client import MissionClient, command_name
@@ -543,11 +543,36 @@ def _log_parser(sub) -> None:
     plot.add_argument("--mission", metavar="FILE", help="mission file whose planned path to draw")
     plot.add_argument("-o", "--output", metavar="PNG", help="where to write it (default RUN_DIR/report.png)")
     plot.set_defaults(run=_log_plot)
+    export = log.add_parser("export", help="a flight log's columns as csv, npz or parquet",
+                            description="The FCC's flight log (a ULog, an fcc_log.npz, or a run folder's newest "
+                                        "ULog), or with --truth the simulator's, as tables: npz (one file), "
+                                        "csv or parquet (a folder, one file per topic; parquet needs the "
+                                        "'parquet' extra, pyarrow).")
+    export.add_argument("path", metavar="LOG_OR_RUN_DIR")
+    export.add_argument("--format", choices=flight_log.FORMATS, default="csv")
+    export.add_argument("--truth", action="store_true", help="export the simulator's truth log instead")
+    export.add_argument("-o", "--output", metavar="PATH",
+                        help="where (default: beside the log, <name>.npz or <name>_<format>/)")
+    export.set_defaults(run=_log_export)
 
 
 def _log_summary(args) -> None:
     s = report.summary(args.path)
     print(json.dumps(s, indent=1) if args.json else report.format_summary(s))
+
+
+def _log_export(args) -> None:
+    if args.truth:
+        log = flight_log.truth(args.path)
+        log = {f"Truth.{k}": v for k, v in log.items() if k != "t"} | {"Truth.t_us": log["t"] * 1e6}
+        source = os.path.join(args.path, "truth") if os.path.isdir(args.path) else os.path.splitext(args.path)[0]
+    else:
+        source = flight_log.fcc_log_path(args.path)
+        log = flight_log.fcc_log(source)
+        source = os.path.splitext(source)[0]
+    out = args.output or (source + ".npz" if args.format == "npz" else f"{source}_{args.format}")
+    written = flight_log.export(log, args.format, out)
+    print(f"wrote {len(written)} file(s): {written[0] if len(written) == 1 else os.path.dirname(written[0])}")
 
 
 def _log_plot(args) -> None:

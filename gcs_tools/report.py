@@ -2,8 +2,8 @@
 and the PNG ``gcs log plot`` draws.
 
 A run folder (``runs/<command>-<instance>/``) holds the FCC's flight log
-``fcc_log.npz`` -- what the vehicle *believed*: its estimate, set points
-and commands (fcc/logger.py) -- and, from the simulator, ``truth.npz`` --
+(its ULog, or ``fcc_log.npz``) -- what the vehicle *believed*: its estimate, set points
+and commands (fcc/logger.py) -- and, from the simulator, ``truth.npz`` (or ``truth.ulg``) --
 what really happened (sim_bridge/truth_log.py). In lockstep the FCC's clock
 is the simulator's, so both share one time axis, in seconds.
 
@@ -18,18 +18,17 @@ only the estimate is.
 from __future__ import annotations
 
 import os
-import zipfile
 
 import numpy as np
 
-from gcs_tools import missionfile
+from gcs_tools import flight_log, missionfile
 from gcs_tools.errors import GcsError
 from gcs_tools.mission_eval import expected_reached, max_tilt_deg, planned_points
 from vocab import modes
 from vocab.geodesy import DEFAULT_HOME
 from vocab.mission_items import FRAME_LOCAL_NED, GLOBAL_FRAMES, mavlink as C
 
-FCC_LOG, TRUTH_LOG, REPORT = "fcc_log.npz", "truth.npz", "report.png"
+TRUTH_LOG, REPORT = "truth.npz", "report.png"
 ON_GROUND = C.MAV_LANDED_STATE_ON_GROUND
 ACCEL_AXES = ("lon", "lat", "down")
 POSITION = "VehicleLocalPosition"
@@ -38,25 +37,23 @@ POSITION = "VehicleLocalPosition"
 # -- reading a run --
 
 def load(path: str) -> tuple[dict, dict | None, str]:
-    """(FCC log, truth or None, the log's path) from a run folder or an
-    ``fcc_log.npz``; the truth is read when it lies beside the log."""
-    log_path = os.path.join(path, FCC_LOG) if os.path.isdir(path) else path
-    if not os.path.isfile(log_path):
-        raise GcsError(f"no flight log {log_path}")
-    log = _npz(log_path)
+    """(FCC log, truth or None, the log's path) from a run folder, a ULog or an ``fcc_log.npz``
+    (gcs_tools/flight_log.py); the truth is read when it lies in the log's run folder."""
+    log_path = flight_log.fcc_log_path(path)
+    log = flight_log.fcc_log(log_path)
     if not len(log.get(f"{POSITION}.t_us", ())):
         raise GcsError(f"{log_path}: no position samples (the FCC logged nothing)")
-    truth_path = os.path.join(os.path.dirname(log_path), TRUTH_LOG)
-    truth = _npz(truth_path) if os.path.isfile(truth_path) else None
-    return log, truth, log_path
+    return log, _truth_near(log_path), log_path
 
 
-def _npz(path: str) -> dict:
-    try:
-        with np.load(path) as data:
-            return dict(data)
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise GcsError(f"cannot read {path}: {exc}") from None
+def _truth_near(log_path: str) -> dict | None:
+    """The truth of the run a log belongs to: beside an fcc_log.npz, two folders up from a ULog
+    (``RUN/state/log/NNNN.ulg``)."""
+    folder = os.path.dirname(os.path.abspath(log_path))
+    run = os.path.dirname(os.path.dirname(folder)) if log_path.endswith(".ulg") else folder
+    if not any(os.path.isfile(os.path.join(run, name)) for name in (TRUTH_LOG, "truth.ulg")):
+        return None
+    return flight_log.truth(run)
 
 
 def times(log: dict, topic: str) -> np.ndarray:

@@ -32,20 +32,12 @@ import os
 
 import numpy as np
 
+from vocab.frames import quats_to_euler
 from vocab.ulog import ULogWriter
 
 FLUSH_S = 0.5
 TRUTH_FIELDS = ("n", "e", "d", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "on_ground", "battery_v", "battery_a",
                 "battery_soc")
-
-
-def quat_to_euler(q):
-    """Z-Y-X Euler angles (roll, pitch, yaw) of arrays of (w, x, y, z) quaternions."""
-    w, x, y, z = (np.asarray(q)[..., i] for i in range(4))
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
 
 
 class TruthLog:
@@ -97,7 +89,7 @@ class TruthLog:
         os.makedirs(folder, exist_ok=True)
         tmp = self.path + ".tmp.npz"
         np.savez(tmp, t=data[:, 0], pos=data[:, 1:4], vel=data[:, 4:7], quat=data[:, 7:11],
-                 euler=quat_to_euler(data[:, 7:11]), on_ground=data[:, 11] > 0.5, touchdowns=touchdowns,
+                 euler=quats_to_euler(data[:, 7:11]), on_ground=data[:, 11] > 0.5, touchdowns=touchdowns,
                  battery_v=data[:, 12], battery_a=data[:, 13], battery_soc=data[:, 14],
                  fault_t=np.array([t for t, _ in events], dtype=float),
                  fault_event=np.array([text for _, text in events], dtype=str), **self._world_arrays())

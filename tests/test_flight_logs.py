@@ -216,3 +216,45 @@ def test_gcs_commands_record_their_link_with_tlog(sitl_factory, tmp_path, capsys
         "MISSION_COUNT", "MISSION_ITEM_INT"]
     assert {"MISSION_REQUEST_INT", "MISSION_ACK"} <= {name for bits, name in frames if bits == 0}
     assert len(_mavlogdump(tmp_path / "upload.tlog", "MISSION_ITEM_INT")) == 8
+
+
+# -- the tools on the new logs --
+
+def test_the_tools_read_the_ulog_as_the_columns_and_export_it(flown, tmp_path):
+    from gcs_tools import flight_log
+    from gcs_tools.cli import main
+    log = flight_log.fcc_log(flown)                           # the run folder: its newest ULog
+    columns = flight_log.fcc_log(flown / "fcc_log.npz")
+    t = log["VehicleLocalPosition.t_us"]
+    k = np.searchsorted(columns["VehicleLocalPosition.t_us"], t[0])
+    for key in ("VehicleLocalPosition.x", "VehicleAttitude.qz", "ActuatorControls.thrust", "VehicleStatus.armed"):
+        assert np.array_equal(log[key], columns[key][k:k + len(t)]), key       # the same samples
+    assert log["param.ATT_R_KP"] == pytest.approx(float(columns["param.ATT_R_KP"]), rel=1e-7)   # float32 in a ULog
+    truth_ulog, truth_npz = flight_log.truth(flown / "truth.ulg"), flight_log.truth(flown / "truth.npz")
+    for key in ("t", "pos", "vel", "quat", "euler", "on_ground", "battery_v"):
+        assert np.allclose(truth_ulog[key], truth_npz[key], rtol=0, atol=1e-12), key
+    assert np.allclose(truth_ulog["touchdowns"], truth_npz["touchdowns"], rtol=0, atol=1e-6)   # stamped in us
+    for fmt in ("csv", "parquet", "npz"):
+        out = tmp_path / f"export_{fmt}"
+        assert main(["log", "export", str(flown), "--format", fmt, "-o", str(out)]) == 0
+    import csv
+    with open(tmp_path / "export_csv" / "VehicleLocalPosition.csv") as f:
+        rows = list(csv.reader(f))
+    x = rows[0].index("x")
+    assert [float(r[x]) for r in rows[1:]] == list(log["VehicleLocalPosition.x"])   # exact round trip
+    import pyarrow.parquet
+    table = pyarrow.parquet.read_table(tmp_path / "export_parquet" / "VehicleAttitude.parquet")
+    assert np.array_equal(table.column("yaw").to_numpy(), log["VehicleAttitude.yaw"])
+    assert np.array_equal(np.load(tmp_path / "export_npz.npz")["VehicleAttitude.roll"], log["VehicleAttitude.roll"])
+
+
+def test_a_run_cut_short_is_read_from_its_ulogs_and_a_bad_log_is_one_line(tmp_path, capsys):
+    from gcs_tools import flight_log
+    from gcs_tools.cli import main
+    (tmp_path / "state" / "log").mkdir(parents=True)
+    (tmp_path / "state" / "log" / "0001.ulg").write_bytes(b"not a ulog at all")
+    assert main(["log", "summary", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("gcs: cannot read") and "0001.ulg" in err and err.count("\n") == 1
+    with pytest.raises(flight_log.LogError, match="no truth log"):
+        flight_log.truth(tmp_path)

@@ -38,7 +38,7 @@ def test_log_summary(square_run, capsys):
                   "ground truth: path length"):
         assert words in text, text
 
-    assert main(["log", "summary", str(square_run / report.FCC_LOG), "--json"]) == 0
+    assert main(["log", "summary", str(square_run / "fcc_log.npz"), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert 60 < s["duration_s"] < 200 and s["armed_s"] < s["duration_s"]
     assert s["max_altitude_m"] == pytest.approx(10.0, abs=1.0)          # the mission flies at 10 m
@@ -50,6 +50,12 @@ def test_log_summary(square_run, capsys):
     # up 10, out 10*sqrt(2), a 30 m square, down 10: about 152 m
     assert s["truth_path_length_m"] == pytest.approx(10 + 14.1 + 120 + 10, rel=0.1)
     assert len(s["touchdowns"]) >= 1 and s["touchdowns"][-1]["speed_mps"] < 1.5
+    # the run folder's ULog (the flight, arming to disarming) gives the flight's figures as the columns do
+    assert main(["log", "summary", str(square_run), "--json"]) == 0
+    u = json.loads(capsys.readouterr().out)
+    assert u["log"].endswith("state/log/0001.ulg")
+    assert u["max_cross_track_m"] == s["max_cross_track_m"] and u["truth_path_length_m"] == s["truth_path_length_m"]
+    assert u["max_altitude_m"] == s["max_altitude_m"]
 
 
 def test_log_plot(square_run, capsys, tmp_path):
@@ -66,7 +72,7 @@ def test_log_plot(square_run, capsys, tmp_path):
 
 def test_log_errors(tmp_path, capsys):
     assert main(["log", "summary", str(tmp_path)]) == 1
-    assert capsys.readouterr().err == f"gcs: no flight log {tmp_path / report.FCC_LOG}\n"
+    assert capsys.readouterr().err == f"gcs: no flight log {tmp_path / 'fcc_log.npz'}\n"
 
 
 def test_fly(sitl_factory, capsys):

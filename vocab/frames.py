@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 G = 9.80665
 
 
@@ -33,6 +35,15 @@ def quat_to_euler(q):
     return (math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)),
             math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp)),
             math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
+
+
+def quats_to_euler(q) -> np.ndarray:
+    """:func:`quat_to_euler` of an array of (w, x, y, z) rows: N x 3 (roll, pitch, yaw)."""
+    w, x, y, z = (np.asarray(q)[..., i] for i in range(4))
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
 
 
 def quat_from_euler(roll: float, pitch: float, yaw: float):

@@ -76,12 +76,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import zipfile
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from vocab.sysid import AXES, SIGNALS
+from gcs_tools import flight_log
 from gcs_tools.errors import GcsError
 from gcs_tools.tune import design, dragfit, paramfile, sysid
 
@@ -95,7 +95,6 @@ OUTPUT = {"roll": ("VehicleAttitude", "p"), "pitch": ("VehicleAttitude", "q"), "
 KW_PARAM = {"roll": "MIX_RATE_P", "pitch": "MIX_RATE_Q", "yaw": "MIX_RATE_R"}
 ATT_PREFIX = {"roll": "ATT_R", "pitch": "ATT_P"}
 IN_AIR = 2                            # MAV_LANDED_STATE_IN_AIR
-FCC_LOG = "fcc_log.npz"
 MIN_RATE_HZ = 100.0                   # below: the log cannot resolve the rate dynamics (an error)
 MIN_SEGMENT_S = 5.0
 REQUIRED_TOPICS = {
@@ -300,16 +299,12 @@ def _jsonable(x):
 # -- reading the log --
 
 def load_log(path) -> dict:
-    """The arrays of an FCC flight log: a run folder (its ``fcc_log.npz``) or the .npz."""
-    path = str(path)
-    log_path = os.path.join(path, FCC_LOG) if os.path.isdir(path) else path
-    if not os.path.isfile(log_path):
-        raise TuneError(f"no flight log {log_path}")
+    """The arrays of an FCC flight log: a run folder, its ULog or an ``fcc_log.npz``
+    (gcs_tools/flight_log.py)."""
     try:
-        with np.load(log_path) as data:
-            return dict(data)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise TuneError(f"cannot read {log_path}: {exc}") from None
+        return flight_log.fcc_log(path)
+    except flight_log.LogError as exc:
+        raise TuneError(str(exc)) from None
 
 
 def _require(log, what: str) -> None:

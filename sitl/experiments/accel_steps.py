@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_tools import flight_log
 from gcs_tools.simgcs import MASK_ACCEL, MASK_POSITION, SimClockGcs
 from sim_bridge.table import Table
 from sitl.experiments.plots import accel_steps_figure, observer_figure
@@ -260,7 +261,7 @@ def run_experiment(plan: AccelStepPlan, cfg: SitlConfig) -> dict:
         if os.path.exists(truth_path):
             truth = dict(np.load(truth_path))
             result["axes"] = analyse(truth, plan, summary["phases"])
-            runs[name] = (truth, summary["phases"], os.path.join(c.run_dir, "fcc_log.npz"))
+            runs[name] = (truth, summary["phases"], c.run_dir)
         out["controllers"][name] = result
     out["ok"] = all(r["ok"] for r in out["controllers"].values())
     out["figures"] = headline(out["controllers"])
@@ -288,10 +289,13 @@ def headline(controllers: dict) -> dict:
 def _observer(out: dict, plan: AccelStepPlan, runs: dict, run_dir: str) -> None:
     """Observer statistics and Figs. 3-4 from the FL run (the first run if no FL)."""
     name = "FL" if "FL" in runs else next(iter(runs), None)
-    if name is None or not os.path.exists(runs[name][2]):
+    if name is None:
         return
-    truth, phases, log_path = runs[name]
-    log = dict(np.load(log_path))
+    truth, phases, run_dir_of = runs[name]
+    try:
+        log = flight_log.fcc_log(run_dir_of)
+    except flight_log.LogError:
+        return
     windows = hover_windows(plan, phases)
     out["observer"] = {"controller": name, **observer_stats(log, truth, windows)}
     png = os.path.join(run_dir, "fig3_4_observer.png")

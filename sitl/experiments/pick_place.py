@@ -16,11 +16,11 @@ from ground truth:
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from gcs_tools import flight_log
 from sim_bridge.table import Table
 from sitl.experiments.plots import pick_place_figures
 
@@ -61,9 +61,10 @@ def measure(plan: PickPlacePlan, truth: dict, run_dir: str) -> dict:
     if len(changes) >= 2:
         figures.update(_descent("place", t, p, np.asarray(plan.target_ned), changes[1]))
     out["figures"] = figures
-    log_path = os.path.join(run_dir, "fcc_log.npz")
-    out["pngs"] = pick_place_figures(run_dir, truth, dict(np.load(log_path)), plan.target_ned) \
-        if os.path.exists(log_path) else []
+    try:
+        out["pngs"] = pick_place_figures(run_dir, truth, flight_log.fcc_log(run_dir), plan.target_ned)
+    except flight_log.LogError:
+        out["pngs"] = []
     return out
 
 

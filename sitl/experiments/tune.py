@@ -68,7 +68,7 @@ def run_experiment(plan: TunePlan, cfg: SitlConfig) -> dict:
     out["identification"] = _brief(ident)
     if not ident.get("ok"):
         return {**out, "ok": False, "error": f"identification flight: {ident.get('error')}"}
-    log = pipeline.load_log(os.path.join(cfg.run_dir, "identify", "fcc_log.npz"))
+    log = pipeline.load_log(os.path.join(cfg.run_dir, "identify"))
     try:
         res = pipeline.tune_from_log(log)
     except pipeline.TuneError as exc:
