@@ -13,11 +13,16 @@
     gcs fly FILE                 upload a mission, arm, fly it to the landing with a live
                                  progress line, print a summary
     gcs log summary PATH [--json]
-                                 figures of a flight from a run folder's fcc_log.npz
-                                 (and truth.npz beside it)
+                                 figures of a flight from its ULog (a run folder's newest,
+                                 or a .ulg, or an fcc_log.npz) and the run's truth
     gcs log plot RUN_DIR [--mission FILE] [-o PNG]
                                  a PNG report: path vs plan, altitude, speed,
                                  cross-track, acceleration command vs response
+    gcs log export PATH [--format csv|npz|parquet] [--truth] [-o OUT]
+                                 a log's columns as tables
+    gcs log list                 the vehicle's logs (MAVLink log protocol)
+    gcs log download ID [FILE]   download one, as QGC and MAVProxy do
+    gcs log erase                erase them (all but the one being written)
     gcs tune LOG [--out FILE] [--report-dir DIR] [--json] [--push]   (sitl tune: the same, --truth VEHICLE)
                                  the seed-004 tuning procedure on an identification
                                  flight's log: rate models, drag, designed gains, a
@@ -28,7 +33,8 @@ Every command that talks to a vehicle takes ``--connect URL`` (pymavlink
 form, default ``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends
 ground-station traffic), ``--instance N`` (shifts that default port by N, as
 ``sitl run --instance N`` does) and ``--timeout S`` (how long to wait for the
-vehicle); ``gcs log`` reads files only, and so does ``gcs tune`` unless
+vehicle) and ``--tlog FILE`` (record the link, as MAVProxy does); ``gcs log
+summary/plot/export`` read files only, and so does ``gcs tune`` unless
 asked to ``--push``. A user's error -- a bad file (with its line), no
 vehicle, a refusal with its MAVLink code, a log without what tuning needs
 -- prints one line and exits 1.
@@ -44,6 +50,7 @@ import sys
 import time
 
 from gcs_tools import flight_log, missionfile, report, sysid_client
+from gcs_tools.log_client import LogClient
 from gcs_tools.errors import FileFormatError, GcsError
 from gcs_tools.link import Link, default_url, enum_name, mavlink as C, mavutil
 from gcs_tools.mission_client import MissionClient, command_name
@@ -554,11 +561,44 @@ def _log_parser(sub) -> None:
     export.add_argument("-o", "--output", metavar="PATH",
                         help="where (default: beside the log, <name>.npz or <name>_<format>/)")
     export.set_defaults(run=_log_export)
+    for name, run, text in (("list", _log_list, "the vehicle's logs (MAVLink log protocol: LOG_REQUEST_LIST)"),
+                            ("download", _log_download, "download a log from the vehicle (LOG_REQUEST_DATA)"),
+                            ("erase", _log_erase, "erase the vehicle's logs but the one being written (LOG_ERASE)")):
+        leaf = log.add_parser(name, help=text, description=text)
+        link_options(leaf, with_defaults=False)
+        leaf.set_defaults(run=run)
+        if name == "download":
+            leaf.add_argument("id", type=int, help="the log's id, as 'gcs log list' prints it")
+            leaf.add_argument("file", nargs="?", help="where to write it (default log_<id>.ulg)")
 
 
 def _log_summary(args) -> None:
     s = report.summary(args.path)
     print(json.dumps(s, indent=1) if args.json else report.format_summary(s))
+
+
+def _log_list(args) -> None:
+    with _connected(args) as link:
+        entries = LogClient(link).entries()
+    if not entries:
+        print("no logs")
+    for e in entries:
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(e.time_utc)) if e.time_utc else "-"
+        print(f"{e.id:>4}  {e.size:>10} bytes  {when} UTC")
+
+
+def _log_download(args) -> None:
+    path = args.file or f"log_{args.id}.ulg"
+    with _connected(args) as link:
+        t0 = time.monotonic()
+        size = LogClient(link).download(args.id, path)
+    print(f"downloaded log {args.id}: {size} bytes to {path} in {time.monotonic() - t0:.1f} s")
+
+
+def _log_erase(args) -> None:
+    with _connected(args) as link:
+        LogClient(link).erase()
+    print("logs erased")
 
 
 def _log_export(args) -> None:

@@ -258,3 +258,42 @@ def test_a_run_cut_short_is_read_from_its_ulogs_and_a_bad_log_is_one_line(tmp_pa
     assert err.startswith("gcs: cannot read") and "0001.ulg" in err and err.count("\n") == 1
     with pytest.raises(flight_log.LogError, match="no truth log"):
         flight_log.truth(tmp_path)
+
+
+def test_gcs_log_lists_downloads_and_erases_the_vehicles_logs(sitl_factory, tmp_path, capsys):
+    """Our own client of the log protocol (gcs_tools/log_client.py) at speed 1: two flights on the
+    ground (two ULogs), the list, a download byte for byte, erase."""
+    from gcs_tools.cli import main
+    n = inst(59)
+    procs = sitl_factory(n, speed=1.0)
+    link = Link.connect(default_url(n), 30.0)
+    try:
+        for _ in range(2):
+            deadline = time.monotonic() + 60.0
+            while True:
+                link.send(link.command_msg(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+                ack = link.recv("COMMAND_ACK", 1.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM)
+                if ack is not None and ack.result == M.MAV_RESULT_ACCEPTED:
+                    break
+                assert time.monotonic() < deadline
+            link.recv("HEARTBEAT", 3.0, lambda h: False)                 # a second or so of flight log
+            link.send(link.command_msg(M.MAV_CMD_COMPONENT_ARM_DISARM, 0))
+            assert link.recv("COMMAND_ACK", 3.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM).result == 0
+            time.sleep(0.2)                                          # the logger closes the file at its next run
+    finally:
+        link.close()
+    log_dir = os.path.join(procs.cfg.run_dir, "state", "log")
+    assert sorted(os.listdir(log_dir)) == ["0001.ulg", "0002.ulg"]
+    args = ["--instance", str(n)]
+    assert main(["log", "list", *args]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[:2] for line in lines] == [["1", str(os.path.getsize(os.path.join(log_dir, "0001.ulg")))],
+                                                    ["2", str(os.path.getsize(os.path.join(log_dir, "0002.ulg")))]]
+    out = tmp_path / "two.ulg"
+    assert main(["log", "download", "2", str(out), *args]) == 0
+    assert out.read_bytes() == open(os.path.join(log_dir, "0002.ulg"), "rb").read()
+    assert main(["log", "download", "9", str(tmp_path / "nine.ulg"), *args]) == 1
+    assert "no log 9" in capsys.readouterr().err
+    assert main(["log", "erase", *args]) == 0
+    assert main(["log", "list", *args]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "no logs"

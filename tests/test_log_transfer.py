@@ -89,3 +89,50 @@ def test_an_unknown_log_gets_a_count_zero_answer_and_erase_spares_the_open_log(t
     assert [(m.id, m.count) for m in ep.sent] == [(7, 0)]
     h["LOG_ERASE"](NS(), ep)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["0002.ulg"]
+
+
+class LossyLink:
+    """gcs_tools' LogClient talking to the service in process, every 7th LOG_DATA of the first
+    pass lost on the way (UDP under load)."""
+
+    target_system = target_component = 1
+
+    def __init__(self, svc, handlers, ep):
+        self.svc, self.handlers, self.ep, self.inbox, self.sent_data = svc, handlers, ep, [], 0
+        ep.send = self._from_vehicle
+
+    def _from_vehicle(self, msg):
+        if msg.get_type() == "LOG_DATA":
+            self.sent_data += 1
+            if self.sent_data <= 12 and self.sent_data % 7 == 0:
+                return
+        self.inbox.append(msg)
+
+    def send(self, msg):
+        handler = self.handlers.get(msg.get_type())
+        if handler is not None:
+            handler(msg, self.ep)
+
+    def recv(self, types, timeout_s, cond=None):
+        types = (types,) if isinstance(types, str) else types
+        for _ in range(10):
+            for m in self.inbox:
+                if m.get_type() in types and (cond is None or cond(m)):
+                    self.inbox.remove(m)
+                    return m
+            self.ep.t_us += 20_000
+            self.svc.tick(self.ep.t_us)
+        return None
+
+    def flush(self, types):
+        self.inbox = [m for m in self.inbox if m.get_type() not in types]
+
+
+def test_our_client_asks_again_for_what_was_lost_and_gets_the_file_whole(tmp_path):
+    from gcs_tools.log_client import LogClient
+    svc, h, ep = service(tmp_path, sizes=(2000,))
+    link = LossyLink(svc, h, ep)
+    out = tmp_path / "got.bin"
+    assert LogClient(link).download(1, str(out)) == 2000
+    assert out.read_bytes() == (tmp_path / "0001.ulg").read_bytes()
+    assert link.sent_data > 23                        # 23 chunks, and the lost ones again
