@@ -20,16 +20,21 @@ from gcs_tools.link import Link, default_url
 LOSS_MAX_S = 1.0
 
 
-def _take_off_then_wait(link: Link, flight_s: float) -> int:
-    """Arm (once the estimator lets us), take off to 10 m, fly ``flight_s`` above 3 m: the FCC's
-    boot time (ms) then, as the vehicle reported it."""
+def _arm(link: Link) -> None:
+    """Arm, asking again until the estimator lets us (within a minute)."""
     deadline = time.monotonic() + 60.0
     while True:
         link.send(link.command_msg(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
         ack = link.recv("COMMAND_ACK", 1.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM)
         if ack is not None and ack.result == M.MAV_RESULT_ACCEPTED:
-            break
+            return
         assert time.monotonic() < deadline, "could not arm"
+
+
+def _take_off_then_wait(link: Link, flight_s: float) -> int:
+    """Arm, take off to 10 m, fly ``flight_s`` above 3 m: the FCC's boot time (ms) then, as the
+    vehicle reported it."""
+    _arm(link)
     link.send(link.command_msg(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 10.0))
     up = link.recv("LOCAL_POSITION_NED", 60.0, lambda m: m.z < -3.0)
     assert up is not None, "no take-off"
@@ -269,13 +274,7 @@ def test_gcs_log_lists_downloads_and_erases_the_vehicles_logs(sitl_factory, tmp_
     link = Link.connect(default_url(n), 30.0)
     try:
         for _ in range(2):
-            deadline = time.monotonic() + 60.0
-            while True:
-                link.send(link.command_msg(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
-                ack = link.recv("COMMAND_ACK", 1.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM)
-                if ack is not None and ack.result == M.MAV_RESULT_ACCEPTED:
-                    break
-                assert time.monotonic() < deadline
+            _arm(link)
             link.recv("HEARTBEAT", 3.0, lambda h: False)                 # a second or so of flight log
             link.send(link.command_msg(M.MAV_CMD_COMPONENT_ARM_DISARM, 0))
             assert link.recv("COMMAND_ACK", 3.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM).result == 0
