@@ -67,3 +67,21 @@ def test_left_alone_at_its_trim_the_wing_starts_to_rock_in_roll():
         rolls.append(body.euler()[0])
     first, last = max(abs(r) for r in rolls[:250]), max(abs(r) for r in rolls[-250:])
     assert last > 2.0 * first
+
+
+def test_the_loops_transfer_functions_are_4th_order_with_the_modes_as_poles(wing):
+    """Elevator -> pitch and aileron -> roll, as the thesis derives them (ch. 6: both 4th order)."""
+    import numpy as np
+
+    from sim_bridge.dynamics.linear import transfer_function
+    vdef, m = wing
+    n = m.named()
+    for loop, block in (("pitch", m.longitudinal), ("roll", [z for z in m.lateral if abs(z) > 1e-6])):
+        num, den = transfer_function(vdef, CRUISE, 100.0, loop)
+        assert len(den) == 5 and len(num) <= 4
+        assert np.allclose(sorted(np.roots(den), key=lambda z: (z.real, z.imag)),
+                           sorted(block, key=lambda z: (z.real, z.imag)), atol=1e-6)
+    pitch_num, pitch_den = transfer_function(vdef, CRUISE, 100.0, "pitch")
+    roll_num, roll_den = transfer_function(vdef, CRUISE, 100.0, "roll")
+    assert pitch_num[-1] / pitch_den[-1] < 0          # trailing edge down pitches the nose down
+    assert roll_num[-1] / roll_den[-1] > 0 and n["dutch_roll"].real > 0
