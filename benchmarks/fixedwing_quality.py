@@ -1,6 +1,11 @@
 """Seed 001's results from our runs: the A-37 under Theorem 1, Theorem 2 and the filtered law.
 
     python benchmarks/fixedwing_quality.py [--out DIR] [--seconds 200]
+    python benchmarks/fixedwing_quality.py --vehicle flying_wing [--out DIR]
+
+``--vehicle flying_wing`` (seed 002) prints the flying wing's open-loop modes, its PID gains found
+by Complex-RF (nominal and robust) and their step figures on every model, and draws the pole map
+and the step responses (sitl/experiments/flying_wing_gains.py).
 
 Flies sitl/experiments/backstepping.py's profile (our rebuild of Figs. 3-4) with each law in calm
 air and in the wind shear with the gust at 100 s, prints the table -- RMS and maximum V, gamma, chi
@@ -112,11 +117,86 @@ def figures(runs, out: str) -> list:
     return written
 
 
+def flying_wing(out: str) -> int:
+    """Seed 002: the model's open-loop modes, the gains (nominal and robust) and their step figures
+    on the three models of each loop (sitl/experiments/flying_wing_gains.py), with figures."""
+    from sim_bridge.dynamics.linear import modes, period
+    from sitl.experiments import flying_wing_gains as fwg
+    m = modes(load_vehicle("flying_wing"), fwg.SPEED, fwg.ALT)
+    print(f"seed 002, flying wing, open-loop modes at {fwg.SPEED:g} m/s (sim_bridge/dynamics/linear.py):")
+    for name, z in m.named().items():
+        z = complex(z)
+        text = f"{z.real:+.3f} +- {abs(z.imag):.3f}j, period {period(z):.2f} s" if z.imag else f"{z.real:+.3f}"
+        print(f"  {name:<13}{text}  ({'stable' if z.real < 0 else 'UNSTABLE'})")
+    result = fwg.run()
+    print("\ngains (C = Kp + Ki/s + Kd s/(s/50 + 1), surface rad per rad); the thesis' Tables 7.1/7.2 were lost "
+          "in the scan")
+    print(f"{'loop':<7}{'set':<9}{'Kp':>9}{'Ki':>9}{'Kd':>9}{'cost':>10}")
+    for loop, r in result.items():
+        for name, g in r["gains"].items():
+            print(f"{loop:<7}{name:<9}{g['kp']:>9.4f}{g['ki']:>9.4f}{g['kd']:>9.4f}{g['cost']:>10.4f}")
+    print(f"\nstep responses (2 % settling); constraints: pm >= {fwg.PM_MIN:g} deg, |gm| >= {fwg.GM_MIN_DB:g} dB")
+    print(f"{'loop':<7}{'set':<9}{'model':<14}{'overshoot %':>12}{'settle s':>10}{'rise s':>8}{'SSE':>8}"
+          f"{'pm deg':>8}{'gm dB':>8}")
+    for loop, r in result.items():
+        for name, per in r["steps"].items():
+            for label, f in per.items():
+                print(f"{loop:<7}{name:<9}{label:<14}{f['overshoot_pct']:>12.1f}{f['settling_s']:>10.2f}"
+                      f"{f['rise_s']:>8.2f}{f['sse']:>8.4f}{f['pm_deg']:>8.1f}{f['gm_db']:>8.1f}")
+    for path in wing_figures(m, result, out):
+        print(f"figure: {path}")
+    return 0
+
+
+def wing_figures(m, result, out: str) -> list:
+    import matplotlib
+    matplotlib.use("Agg")
+    import control as ct
+    import matplotlib.pyplot as plt
+
+    from sitl.experiments import flying_wing_gains as fwg
+    os.makedirs(out, exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, (title, poles) in zip(axes, (("longitudinal", m.longitudinal), ("lateral", m.lateral))):
+        ax.plot([z.real for z in poles], [z.imag for z in poles], "x", markersize=10)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set(title=f"{title} poles (Appendix C's map)", xlabel="real (1/s)", ylabel="imaginary (rad/s)")
+        ax.grid(True)
+    for name, z in m.named().items():
+        z = complex(z)
+        axes[0 if name in ("phugoid", "short_period") else 1].annotate(name, (z.real, z.imag))
+    paths = [os.path.join(out, "flying_wing_modes.png")]
+    fig.tight_layout()
+    fig.savefig(paths[0], dpi=90)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    t = np.arange(0.0, fwg.HORIZON_S, fwg.DT)
+    for ax, (loop, r) in zip(axes, result.items()):
+        for name, g in r["gains"].items():
+            for label, (num, den) in r["models"].items():
+                _, cl = fwg.closed_loop((g["kp"], g["ki"], g["kd"]), (np.asarray(num), np.asarray(den)))
+                y = ct.step_response(ct.tf(*cl), T=t).outputs
+                ax.plot(t, y, "-" if name == "robust" else "--", label=f"{name}, {label}")
+        ax.set(title=f"{loop}: unit step, nominal (--) and robust (-) gains", xlabel="t (s)", ylabel=loop)
+        ax.grid(True)
+        ax.legend(fontsize=7)
+    paths.append(os.path.join(out, "flying_wing_steps.png"))
+    fig.tight_layout()
+    fig.savefig(paths[1], dpi=90)
+    plt.close(fig)
+    return paths
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/fixedwing_quality")
     ap.add_argument("--seconds", type=float, default=200.0)
+    ap.add_argument("--vehicle", choices=("a37", "flying_wing"), default="a37",
+                    help="a37: seed 001's experiment; flying_wing: seed 002's model and gains")
     args = ap.parse_args()
+    if args.vehicle == "flying_wing":
+        return flying_wing(args.out)
     vdef = load_vehicle("a37")
     rows, runs, sim_s, wall_s = [], {"calm": [], "gust": []}, 0.0, 0.0
     for air in ("calm", "gust"):
