@@ -64,14 +64,21 @@ def test_no_logs_is_one_entry_with_num_logs_zero(tmp_path):
     assert [(m.id, m.num_logs) for m in ep.sent] == [(0, 0)]
 
 
-def test_a_download_is_the_file_then_a_count_zero_message_even_on_a_chunk_boundary(tmp_path):
+def test_a_download_is_the_file_and_a_request_at_its_end_a_count_zero_message(tmp_path):
+    """No count-0 message after the last chunk (MAVProxy would take it as the end even with a
+    chunk lost); a request that starts at the end gets one (how MAVProxy asks, after a last chunk
+    of exactly 90 bytes, whether there is more)."""
     svc, h, ep = service(tmp_path)
-    for log_id in (1, 2):
+    for log_id, size in ((1, 1000), (2, 180)):
         ep.sent.clear()
         h["LOG_REQUEST_DATA"](NS(id=log_id, ofs=0, count=0xFFFFFFFF), ep)
         pump(svc, ep)
         assert file_from(ep.sent, log_id) == (tmp_path / f"{log_id:04d}.ulg").read_bytes()
-        assert ep.sent[-1].count == 0 and ep.sent[-1].ofs == len(file_from(ep.sent, log_id))
+        assert all(m.count for m in ep.sent)
+        ep.sent.clear()
+        h["LOG_REQUEST_DATA"](NS(id=log_id, ofs=size, count=0xFFFFFFFF), ep)
+        pump(svc, ep)
+        assert [(m.ofs, m.count) for m in ep.sent] == [(size, 0)]
 
 
 def test_missing_ranges_asked_for_together_are_all_sent(tmp_path):

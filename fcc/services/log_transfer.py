@@ -5,8 +5,10 @@
   LOG_ENTRY with num_logs 0 (what MAVProxy prints as "No logs"). Ids are 1..n, oldest first,
   over the files of the log folder (fcc/logger.py names them so they sort by age).
 - LOG_REQUEST_DATA (id, ofs, count) -> LOG_DATA of up to 90 bytes each from ``ofs`` on, for
-  ``count`` bytes or to the end of the file; at the end of the file one LOG_DATA with count 0
-  (PX4 does the same: MAVProxy and QGC take it, or a short last chunk, as the end). Requests
+  ``count`` bytes or to the end of the file; a request that starts at the end of the file gets
+  one LOG_DATA with count 0. Not after the last chunk: MAVProxy takes a count-0 message as the
+  end whatever it is missing (a download with a lost chunk finished with a hole of zeros), while
+  on a short last chunk it first asks again for what it lost. Requests
   for the log being sent queue behind the running one -- MAVProxy asks for up to 20 missing
   ranges at once, where PX4 serves only the last -- and a request for another log replaces
   them. An unknown id gets the count-0 LOG_DATA at once. The log being written in flight can be
@@ -33,11 +35,11 @@ LOG_BURST = 64
 class _Transfer:
     """One log being sent: its bytes, the range being sent (``end`` None between ranges) and the
     ranges asked for after it."""
-    __slots__ = ("log_id", "data", "ofs", "end", "ranges", "credit", "last_us", "ep")
+    __slots__ = ("log_id", "data", "ofs", "start", "end", "ranges", "credit", "last_us", "ep")
 
     def __init__(self, log_id, data, ep):
         self.log_id, self.data, self.ep = log_id, data, ep
-        self.ofs, self.end, self.ranges = 0, None, deque()
+        self.ofs, self.start, self.end, self.ranges = 0, 0, None, deque()
         self.credit, self.last_us = float(LOG_BURST), ep.now_us()
 
     def ask(self, ofs: int, count: int) -> None:
@@ -105,13 +107,14 @@ class LogTransferService:
                     self.transfer = None
                     return
                 job.ofs, job.end = job.ranges.popleft()
+                job.start = job.ofs
             if job.ofs < job.end:
                 chunk = job.data[job.ofs: min(job.ofs + CHUNK, job.end)]
                 job.ep.send(mavlink.MAVLink_log_data_message(job.log_id, job.ofs, len(chunk),
                                                              chunk.ljust(CHUNK, b"\0")))
                 job.ofs += len(chunk)
-            else:                                    # the range is sent; at the end of the file, say so
-                if job.end == len(job.data):
+            else:                                    # the range is sent; one asked at the end of the file: say so
+                if job.start == job.end == len(job.data):
                     job.ep.send(mavlink.MAVLink_log_data_message(job.log_id, job.end, 0, bytes(CHUNK)))
                 job.end = None
             job.credit -= 1.0
