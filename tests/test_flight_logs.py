@@ -198,7 +198,7 @@ def _mavlogdump(path, types):
 def test_sitl_records_the_ground_station_link_as_a_tlog_both_ways(flown):
     tlog = flown / "gcs.tlog"
     frames = _tlog_frames(tlog)
-    to_vehicle = {name for bits, name in frames if bits == 1}
+    to_vehicle = {name for bits, name in frames if bits == 3}          # MAVProxy's mark of a sent frame
     from_vehicle = {name for bits, name in frames if bits == 0}
     assert {"MISSION_COUNT", "COMMAND_LONG", "TIMESYNC"} <= to_vehicle
     assert {"HEARTBEAT", "MISSION_ACK", "COMMAND_ACK", "LOCAL_POSITION_NED"} <= from_vehicle
@@ -217,7 +217,7 @@ def test_gcs_commands_record_their_link_with_tlog(sitl_factory, tmp_path, capsys
     square = os.path.join(os.path.dirname(__file__), "..", "missions", "square.waypoints")
     assert main(["--instance", str(n), "--tlog", str(tmp_path / "upload.tlog"), "upload", square]) == 0
     frames = _tlog_frames(tmp_path / "upload.tlog")
-    assert [name for bits, name in frames if bits == 1 and name.startswith("MISSION_")][:2] == [
+    assert [name for bits, name in frames if bits == 3 and name.startswith("MISSION_")][:2] == [
         "MISSION_COUNT", "MISSION_ITEM_INT"]
     assert {"MISSION_REQUEST_INT", "MISSION_ACK"} <= {name for bits, name in frames if bits == 0}
     assert len(_mavlogdump(tmp_path / "upload.tlog", "MISSION_ITEM_INT")) == 8

@@ -2,8 +2,10 @@
 
 Each MAVLink frame as it went over the link, after a big-endian ``uint64`` of wall-clock
 microseconds since 1970; pymavlink (``mavutil.mavlink_connection(path)``, mavlogdump.py,
-MAVExplorer) reads it. As MAVProxy does, the two low bits of the time stamp say which way the
-frame went: 0 from the vehicle, 1 to it (the rest of the time stamp is in steps of 4 us).
+MAVExplorer) reads it. As MAVProxy does (modules/mavproxy_link.py), the two low bits of the time
+stamp say where the frame came from: the link number (0, the one link) for a frame from the
+vehicle, 3 for a frame the ground station sent to it (the rest of the time stamp is in steps of
+4 us).
 
 Streamed like the flight logs (vocab/stream_file.py): frames are buffered and written at least
 every ``flush_s`` seconds of wall time, so a ``kill -9`` loses at most that much, and a file
@@ -16,7 +18,7 @@ import time
 
 from vocab.stream_file import StreamFile
 
-TO_VEHICLE = 1
+TO_VEHICLE = 3
 _STAMP = struct.Struct(">Q")
 
 
