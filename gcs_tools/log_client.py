@@ -61,15 +61,16 @@ class LogClient:
                 raise LogDownloadError(f"the vehicle has no log {log_id}")
             size = entry.size
         self.link.flush(LOG_MESSAGES)
-        chunks, end = {}, size
+        chunks, end, received = {}, size, 0
         self._ask(log_id, 0, TO_END)
         for _ in range(self.retries + 1):
             while (m := self.link.recv("LOG_DATA", self.timeout_s, lambda d: d.id == log_id)) is not None:
                 if m.count == 0:
                     end = min(end, m.ofs)
-                else:
+                elif m.ofs not in chunks:      # chunks never overlap: each request starts where one ends
                     chunks[m.ofs] = bytes(m.data[:m.count])
-                if not self._holes(chunks, end):
+                    received += m.count
+                if received >= end and not self._holes(chunks, end):
                     return self._finish(chunks, end, path)
             for ofs, count in self._holes(chunks, end):
                 self._ask(log_id, ofs, count)
