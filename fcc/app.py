@@ -109,6 +109,7 @@ class FlightControlComputer:
         for ep in self.endpoints:
             ep.tlog = self.tlog
         self._reboot_pending = False
+        self.logger = None
         self._boot()
 
     def clock(self) -> int:
@@ -120,7 +121,7 @@ class FlightControlComputer:
         modules, services, scheduler. The links -- the simulator socket and
         the ground-station sockets -- stay, as a board's radios would; the
         flight log being written is closed (a reboot starts a new one)."""
-        if getattr(self, "logger", None) is not None:
+        if self.logger is not None:
             self.logger.close()
         self.params = ParamStore(collect(param_groups(self.airframe.vehicle_class)), self.airframe.params,
                                  path=os.path.join(self.state_dir, "params.json"))

@@ -68,13 +68,12 @@ def _number(value) -> float:
 class _Column:
     """How one topic is sampled: its fields read at once, packed as one row of doubles (time stamp
     first) for the columns; the ULog packs the same values."""
-    __slots__ = ("name", "read", "row", "rows")
+    __slots__ = ("topic", "fields", "name", "read", "row", "rows")
 
     def __init__(self, topic):
-        names = fields(topic)
-        self.name = ulog_name(topic)
-        self.read = operator.attrgetter("t_us", *names)
-        self.row = struct.Struct(f"<{len(names) + 1}d")
+        self.topic, self.fields, self.name = topic, fields(topic), ulog_name(topic)
+        self.read = operator.attrgetter("t_us", *self.fields)
+        self.row = struct.Struct(f"<{len(self.fields) + 1}d")
         self.rows = array("d")
 
 
@@ -88,10 +87,7 @@ class TopicLogger:
 
     def __init__(self, bus, topics=LOGGED, log_dir: str | None = None, info: dict | None = None):
         self.bus = bus
-        self.topics = topics
-        self.fields = {topic: fields(topic) for topic in topics}
-        self.columns = [(topic, _Column(topic)) for topic in topics]
-        self.rows = {topic: column.rows for topic, column in self.columns}
+        self.columns = [_Column(topic) for topic in topics]
         self.log_dir, self.info = log_dir, dict(info or {})
         self.ulog: ULogWriter | None = None
         self._params, self._logged_params = None, {}
@@ -102,17 +98,18 @@ class TopicLogger:
         self._params = p
         self.mode, self.flush_us = int(p["SDLOG_MODE"]), int(p["LOG_FLUSH_S"] * 1e6)
         if self.ulog is not None:
-            for name, value in _values(p).items():
+            values = _values(p)
+            for name, value in values.items():
                 if self._logged_params.get(name) != value:
                     self.ulog.param(name, value)
-            self._logged_params = _values(p)
+            self._logged_params = values
 
     def update(self, now_us: int) -> None:
         get = self.bus.get
         closing = self._open_or_close(now_us, get(VehicleStatus))
         ulog = self.ulog
-        for topic, column in self.columns:
-            msg = get(topic)
+        for column in self.columns:
+            msg = get(column.topic)
             if msg is None:
                 continue
             values = column.read(msg)
@@ -147,7 +144,7 @@ class TopicLogger:
         os.makedirs(self.log_dir, exist_ok=True)
         numbers = [int(n[:-4]) for n in os.listdir(self.log_dir) if n.endswith(".ulg") and n[:-4].isdigit()]
         path = os.path.join(self.log_dir, f"{max(numbers, default=0) + 1:04d}.ulg")
-        formats = {ulog_name(t): [("double", f) for f in self.fields[t]] for t in self.topics}
+        formats = {c.name: [("double", f) for f in c.fields] for c in self.columns}
         self._logged_params = _values(self._params) if self._params is not None else {}
         self.ulog = ULogWriter(path, now_us, formats, self.info, self._logged_params, flush_every_us=self.flush_us)
 
@@ -164,13 +161,13 @@ class TopicLogger:
 
     def write(self, path: str, params=None) -> None:
         arrays = {f"param.{name}": np.array(float(params[name])) for name in (params or ())}
-        for topic, rows in self.rows.items():
-            if not rows:                  # never published this flight (e.g. no identification run)
+        for c in self.columns:
+            if not c.rows:                # never published this flight (e.g. no identification run)
                 continue
-            names = ("t_us",) + self.fields[topic]
-            data = np.frombuffer(rows, dtype=float).reshape(-1, len(names))
+            names = ("t_us",) + c.fields
+            data = np.frombuffer(c.rows, dtype=float).reshape(-1, len(names))
             for i, field in enumerate(names):
-                arrays[f"{topic.__name__}.{field}"] = data[:, i]
+                arrays[f"{c.topic.__name__}.{field}"] = data[:, i]
         folder = os.path.dirname(os.path.abspath(path))
         os.makedirs(folder, exist_ok=True)
         tmp = path + ".tmp.npz"

@@ -24,10 +24,10 @@ import zipfile
 import numpy as np
 
 from gcs_tools.errors import GcsError
+from vocab import truth_format
 from vocab.frames import quats_to_euler
 
 FORMATS = ("csv", "npz", "parquet")
-TRUTH_FIELDS = {"pos": ("n", "e", "d"), "vel": ("vn", "ve", "vd"), "quat": ("qw", "qx", "qy", "qz")}
 
 
 class LogError(GcsError):
@@ -94,14 +94,13 @@ def truth(path) -> dict:
     if not path.endswith(".ulg"):
         return _npz(path)
     log = _ulog(path)
-    data = log.get_dataset("truth").data
+    data = log.get_dataset(truth_format.TOPIC).data
     out = {"t": data["timestamp"] * 1e-6}
-    for key, names in TRUTH_FIELDS.items():
+    for key, names in truth_format.GROUPS.items():
         out[key] = np.stack([data[n] for n in names], axis=-1)
     out["euler"] = quats_to_euler(out["quat"])
+    out.update({key: data[key] for key in truth_format.SCALARS})
     out["on_ground"] = data["on_ground"] > 0.5
-    for key in ("battery_v", "battery_a", "battery_soc"):
-        out[key] = data[key]
     touchdowns = [d for d in log.data_list if d.name == "touchdown"]
     out["touchdowns"] = (np.stack([touchdowns[0].data["timestamp"] * 1e-6, touchdowns[0].data["v_down"]], axis=-1)
                          if touchdowns else np.zeros((0, 2)))

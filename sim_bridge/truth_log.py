@@ -32,12 +32,11 @@ import os
 
 import numpy as np
 
+from vocab import truth_format
 from vocab.frames import quats_to_euler
 from vocab.ulog import ULogWriter
 
 FLUSH_S = 0.5
-TRUTH_FIELDS = ("n", "e", "d", "vn", "ve", "vd", "qw", "qx", "qy", "qz", "on_ground", "battery_v", "battery_a",
-                "battery_soc")
 
 
 class TruthLog:
@@ -52,7 +51,8 @@ class TruthLog:
         self._n = 0
         self._touchdowns = self._faults = 0
         self.ulog = ULogWriter(os.path.splitext(path)[0] + ".ulg", sim.time_usec,
-                               {"truth": [("double", f) for f in TRUTH_FIELDS], "touchdown": [("double", "v_down")]},
+                               {truth_format.TOPIC: [("double", f) for f in truth_format.FIELDS],
+                                "touchdown": [("double", "v_down")]},
                                info=info, flush_every_us=int(FLUSH_S * 1e6))
 
     def record(self) -> None:
@@ -64,7 +64,7 @@ class TruthLog:
         bat = self.sim.battery
         row = (*body.p, *body.v, *body.q, float(body.on_ground), bat.voltage, bat.current, bat.soc)
         self.rows.append((t / 1e6, *row))
-        self.ulog.data("truth", t, row)
+        self.ulog.data(truth_format.TOPIC, t, row)
         self._stream_events()
         self.ulog.tick(t)
         if self.sim.world is not None:
