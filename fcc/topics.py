@@ -79,9 +79,10 @@ class AirData(Msg):
 class FlightPathSetpoint(Msg):
     """What a fixed-wing navigator asks its controller for: airspeed ``speed`` (m/s), flight-path
     angle ``gamma`` and course ``chi`` (rad), in the ``phase`` of a flight (fcc.fixedwing.phases:
-    idle, take-off roll, flying, flare, roll-out); on the runway the centreline through
-    (``line_n``, ``line_e``) on course ``line_chi`` (rad) to steer along, ``brake`` 0..1."""
-    __slots__ = ("t_us", "speed", "gamma", "chi", "phase", "line_n", "line_e", "line_chi", "brake")
+    idle, take-off roll, flying, flare, roll-out, hand launch); on the runway the centreline through
+    (``line_n``, ``line_e``) on course ``line_chi`` (rad) to steer along, ``brake`` 0..1; ``down``: the
+    altitude (NED down, m) the path has where the aircraft is (NaN: none), for an altitude loop."""
+    __slots__ = ("t_us", "speed", "gamma", "chi", "phase", "line_n", "line_e", "line_chi", "brake", "down")
 
 
 class HealthStatus(Msg):

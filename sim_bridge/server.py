@@ -198,6 +198,7 @@ class SimServer:
             mid = msg.get_msgId()
             if mid == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
                 controls = msg.controls
+                self.sim.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             elif mid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
                 self._command(msg)
         return controls

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from sim_bridge.battery import Battery, BatterySample, isa_density
 from sim_bridge.dynamics import make_body
 from sim_bridge.dynamics.fixedwing import FixedWingDef
+from sim_bridge.launch import HandLaunch
 from sim_bridge.environment import Environment
 from sim_bridge.faults import Fault, FaultSchedule, SensorFaults
 from sim_bridge.sensors import GpsSample, SensorSample, Sensors
@@ -88,13 +89,17 @@ class Simulation:
                  home=DEFAULT_HOME, battery: dict | None = None, faults=(), world: dict | None = None,
                  start: dict | None = None):
         """``start``: a fixed-wing's in-air start, {"speed": m/s, "altitude": m above home,
-        "heading_deg": deg} -- flying level at its trim (sim_bridge/dynamics/fixedwing.py)."""
+        "heading_deg": deg} -- flying level at its trim (sim_bridge/dynamics/fixedwing.py) --, or its
+        hand launch, {"launch": "hand", "speed": m/s, ...} (sim_bridge/launch.py)."""
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.vehicle = vehicle if isinstance(vehicle, (VehicleDef, FixedWingDef)) else load_vehicle(vehicle)
         self.world = World(parse_world(world, vehicle=self.vehicle), self.vehicle, seed) if world else None
         self.body = make_body(self.vehicle, self.world and self.world.platform, home[2])
         self.start_commands = None      # (elevator, throttle) commands holding an in-air start's trim
+        self.launch = None              # a hand launch (sim_bridge/launch.py) until the aircraft flies free
+        self.armed = False              # the autopilot's armed flag (its HIL_ACTUATOR_CONTROLS mode)
+        start = start or getattr(self.vehicle, "start", None)
         if start:
             self._start_in_air(start, home[2])
         self.seed = seed
@@ -124,6 +129,11 @@ class Simulation:
         if not isinstance(self.vehicle, FixedWingDef):
             raise ValueError(f"start: an in-air start is for fixed-wing vehicles, not {self.vehicle.name!r}")
         t = Table(start, "start ", "start")
+        if t.string("launch", default="", choices=("", "hand")):
+            self.launch = HandLaunch(t)
+            t.done()
+            self.launch.place(self.body)
+            return
         speed, height = t.number("speed"), t.number("altitude")
         heading = math.radians(t.number("heading_deg", signed=True, default=0.0))
         t.done()
@@ -136,6 +146,8 @@ class Simulation:
         if len(controls) < self.vehicle.n_motors:
             raise ValueError(f"{len(controls)} controls for {self.vehicle.n_motors} motors")
         body.step(self.dt, controls, self.wind)
+        if self.launch is not None:
+            self.launch.constrain(body, self.armed)
         self.steps += 1
         self.time_usec = round(self.steps * 1e6 / self.rate_hz)
         if self.world is not None:

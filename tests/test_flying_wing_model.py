@@ -28,7 +28,7 @@ def test_the_cruise_trims_and_glides_at_the_glide_tests_ratio(wing):
     cl = c["C_L0"] + c["C_Lalpha"] * alpha + c["C_Lde"] * de
     cd = c["C_D0"] + c["C_Dalpha"] * alpha
     assert cl / cd == pytest.approx(20.0 / 3.25, rel=0.1)            # d / h of the glide test
-    assert 0.0 < thrust < 0.5 * vdef.max_thrust and abs(de) < vdef.elevator.max_rad / 4
+    assert 0.0 < thrust < 0.5 * vdef.max_thrust and abs(de) < vdef.elevator_limit / 4
     assert math.degrees(alpha) == pytest.approx(6.8, abs=1.0)
 
 
@@ -60,7 +60,9 @@ def test_left_alone_at_its_trim_the_wing_starts_to_rock_in_roll():
     elevator, throttle = body.start_level(CRUISE, 100.0)
     body.omega = (math.radians(1.0), 0.0, 0.0)
     controls = [0.0] * 16
-    controls[vdef.elevator.channel], controls[vdef.thrust_channel] = elevator, throttle
+    for elevon in vdef.elevons:
+        controls[elevon.channel] = elevator
+    controls[vdef.thrust_channel] = throttle
     rolls = []
     for _ in range(int(6.0 / 0.004)):
         body.step(0.004, controls, (0.0, 0.0, 0.0))

@@ -1,19 +1,27 @@
 """What a fixed-wing airframe file tells the FCC (``[aircraft]`` of fcc/airframes/<name>.toml).
 
 The controller's model of the aircraft -- mass, inertia, geometry, the stability-axis
-coefficients of vocab/aero.py, the engine -- and where its actuators are: aileron, elevator
-and rudder as HIL_ACTUATOR_CONTROLS channels with their deflection limits and the sign that
-turns a deflection (rad, trailing edge down) into PX4's command (+1 = a positive torque), the
-throttle and the wheel brakes. It is the FCC's knowledge, which may differ from the
-simulator's truth (sim_bridge/vehicles/<name>.toml), as a real aircraft's data sheet does.
+coefficients of vocab/aero.py, the engine -- which controller flies it, and where its actuators
+are: aileron, elevator and rudder as HIL_ACTUATOR_CONTROLS channels with their deflection limits
+and the sign that turns a deflection (rad, trailing edge down) into PX4's command (+1 = a
+positive torque), the throttle and the wheel brakes. It is the FCC's knowledge, which may differ
+from the simulator's truth (sim_bridge/vehicles/<name>.toml), as a real aircraft's data sheet does.
 
     [aircraft]
+    controller = "backstepping"   # seed 001's cascade (default), or "pid": seed 002's loops
     mass_kg = 2835.0
     inertia_kg_m2 = [ixx, iyy, izz, ixz]
     span_m = 10.3; chord_m = 1.67; area_m2 = 16.9
     max_thrust_n = 25400.0; thrust_tau_s = 1.0
     [aircraft.aero]      C_L0 = 0.2 ...   (vocab.aero.COEFFICIENTS; missing = 0)
     [aircraft.channels]  aileron = [channel, max_deg, sign]; elevator; rudder; throttle = ch; brake = ch
+
+A tailless wing names two elevons instead of the three surfaces (``elevon_left``,
+``elevon_right``, each [channel, max_deg, sign]; no rudder, the brakes optional). Its aileron,
+elevator and rudder are then virtual: channel None, an elevon's limit, and the sign that makes
++1 a positive torque by the model's own C_lda and C_mde; fcc/fixedwing/mixer.py mixes them into
+the elevons (delta_L = delta_e + delta_a, delta_R = delta_e - delta_a, trailing edge down: the
+simulator's convention, sim_bridge/dynamics/fixedwing.py).
 """
 from __future__ import annotations
 
@@ -24,12 +32,14 @@ from fcc.fixedwing.backstepping import Airframe as Model
 from vocab.aero import COEFFICIENTS, Geometry
 
 SURFACES = ("aileron", "elevator", "rudder")
+ELEVONS = ("elevon_left", "elevon_right")
+CONTROLLERS = ("backstepping", "pid")
 CHANNELS = 16
 
 
 @dataclass(frozen=True)
 class Surface:
-    channel: int
+    channel: int | None          # None: a virtual surface (an elevon wing's aileron, elevator, rudder)
     max_rad: float
     sign: float
 
@@ -43,11 +53,19 @@ class Aircraft:
     model: Model
     surfaces: tuple[Surface, Surface, Surface]     # aileron, elevator, rudder
     throttle_channel: int
-    brake_channel: int
+    brake_channel: int | None
+    elevons: tuple[Surface, Surface] | None = None
+    controller: str = "backstepping"
+
+    @property
+    def channels(self) -> list[int]:
+        """Every output channel in use."""
+        servos = self.elevons or self.surfaces
+        return [c for c in (self.throttle_channel, self.brake_channel, *(s.channel for s in servos)) if c is not None]
 
     @property
     def n_outputs(self) -> int:
-        return 1 + max(self.throttle_channel, self.brake_channel, *(s.channel for s in self.surfaces))
+        return 1 + max(self.channels)
 
 
 def _num(value) -> bool:
@@ -76,15 +94,32 @@ def parse_aircraft(doc, fail) -> Aircraft:
     channels = doc.get("channels")
     if not isinstance(channels, dict):
         fail("aircraft.channels: expected a table of the actuator channels")
-    surfaces = tuple(_surface(channels, name, fail) for name in SURFACES)
-    throttle, brake = (_channel(channels.get(k), f"aircraft.channels.{k}", fail) for k in ("throttle", "brake"))
-    used = [throttle, brake, *(s.channel for s in surfaces)]
+    controller = doc.get("controller", "backstepping")
+    if controller not in CONTROLLERS:
+        fail(f"aircraft.controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    elevons = None
+    if ELEVONS[0] in channels:
+        elevons = tuple(_surface(channels, name, fail) for name in ELEVONS)
+        surfaces = _virtual(elevons[0].max_rad, coefficients)
+    else:
+        surfaces = tuple(_surface(channels, name, fail) for name in SURFACES)
+    throttle = _channel(channels.get("throttle"), "aircraft.channels.throttle", fail)
+    brake = None if elevons and "brake" not in channels else _channel(channels.get("brake"),
+                                                                        "aircraft.channels.brake", fail)
+    aircraft = Aircraft(None, surfaces, throttle, brake, elevons, controller)
+    used = aircraft.channels
     if len(set(used)) != len(used):
         fail(f"aircraft.channels: two actuators share a channel: {used}")
     model = Model(coefficients, Geometry(number("span_m"), number("chord_m"), number("area_m2")), number("mass_kg"),
                   tuple(float(v) for v in inertia), number("max_thrust_n"), number("thrust_tau_s"),
                   tuple(s.max_rad for s in surfaces))
-    return Aircraft(model, surfaces, throttle, brake)
+    return Aircraft(model, surfaces, throttle, brake, elevons, controller)
+
+
+def _virtual(max_rad: float, c: dict) -> tuple[Surface, Surface, Surface]:
+    """An elevon wing's aileron, elevator and rudder: +1 a positive torque by the model's C_lda, C_mde."""
+    return (Surface(None, max_rad, 1.0 if c["C_lda"] >= 0.0 else -1.0),
+            Surface(None, max_rad, 1.0 if c["C_mde"] >= 0.0 else -1.0), Surface(None, max_rad, 1.0))
 
 
 def _channel(value, where, fail) -> int:

@@ -53,10 +53,10 @@ from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathS
 from vocab.params import Param
 
 PARAMS = (
-    Param("FW_AIRSPD_MIN", 55.0, 10.0, 200.0, "Minimum airspeed command in flight (m/s)"),
-    Param("FW_AIRSPD_TRIM", 90.0, 10.0, 250.0, "Cruise airspeed (m/s)"),
-    Param("FW_AIRSPD_MAX", 150.0, 10.0, 300.0, "Maximum airspeed command (m/s)"),
-    Param("FW_AIRSPD_STALL", 48.0, 5.0, 150.0, "Stall protection: below this airspeed climbing is cut (m/s)"),
+    Param("FW_AIRSPD_MIN", 55.0, 3.0, 200.0, "Minimum airspeed command in flight (m/s)"),
+    Param("FW_AIRSPD_TRIM", 90.0, 3.0, 250.0, "Cruise airspeed (m/s)"),
+    Param("FW_AIRSPD_MAX", 150.0, 3.0, 300.0, "Maximum airspeed command (m/s)"),
+    Param("FW_AIRSPD_STALL", 48.0, 2.0, 150.0, "Stall protection: below this airspeed climbing is cut (m/s)"),
     Param("FW_MIN_ALT", 50.0, 0.0, 1000.0, "Minimum height above home outside take-off and landing (m)"),
     Param("FWC_CMD_TAU", 1.0, 0.0, 10.0, "Time constant (s) of the first-order prefilter on the speed, climb and "
           "course commands (the cascade differentiates them: a step would be an impulse)"),

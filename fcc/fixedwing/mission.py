@@ -1,7 +1,7 @@
 """A fixed-wing mission: its items as take-off, legs, loiter circles and a landing, flown in order.
 
-- NAV_TAKEOFF: the runway take-off of fcc/fixedwing/runway.py along the heading the mission
-  starts with, to the item's altitude;
+- NAV_TAKEOFF: the runway take-off of fcc/fixedwing/runway.py (or what ``takeoff`` builds: the
+  navigator's hand launch) along the heading the mission starts with, to the item's altitude;
 - NAV_WAYPOINT: a leg from the previous point to the item, left where the turn onto the next leg
   begins (turn anticipation at FWN_BANK_PLAN) -- the item is then reached;
 - NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME: a circle about the item, its radius |param3|
@@ -32,12 +32,11 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from fcc.fixedwing import guidance, runway  # noqa: E402
 from fcc.fixedwing.guidance import Leg, Orbit, passed, turn_lead  # noqa: E402
-from fcc.fixedwing.phases import FLY  # noqa: E402
-from fcc.fixedwing.runway import Command, Landing, Takeoff  # noqa: E402
+from fcc.fixedwing.runway import Command, Landing, Takeoff, fly_path  # noqa: E402
 from vocab.params import Param  # noqa: E402
 
 PARAMS = (
-    Param("FWN_LOITER_R", 1500.0, 50.0, 10000.0, "Fixed-wing loiter radius when an item gives none (m)"),
+    Param("FWN_LOITER_R", 1500.0, 5.0, 10000.0, "Fixed-wing loiter radius when an item gives none (m)"),
     Param("FWN_BANK_PLAN", 45.0, 10.0, 70.0, "Bank (deg) turns are planned with (turn anticipation)"),
 )
 C = mavlink
@@ -60,11 +59,14 @@ def land_start(items) -> int | None:
 class FixedWingMission:
     """The items from index ``start`` on, flown from ``start_pos`` (north, east, down) on ``heading``
     (rad, the take-off's runway course); ``field_down``: the runway's NED down (home's);
-    ``params``: the parameter store or a dict of overrides (PARAMS, runway.PARAMS, guidance.PARAMS)."""
+    ``params``: the parameter store or a dict of overrides (PARAMS, runway.PARAMS, guidance.PARAMS);
+    ``takeoff(start, chi, ground_down, alt_down, speed)``: a NAV_TAKEOFF's segment (default a Takeoff)."""
 
     def __init__(self, items, start_pos, locate, speed: float, params=None, start: int = 0,
-                 heading: float = 0.0, field_down: float | None = None, home_ne=(0.0, 0.0), on_ground=False):
+                 heading: float = 0.0, field_down: float | None = None, home_ne=(0.0, 0.0), on_ground=False,
+                 takeoff=None):
         p = _with_defaults(params)
+        self._new_takeoff = takeoff or (lambda *args: Takeoff(*args, p))
         self.items = items
         self.speed, self.radius, self.bank = speed, p["FWN_LOITER_R"], math.radians(p["FWN_BANK_PLAN"])
         self.current = min(max(start, 0), len(items))
@@ -94,7 +96,7 @@ class FixedWingMission:
                 speed = item.param2
             elif cmd == C.MAV_CMD_NAV_TAKEOFF:
                 _, _, d = locate(item)
-                seg = Takeoff(point[:2], heading, field, d, speed, p)
+                seg = self._new_takeoff(point[:2], heading, field, d, speed)
                 point = (point[0], point[1], d)
             elif cmd in NAV:
                 n, e, d = locate(item)
@@ -136,7 +138,7 @@ class FixedWingMission:
             return None
         if isinstance(seg, (Takeoff, Landing)):
             return seg.command(pos_ned, follower)
-        return Command(*follower.command(seg, pos_ned, seg.speed), FLY)
+        return fly_path(follower, seg, pos_ned)
 
     def _report(self, seq: int) -> None:
         self.reached = seq

@@ -3,6 +3,13 @@
 Aileron, elevator and rudder take the roll, pitch and yaw commands (-1..1, PX4's sense), the
 throttle channel the thrust (0..1), the brake channel the wheel brakes (0..1). Disarmed: engine
 at idle, surfaces centred, brakes on -- a parked aircraft does not roll away.
+
+An elevon wing (PX4's and ArduPlane's elevon mixing): the roll and pitch commands set the
+virtual aileron and elevator deflections (trailing edge down) delta_a = s_a a_max roll and
+delta_e = s_e e_max pitch, and each elevon takes its share, delta_L = delta_e + delta_a and
+delta_R = delta_e - delta_a (fcc/fixedwing/airframe.py), as its channel's command
+delta / (sign max), clamped to -1..1 -- so a full pitch and roll command together saturate one
+elevon, as on the real wing. The yaw command has nowhere to go.
 """
 from __future__ import annotations
 
@@ -20,7 +27,8 @@ class FixedWingMixer:
 
     def _parked(self) -> list[float]:
         out = [0.0] * self.aircraft.n_outputs
-        out[self.aircraft.brake_channel] = 1.0
+        if self.aircraft.brake_channel is not None:
+            out[self.aircraft.brake_channel] = 1.0
         return out
 
     def update(self, now_us: int) -> None:
@@ -30,8 +38,19 @@ class FixedWingMixer:
         else:
             a = self.aircraft
             out = [0.0] * a.n_outputs
-            ail, ele, rud = (s.channel for s in a.surfaces)
-            out[ail], out[ele], out[rud] = ctl.roll, ctl.pitch, ctl.yaw
-            out[a.throttle_channel], out[a.brake_channel] = ctl.thrust, ctl.brake
+            if a.elevons:
+                self._elevons(out, ctl)
+            else:
+                ail, ele, rud = (s.channel for s in a.surfaces)
+                out[ail], out[ele], out[rud] = ctl.roll, ctl.pitch, ctl.yaw
+            out[a.throttle_channel] = ctl.thrust
+            if a.brake_channel is not None:
+                out[a.brake_channel] = ctl.brake
             self.outputs = out
         self.bus.publish(ActuatorOutputs(t_us=now_us, motors=self.outputs))
+
+    def _elevons(self, out: list, ctl) -> None:
+        ail, ele, _ = self.aircraft.surfaces
+        da, de = ail.sign * ail.max_rad * ctl.roll, ele.sign * ele.max_rad * ctl.pitch
+        for elevon, deflection in zip(self.aircraft.elevons, (de + da, de - da)):
+            out[elevon.channel] = max(-1.0, min(1.0, deflection / (elevon.sign * elevon.max_rad)))

@@ -3,7 +3,8 @@
 As PX4's fixed-wing navigator and ArduPlane fly them:
 
 - TAKEOFF: the runway take-off along the heading at the mode's start to COM_TKO_ALT above home
-  (fcc/fixedwing/runway.py), then ``reached`` (the commander switches to LOITER);
+  (fcc/fixedwing/runway.py), or with FW_LAUN_DETCN_ON the hand launch (fcc/fixedwing/launch.py,
+  its detector fed from the IMU here), then ``reached`` (the commander switches to LOITER);
 - LOITER: a circle of FWN_LOITER_R about where the mode began, at that height (a reposition
   request moves its centre, as PX4's DO_REPOSITION does for a plane); with the GPS lost (the
   commander's failsafe) the circle starts where the aircraft is, its centre abeam on the right,
@@ -32,17 +33,18 @@ import math
 from fcc.commander import ON_GROUND
 from fcc.fixedwing import guidance
 from fcc.fixedwing.guidance import Leg, Orbit, PathFollower, cross_track, passed
+from fcc.fixedwing.launch import HandLaunch, LaunchDetector
 from fcc.fixedwing.mission import FixedWingMission, land_start
 from fcc.fixedwing.phases import FLY, IDLE
-from fcc.fixedwing.runway import Command, Landing, Takeoff
+from fcc.fixedwing.runway import Command, Landing, Takeoff, fly_path
 from fcc.navigation.mission import local_point, mission_status, new_request
 from fcc.topics import (FlightPathSetpoint, HealthStatus, Mission, MissionSetCurrent, NavRequest, NavTarget,
-                        TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+                        SensorImu, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab import modes
 from vocab.params import Param
 
 PARAMS = (
-    Param("FWN_RTL_ALT", 300.0, 30.0, 3000.0, "Fixed-wing RTL: height above home to return at (m)"),
+    Param("FWN_RTL_ALT", 300.0, 5.0, 3000.0, "Fixed-wing RTL: height above home to return at (m)"),
 )
 NAN = math.nan
 
@@ -56,8 +58,7 @@ class _Follow:
     def command(self, t, pos, ground_speed, follower) -> Command:
         if len(self.paths) > 1 and passed(self.paths[0], pos):
             self.paths.pop(0)
-        path = self.paths[0]
-        return Command(*follower.command(path, pos, path.speed), FLY)
+        return fly_path(follower, self.paths[0], pos)
 
     @property
     def segment(self):
@@ -92,11 +93,15 @@ class FixedWingNavigator:
         self._replan = False           # a set-current request waiting for the runway to be left
         self._phase = IDLE             # the phase of the last command
         self._speed = None
+        self._now_us = 0
 
     def configure(self, p) -> None:
         self.p = p
         self.follower = PathFollower({q.name: p[q.name] for q in guidance.PARAMS})
         self.trim, self.radius, self.rtl_alt = p["FW_AIRSPD_TRIM"], p["FWN_LOITER_R"], p["FWN_RTL_ALT"]
+        self.hand_launch = bool(p["FW_LAUN_DETCN_ON"])
+        self.launch = LaunchDetector(p)
+        self.field_below_home = p["FW_LAUN_HGT"] if self.hand_launch else 0.0
 
     def items(self):
         m = self.bus.get(Mission)
@@ -108,6 +113,11 @@ class FixedWingNavigator:
         if status is None or pos is None or att is None:
             return
         self._follow_mission_changes()
+        self._now_us = now_us
+        if status.armed:
+            self.launch.update(now_us, self.bus.get(SensorImu))
+        else:
+            self.launch.reset()
         mode = (status.main_mode, status.sub_mode)
         here = (pos.x, pos.y, pos.z)
         landing = isinstance(getattr(self.activity, "segment", None), Landing)
@@ -130,10 +140,16 @@ class FixedWingNavigator:
         self._phase = cmd.phase
         self._publish(now_us, cmd, here, self._target(here), self.activity.finished)
 
+    def _takeoff(self, start, chi, ground_down, alt_down, speed) -> Takeoff:
+        """The runway take-off, or the hand launch (FW_LAUN_DETCN_ON)."""
+        if self.hand_launch:
+            return HandLaunch(start, chi, ground_down, alt_down, speed, self.p, self.launch, lambda: self._now_us)
+        return Takeoff(start, chi, ground_down, alt_down, speed, self.p)
+
     def _enter(self, mode, status, here, yaw):
-        home = (status.home_x, status.home_y, status.home_z)
+        home = (status.home_x, status.home_y, status.home_z + self.field_below_home)
         if mode == modes.TAKEOFF:
-            return _Single(Takeoff(here[:2], yaw, home[2], home[2] - status.takeoff_alt, self.trim, self.p))
+            return _Single(self._takeoff(here[:2], yaw, home[2], status.home_z - status.takeoff_alt, self.trim))
         if mode == modes.MISSION:
             return self._start_mission(self._next_item, status, here, yaw)
         if mode in (modes.RTL, modes.LAND):
@@ -156,9 +172,10 @@ class FixedWingNavigator:
     def _start_mission(self, start, status, here, yaw):
         pos = self.bus.get(VehicleLocalPosition)
         self.mission = FixedWingMission(self.items(), here, lambda item: local_point(item, pos, status), self.trim,
-                                        self.p, start=start, heading=yaw, field_down=status.home_z,
+                                        self.p, start=start, heading=yaw,
+                                        field_down=status.home_z + self.field_below_home,
                                         home_ne=(status.home_x, status.home_y),
-                                        on_ground=status.landed_state == ON_GROUND)
+                                        on_ground=status.landed_state == ON_GROUND, takeoff=self._takeoff)
         return self.mission
 
     def _follow_mission_changes(self) -> None:
@@ -207,7 +224,8 @@ class FixedWingNavigator:
         seg = getattr(self.activity, "segment", None)
         bus = self.bus
         bus.publish(FlightPathSetpoint(t_us=now_us, speed=cmd.speed, gamma=cmd.gamma, chi=cmd.chi, phase=cmd.phase,
-                                       line_n=cmd.line[0], line_e=cmd.line[1], line_chi=cmd.line[2], brake=cmd.brake))
+                                       line_n=cmd.line[0], line_e=cmd.line[1], line_chi=cmd.line[2], brake=cmd.brake,
+                                       down=cmd.down))
         bus.publish(NavTarget(t_us=now_us, x=target[0], y=target[1], z=target[2], vx=NAN, vy=NAN, vz=NAN,
                               yaw=cmd.chi, speed_h=cmd.speed, speed_up=0.0, speed_down=0.0, reached=reached,
                               takeoff=isinstance(seg, Takeoff), landing=isinstance(seg, Landing), from_x=NAN,

@@ -5,7 +5,9 @@
   FW_ROT_SPD (fcc/fixedwing/control.py's ground laws);
 - FLY: in the air -- the back-stepping cascade on (V, gamma, chi);
 - FLARE: the last metres of a landing -- back-stepping on a shallowing path, engine idle;
-- ROLLOUT: on the runway after touchdown -- engine idle, nose down, steering, brakes.
+- ROLLOUT: on the runway after touchdown -- engine idle, nose down, steering, brakes (or, on
+  its belly, sliding to a stop);
+- LAUNCH: in the hand before a hand launch -- motor off, wings level (fcc/fixedwing/launch.py).
 """
-IDLE, ROLL, FLY, FLARE, ROLLOUT = 0, 1, 2, 3, 4
+IDLE, ROLL, FLY, FLARE, ROLLOUT, LAUNCH = 0, 1, 2, 3, 4, 5
 ON_RUNWAY = (IDLE, ROLL, ROLLOUT)

@@ -29,15 +29,15 @@ from vocab.params import Param
 PARAMS = (
     Param("FW_ROT_SPD", 50.0, 10.0, 150.0, "Take-off: rotation airspeed (m/s)"),
     Param("FW_TKO_PITCH", 8.0, 0.0, 20.0, "Take-off: pitch attitude held from rotation to lift-off (deg)"),
-    Param("FW_TKO_AGL", 10.0, 1.0, 100.0, "Take-off: height above the field where the climb-out begins (m)"),
+    Param("FW_TKO_AGL", 10.0, 0.5, 100.0, "Take-off: height above the field where the climb-out begins (m)"),
     Param("FW_TKO_CLIMB", 8.0, 1.0, 20.0, "Take-off: climb-out flight-path angle (deg)"),
     Param("FW_TKO_ACC_V", 10.0, 1.0, 100.0, "Take-off: done within this height of the target altitude (m)"),
     Param("FW_LND_ANG", 3.0, 1.0, 10.0, "Landing: glide slope (deg)"),
-    Param("FW_LND_AIRSPD", 65.0, 10.0, 150.0, "Landing: approach airspeed (m/s)"),
-    Param("FW_LND_FLALT", 8.0, 1.0, 50.0, "Landing: flare height above the field (m)"),
+    Param("FW_LND_AIRSPD", 65.0, 3.0, 150.0, "Landing: approach airspeed (m/s)"),
+    Param("FW_LND_FLALT", 8.0, 0.2, 50.0, "Landing: flare height above the field (m)"),
     Param("FW_LND_SINK", 0.6, 0.1, 3.0, "Landing: sink rate at touchdown the flare aims for (m/s)"),
     Param("FW_LND_FL_SPD", 0.85, 0.5, 1.0, "Landing: speed command in the flare, fraction of the approach speed"),
-    Param("FW_LND_TD_H", 0.5, 0.1, 3.0, "Landing: height above the field that counts as touchdown (m)"),
+    Param("FW_LND_TD_H", 0.5, 0.05, 3.0, "Landing: height above the field that counts as touchdown (m)"),
     Param("FW_LND_BRAKE", 0.6, 0.0, 1.0, "Landing: wheel brakes in the roll-out (0..1)"),
 )
 STOPPED = 3.0                    # m/s: a roll-out slower than this is over
@@ -52,6 +52,12 @@ class Command:
     phase: int
     line: tuple = (math.nan, math.nan, math.nan)
     brake: float = 0.0
+    down: float = math.nan        # the path's altitude here (NED down), for an altitude loop
+
+
+def fly_path(follower, path, pos) -> Command:
+    """The command that follows a Leg or an Orbit in flight."""
+    return Command(*follower.command(path, pos, path.speed), FLY, down=-path.alt)
 
 
 class Takeoff:
@@ -72,10 +78,10 @@ class Takeoff:
     def command(self, pos, follower) -> Command:
         line = (*self.start, self.chi)
         if not self.airborne and self.ground - pos[2] < self.tko_agl:
-            return Command(self.speed, self.climb, self.chi, ROLL, line)
+            return Command(self.speed, self.climb, self.chi, ROLL, line, down=self.alt)
         self.airborne = True
         _, gamma, chi = follower.command(self.leg, pos, self.speed)
-        return Command(self.speed, min(gamma, self.climb), chi, FLY, line)
+        return Command(self.speed, min(gamma, self.climb), chi, FLY, line, down=self.alt)
 
     def done(self, pos, ground_speed: float) -> bool:
         return self.airborne and pos[2] - self.alt <= self.acc_v
@@ -114,10 +120,10 @@ class Landing:
         _, _, chi = follower.command(self.leg, pos, self.speed)
         if height > self.flare_h:
             climb = self.k_h * (self.glide_height(pos) - height) / self.speed
-            return Command(self.speed, -self.angle + climb, chi, FLY, line)
+            return Command(self.speed, -self.angle + climb, chi, FLY, line, down=self.aim[2] - self.glide_height(pos))
         sink0 = self.speed * math.sin(self.angle)
         sink = self.sink + (sink0 - self.sink) * height / self.flare_h
-        return Command(self.flare_speed, -math.asin(sink / self.speed), chi, FLARE, line)
+        return Command(self.flare_speed, -math.asin(sink / self.speed), chi, FLARE, line, down=self.aim[2])
 
     def done(self, pos, ground_speed: float) -> bool:
         return self.touched and ground_speed < STOPPED

@@ -1,7 +1,8 @@
 """The fixed-wing class as the FCC builds it: its parameters, modules and rows of the task table.
 
-Air data after the estimator, the navigator at 50 Hz, the controller (back-stepping in the air,
-ground laws on the runway) and the outputs at the IMU rate. Failsafes map to what a plane can
+Air data after the estimator, the navigator at 50 Hz, the controller the airframe names
+(``controller``: back-stepping in the air with ground laws on the runway, seed 001; or seed
+002's PID loops, fcc/fixedwing/pid_control.py) and the outputs at the IMU rate. Failsafes map to what a plane can
 do (fcc/commander.py's FAILSAFE_ACTIONS replaced): a critical battery returns (and lands with a
 landing sequence) instead of landing where it is; GPS loss loiters level on dead reckoning.
 No fallback control for this class yet: a raising navigator or air-data task lands through the
@@ -10,19 +11,21 @@ normal stack, a raising controller or mixer stops the outputs (fcc/task_faults.p
 from __future__ import annotations
 
 from fcc import land_detector
-from fcc.fixedwing import air_data, backstepping, control, guidance, land_detector as fw_land, mission, navigator, \
-    runway
+from fcc.fixedwing import air_data, backstepping, control, guidance, land_detector as fw_land, launch, mission, \
+    navigator, pid_control, runway
 from fcc.fixedwing.air_data import AirDataModule
 from fcc.fixedwing.control import FixedWingControlModule
 from fcc.fixedwing.land_detector import FixedWingLandDetector
 from fcc.fixedwing.mixer import FixedWingMixer
 from fcc.fixedwing.navigator import FixedWingNavigator
+from fcc.fixedwing.pid_control import PidControlModule
 from fcc.scheduler import Task
 from fcc.task_faults import Reaction as r
 from vocab import modes
 
 PARAM_GROUPS = (land_detector.PARAMS, fw_land.PARAMS, air_data.PARAMS, backstepping.PARAMS, control.PARAMS,
-                guidance.PARAMS, mission.PARAMS, navigator.PARAMS, runway.PARAMS)
+                guidance.PARAMS, mission.PARAMS, navigator.PARAMS, runway.PARAMS, launch.PARAMS, pid_control.PARAMS)
+CONTROLLERS = {"backstepping": FixedWingControlModule, "pid": PidControlModule}
 FAILSAFE_ACTIONS = {
     "battery_critical": ("Critical battery: returning to land", modes.RTL),
     "gps_lost": ("GPS lost: loitering on dead reckoning", modes.LOITER),
@@ -35,7 +38,7 @@ def commander_options(p) -> dict:
 
 def build(bus, p, airframe) -> dict:
     return {"air_data": AirDataModule(bus, p, airframe.aircraft), "navigator": FixedWingNavigator(bus, p),
-            "control": FixedWingControlModule(bus, p, airframe.aircraft),
+            "control": CONTROLLERS[airframe.aircraft.controller](bus, p, airframe.aircraft),
             "mixer": FixedWingMixer(bus, airframe.aircraft)}
 
 

@@ -18,10 +18,17 @@ each step.
 Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
 - thrust: F_T = F_max u_thr (u_thr clamped to 0..1) through a first-order
   lag tau, integrated exactly over the step (the command is held);
-- aileron, elevator, rudder: the command -1..1 (PX4's: +1 is a positive
-  roll/pitch/yaw torque) times ``sign`` and the position limit, reached at
-  no more than the rate limit -- so a deflection moves linearly within a
-  step, and the RK4 stages use it at t, t + dt/2 and t + dt.
+- servos: the command -1..1 times ``sign`` and the position limit (a
+  deflection, rad, trailing edge down positive), reached at no more than the
+  rate limit -- so a deflection moves linearly within a step, and the RK4
+  stages use it at t, t + dt/2 and t + dt. The servos are an aileron, an
+  elevator and a rudder (PX4's +1 a positive roll/pitch/yaw torque with the
+  signs the file gives), or two elevons (``[surfaces.elevon_left]``,
+  ``[surfaces.elevon_right]``: a tailless wing), which act as an elevator
+  of their mean deflection and an aileron of half their difference,
+  delta_e = (delta_L + delta_R) / 2 and delta_a = (delta_L - delta_R) / 2
+  (left trailing edge down and right up rolls right), no rudder. The
+  aerodynamics see (delta_a, delta_e, delta_r) either way.
 
 Integration: one RK4 step of (v, q, omega) per call, position as in the
 multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
@@ -33,9 +40,10 @@ channel, wheel brakes on their own channel); it starts at rest on them, or
 in the air (``start_level``: wings level at the model's own trim for a
 speed and altitude, found by :func:`level_trim`). ``on_ground`` while a
 wheel touches; each first contact after flight records a ``Touchdown``
-with the CG's sink rate. The CG reaching the runway (p_down >= 0: a
-belly landing, or a vehicle without gear touching down) stops the
-aircraft there.
+with the CG's sink rate. A ``[belly]`` table instead (a wing without
+wheels) makes the airframe's underside the contact: skid points sliding on
+grass (gear.parse_belly). The CG itself reaching the ground (p_down >= 0:
+a vehicle without either touching down) stops the aircraft there.
 """
 from __future__ import annotations
 
@@ -47,7 +55,8 @@ from pathlib import Path
 from scipy.optimize import fsolve
 
 from sim_bridge.dynamics.contact import Touchdown
-from sim_bridge.dynamics.gear import GearDef, gear_forces, parse_gear, rest_height
+from sim_bridge.launch import HandLaunch
+from sim_bridge.dynamics.gear import GearDef, gear_forces, parse_belly, parse_gear, rest_height
 from sim_bridge.table import Table
 from sim_bridge.vehicle import BatteryDef, override_battery
 from vocab.aero import COEFFICIENTS, Geometry, air_angles, forces_and_moments
@@ -55,6 +64,7 @@ from vocab.atmosphere import air, gravity
 from vocab.frames import ned_to_body, quat_from_euler, quat_to_euler
 
 SURFACES = ("aileron", "elevator", "rudder")
+ELEVONS = ("elevon_left", "elevon_right")
 HIL_CONTROLS = 16
 
 
@@ -83,12 +93,38 @@ class FixedWingDef:
     max_thrust: float
     thrust_tau: float
     thrust_channel: int
-    aileron: ControlSurface
-    elevator: ControlSurface
-    rudder: ControlSurface
+    aileron: ControlSurface | None            # None on an elevon wing
+    elevator: ControlSurface | None
+    rudder: ControlSurface | None
     battery: BatteryDef = BatteryDef()        # the avionics' battery (the engines draw nothing from it)
     gear: GearDef | None = None
+    elevons: tuple[ControlSurface, ControlSurface] | None = None
+    start: dict | None = None                 # the start a simulation takes unless told otherwise ([start])
     gripper = None                            # no payload gripper on this class
+
+    @property
+    def servos(self) -> tuple[ControlSurface, ...]:
+        """The surfaces the channels move: (left, right) elevons, or aileron, elevator, rudder."""
+        return self.elevons or (self.aileron, self.elevator, self.rudder)
+
+    def effective(self, deflections) -> tuple[float, float, float]:
+        """(aileron, elevator, rudder) deflections (rad) the aerodynamics see for the servos' ones."""
+        if self.elevons is None:
+            return tuple(deflections)
+        left, right = deflections
+        return 0.5 * (left - right), 0.5 * (left + right), 0.0
+
+    def servo_deflections(self, surfaces) -> tuple[float, ...]:
+        """The servos' deflections that give the (aileron, elevator, rudder) ones (the inverse)."""
+        if self.elevons is None:
+            return tuple(surfaces)
+        da, de, _ = surfaces
+        return de + da, de - da
+
+    @property
+    def elevator_limit(self) -> float:
+        """The largest elevator deflection (rad): the elevator's, or an elevon's."""
+        return (self.elevons[0] if self.elevons else self.elevator).max_rad
 
     @property
     def n_motors(self) -> int:
@@ -122,7 +158,14 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
     if inertia[0] * inertia[2] <= inertia[3] ** 2:
         mass.fail("ixz_kg_m2", "the inertia matrix is not positive definite (Ixx Izz <= Ixz^2)")
     surface_table = top.table("surfaces")
-    surfaces = {name: _surface(surface_table, name) for name in SURFACES}
+    if surface_table.has(ELEVONS[0]):
+        surfaces = {name: None for name in SURFACES} | {"elevons": tuple(_surface(surface_table, n) for n in ELEVONS)}
+    else:
+        surfaces = {name: _surface(surface_table, name) for name in SURFACES}
+    if "gear" in data and "belly" in data:
+        top.fail("belly", "a vehicle has [gear] (wheels) or [belly] (skids), not both")
+    contact = parse_gear(top.table("gear"), HIL_CONTROLS) if "gear" in data else (
+        parse_belly(top.table("belly")) if "belly" in data else None)
     vdef = FixedWingDef(
         name=top.string("name"), mav_type=top.integer("mav_type", minimum=0),
         mass=mass.number("mass_kg"), inertia=inertia,
@@ -131,14 +174,25 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
         max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
         thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
         battery=override_battery(BatteryDef(), top.get("battery", {}), path),
-        gear=parse_gear(top.table("gear"), HIL_CONTROLS) if "gear" in data else None, **surfaces)
+        gear=contact, start=_start(top), **surfaces)
     for t in (top, mass, geometry, aero, thrust, surface_table):
         t.done()
-    channels = [vdef.thrust_channel] + [s.channel for s in surfaces.values()] + (
-        [vdef.gear.brake_channel] if vdef.gear else [])
+    channels = [vdef.thrust_channel] + [s.channel for s in vdef.servos] + (
+        [vdef.gear.brake_channel] if vdef.gear and vdef.gear.brake_channel is not None else [])
     if len(set(channels)) != len(channels):
         top.fail("surfaces", f"two actuators share a channel: {channels}")
     return vdef
+
+
+def _start(top: Table) -> dict | None:
+    """The vehicle's own start (``[start]``: a hand launch, sim_bridge/launch.py), checked."""
+    if not top.has("start"):
+        return None
+    start = top.table("start")
+    if start.string("launch", choices=("hand",)) == "hand":
+        HandLaunch(start)
+    start.done()
+    return dict(start.data)
 
 
 def load_fixedwing(path: str | Path) -> FixedWingDef:
@@ -165,7 +219,7 @@ def level_trim(vdef: FixedWingDef, speed: float, alt: float):
 
     x, _, ok, msg = fsolve(residual, (0.02, -0.02, 0.2 * vdef.max_thrust), full_output=True)
     alpha, de, thrust = (float(v) for v in x)
-    if ok != 1 or not 0.0 <= thrust <= vdef.max_thrust or abs(de) > vdef.elevator.max_rad:
+    if ok != 1 or not 0.0 <= thrust <= vdef.max_thrust or abs(de) > vdef.elevator_limit:
         raise ValueError(f"{vdef.name}: no level trim at {speed:g} m/s, {alt:g} m ({msg.strip()})")
     return alpha, de, thrust
 
@@ -208,6 +262,7 @@ class FixedWing:
         self.omega = tuple(map(float, omega))
         self.thrust = float(thrust)
         self.surfaces = tuple(map(float, surfaces))
+        self.servos = self.vehicle.servo_deflections(self.surfaces)
         self.on_ground = self.p[2] >= 0.0 or self._gear(self.p[2], self._state())[1]
         self.accel_ned = self._accel_and_rates(self._state(), self.thrust, self.surfaces, (0.0, 0.0, 0.0),
                                                self._air(), self.p[2])[:3]
@@ -220,26 +275,28 @@ class FixedWing:
         self.reset(position=(0.0, 0.0, self.alt0 - alt), velocity=(speed * math.cos(heading), speed * math.sin(heading),
                                                                    0.0),
                    q=quat_from_euler(0.0, alpha, heading), thrust=thrust, surfaces=(0.0, de, 0.0))
-        return self.vehicle.elevator.command(de), thrust / self.vehicle.max_thrust
+        veh = self.vehicle
+        return (veh.elevons[0] if veh.elevons else veh.elevator).command(de), thrust / veh.max_thrust
 
     # -- public per-tick interface -------------------------------------------------
 
     def step(self, dt: float, controls, wind_ned) -> None:
         """Advance by ``dt`` with the actuator channels ``controls`` held, in the given wind."""
+        veh = self.vehicle
         thr_mid, thr_end = self._spool(dt, controls)
-        sf0 = self.surfaces
-        sf1 = self._move_surfaces(dt, controls)
+        sv1 = self._move_servos(dt, controls)
+        sf0, sf1 = self.surfaces, veh.effective(sv1)
         sf_mid = tuple(0.5 * (a + b) for a, b in zip(sf0, sf1))
         self.t += dt
-        gear = self.vehicle.gear
+        gear = veh.gear
         if gear is not None:
-            steer = controls[self.vehicle.rudder.channel]
-            brake = controls[gear.brake_channel]
+            steer = controls[veh.rudder.channel] if veh.rudder is not None and gear.steer_max else 0.0
+            brake = controls[gear.brake_channel] if gear.brake_channel is not None else 0.0
             self._wheels = (gear.steer_max * _clamp(steer, -1.0, 1.0) if steer == steer else 0.0,
                             _clamp(brake, 0.0, 1.0))
         if not self.crashed:
             self._fly(dt, (self.thrust, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
-        self.thrust, self.surfaces = thr_end, sf1
+        self.thrust, self.servos, self.surfaces = thr_end, sv1, sf1
 
     def set_thrust_factors(self, factors) -> None:
         """Scale the engines' thrust (motor_failure faults: 0 a flame-out, 0.5 half thrust)."""
@@ -270,10 +327,10 @@ class FixedWing:
         d = self.thrust - target
         return target + d * math.exp(-0.5 * dt / veh.thrust_tau), target + d * math.exp(-dt / veh.thrust_tau)
 
-    def _move_surfaces(self, dt: float, controls):
-        """Deflections at the end of the step: towards the commanded one at most at the rate limit."""
+    def _move_servos(self, dt: float, controls):
+        """The servos' deflections at the end of the step: towards the commanded ones at most at the rate limit."""
         out = []
-        for s, now in zip((self.vehicle.aileron, self.vehicle.elevator, self.vehicle.rudder), self.surfaces):
+        for s, now in zip(self.vehicle.servos, self.servos):
             cmd = controls[s.channel]
             goal = 0.0 if math.isnan(cmd) else s.sign * s.max_rad * _clamp(cmd, -1.0, 1.0)   # NaN: centred
             step = s.rate_rad_s * dt

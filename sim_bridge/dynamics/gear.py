@@ -15,6 +15,11 @@ extended). With the runway the plane NED down = 0 (the ground at the vehicle's `
 Nose-wheel steering follows the rudder command (steering angle = command x steer_max), as on
 light jets whose nose wheel is linked to the pedals. The forces act at the wheel points and so
 give the moments that rotate the aircraft at take-off and pitch it down on landing.
+
+A wing without wheels lands on its belly (``[belly]``, :func:`parse_belly`): the same contact
+model with skid points of the underside in place of wheels, a soft spring and damper for the
+foam or glass-fibre skin and the grass, and one sliding friction coefficient for both
+directions -- no rolling, steering or brakes.
 """
 from __future__ import annotations
 
@@ -44,7 +49,7 @@ class GearDef:
     mu_brake: float
     mu_side: float
     steer_max: float            # rad
-    brake_channel: int
+    brake_channel: int | None   # None: no brakes (a belly's skids)
 
 
 def parse_gear(gear: Table, channels: int) -> GearDef:
@@ -64,6 +69,21 @@ def parse_gear(gear: Table, channels: int) -> GearDef:
                 steer_max=math.radians(gear.number("steer_max_deg", maximum=90.0)),
                 brake_channel=gear.integer("brake_channel", minimum=0, maximum=channels - 1))
     gear.done()
+    return g
+
+
+def parse_belly(belly: Table) -> GearDef:
+    """A GearDef of skids from a vehicle file's ``[belly]`` table: ``points`` ([[x, y, z], ...] FRD m),
+    ``stiffness_n_m`` and ``damping_n_s_m`` per point, ``mu`` the sliding friction on grass."""
+    points = belly.get("points")
+    if not isinstance(points, list) or len(points) < 3 or not all(
+            isinstance(w, list) and len(w) == 3 and all(isinstance(c, (int, float)) for c in w) for w in points):
+        belly.fail("points", f"expected at least three [x, y, z] points of the underside (FRD m), got {points!r}")
+    mu = belly.number("mu")
+    g = GearDef(wheels=tuple(Wheel(*map(float, w)) for w in points), stiffness=belly.number("stiffness_n_m"),
+                damping=belly.number("damping_n_s_m"), mu_roll=mu, mu_brake=0.0, mu_side=mu, steer_max=0.0,
+                brake_channel=None)
+    belly.done()
     return g
 
 
