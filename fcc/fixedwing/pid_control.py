@@ -28,6 +28,11 @@ Phases: FLY as above; LAUNCH (in the hand, fcc/fixedwing/launch.py) and FLARE fl
 at a held pitch (FWP_LAUN_PIT, FWP_FLARE_PIT) with the motor off, as ArduPlane holds its
 LAND_PITCH_DEG in the flare; ROLLOUT (sliding on the belly) and IDLE centre the surfaces, motor
 off. The wing has no rudder: yaw is 0.
+
+Identification (DO_SYSID, fcc/control/sysid.py): in FLY a running excitation is added to its
+axis's command -- roll or pitch (-1..1, the mixer's input, as the multirotor adds it) or the
+throttle -- while the loops keep flying, so the log's ActuatorControls hold the total input
+that ``gcs tune``'s fixed-wing path fits against the attitude.
 """
 from __future__ import annotations
 
@@ -35,8 +40,9 @@ import math
 
 from fcc.control.pid import PID
 from fcc.fixedwing.phases import FLARE, FLY, LAUNCH
-from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathSetpoint, VehicleAttitude,
-                        VehicleLocalPosition, VehicleStatus)
+from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathSetpoint, SysIdStatus,
+                        VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from vocab.sysid import AXES
 from vocab.params import Param
 
 PARAMS = (
@@ -116,6 +122,12 @@ class PidControlModule:
                                               active=False))
             return
         roll, pitch = self._attitude(dt, att, phi_d, theta_d)
+        excitation = self.bus.get(SysIdStatus)
+        if phase == FLY and excitation is not None and excitation.active:
+            axis = AXES[excitation.axis]
+            roll += excitation.value if axis == "roll" else 0.0
+            pitch += excitation.value if axis == "pitch" else 0.0
+            throttle = min(1.0, max(0.0, throttle + (excitation.value if axis == "thrust" else 0.0)))
         self.bus.publish(ActuatorControls(t_us=now_us, roll=roll, pitch=pitch, yaw=0.0, thrust=throttle, brake=0.0))
         self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=phi_d, pitch=theta_d, yaw=sp.chi, yaw_rate=0.0,
                                           thrust=throttle, active=True))

@@ -19,12 +19,14 @@ from fcc.fixedwing.land_detector import FixedWingLandDetector
 from fcc.fixedwing.mixer import FixedWingMixer
 from fcc.fixedwing.navigator import FixedWingNavigator
 from fcc.fixedwing.pid_control import PidControlModule
+from fcc.control import sysid
 from fcc.scheduler import Task
 from fcc.task_faults import Reaction as r
 from vocab import modes
 
 PARAM_GROUPS = (land_detector.PARAMS, fw_land.PARAMS, air_data.PARAMS, backstepping.PARAMS, control.PARAMS,
-                guidance.PARAMS, mission.PARAMS, navigator.PARAMS, runway.PARAMS, launch.PARAMS, pid_control.PARAMS)
+                guidance.PARAMS, mission.PARAMS, navigator.PARAMS, runway.PARAMS, launch.PARAMS, pid_control.PARAMS,
+                sysid.PARAMS)
 CONTROLLERS = {"backstepping": FixedWingControlModule, "pid": PidControlModule}
 FAILSAFE_ACTIONS = {
     "battery_critical": ("Critical battery: returning to land", modes.RTL),
@@ -39,7 +41,7 @@ def commander_options(p) -> dict:
 def build(bus, p, airframe) -> dict:
     return {"air_data": AirDataModule(bus, p, airframe.aircraft), "navigator": FixedWingNavigator(bus, p),
             "control": CONTROLLERS[airframe.aircraft.controller](bus, p, airframe.aircraft),
-            "mixer": FixedWingMixer(bus, airframe.aircraft)}
+            "mixer": FixedWingMixer(bus, airframe.aircraft), "sysid": sysid.SysIdModule(bus, p)}
 
 
 def tasks(m: dict) -> list[Task]:
@@ -47,6 +49,7 @@ def tasks(m: dict) -> list[Task]:
     return [
         Task("air_data", m["air_data"].update, 250, 150, 2, r.LAND),
         Task("navigator", m["navigator"].update, 50, 600, 20, r.LAND),
+        Task("sysid", m["sysid"].update, 250, 100, 40, r.STOP),
         Task("fw_control", m["control"].update, 250, 400, 50, r.STOP),
         Task("mixer", m["mixer"].update, 250, 100, 60, r.STOP),
     ]
