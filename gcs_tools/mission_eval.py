@@ -22,7 +22,7 @@ from vocab.mission_items import FRAME_LOCAL_NED  # noqa: E402
 from vocab.geodesy import DEFAULT_HOME, geodetic_to_ned  # noqa: E402
 
 C = mavlink
-NAV_WITH_POSITION = (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME, C.MAV_CMD_NAV_LOITER_UNLIM,
+NAV_WITH_POSITION = (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TURNS,
                      C.MAV_CMD_NAV_LAND, C.MAV_CMD_NAV_TAKEOFF)
 
 
@@ -166,3 +166,86 @@ def max_tilt_deg(truth) -> float:
     roll, pitch = truth["euler"][:, 0], truth["euler"][:, 1]
     tilt = np.degrees(np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0)))
     return float(tilt.max()) if len(tilt) else 0.0
+
+
+def _signed_distance(p, a, b):
+    """Signed distance of points ``p`` (N x 2) from the line a -> b, positive to its right."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    d /= np.hypot(*d) or 1.0
+    rel = p - np.asarray(a, float)
+    return rel[:, 1] * d[0] - rel[:, 0] * d[1]
+
+
+def _stats(prefix: str, e) -> dict:
+    e = np.abs(np.asarray(e, float))
+    return {f"{prefix}_rms": float(np.sqrt(np.mean(e * e))), f"{prefix}_max": float(e.max())} if len(e) else {}
+
+
+def wing_flight(truth, items, reached, speed: float) -> dict:
+    """A hand-launched, belly-landed wing's mission judged from ground truth (seed 002's flight):
+
+    - on the legs from the end of the take-off (its item reached) to the last waypoint: the
+      cross-track error from the planned leg flown (the climb-out's leg from the launch point),
+      the height error from each leg's altitude above the launch point (the mission's relative
+      altitudes: home is where it was armed, in the hand), the airspeed error from ``speed``;
+    - the loiters' radius error (distance from the centre less the radius) while circling, from the
+      first time within 10 % of the radius;
+    - the belly landing: the first ground contact after the launch -- its distance from the
+      LAND item's point (and along and across the approach: positive past the aim, right of the
+      line), the sink rate, and how far it slid until it stopped.
+
+    ``reached``: [(sim s, seq)] of MISSION_ITEM_REACHED. Keys absent where the flight has no such part."""
+    t, p = truth["t"], truth["pos"]
+    start = p[0, :2]
+    launch_down = p[0, 2]
+    points = planned_points(items, tuple(start))
+    when = {seq: s for s, seq in reached}
+    out = {}
+    legs = [(when[prev], when[seq], points[prev], points[seq], items[seq].z)
+            for prev, seq in zip(sorted(points), sorted(points)[1:])
+            if prev in when and seq in when and items[seq].command == C.MAV_CMD_NAV_WAYPOINT]
+    xt, dh, dv = [], [], []
+    air = truth["airspeed"] if "airspeed" in truth else np.linalg.norm(truth["vel"], axis=1)
+    for t0, t1, a, b, alt in legs:
+        sel = (t >= t0) & (t <= t1)
+        xt.append(_signed_distance(p[sel, :2], a, b))
+        dh.append(-(p[sel, 2] - launch_down) - alt)
+        dv.append(air[sel] - speed)
+    if legs:
+        out.update(_stats("cross_track", np.concatenate(xt)), **_stats("height_err", np.concatenate(dh)),
+                   **_stats("airspeed_err", np.concatenate(dv)))
+    radius = [(when.get(seq - 1), when.get(seq), points[seq], abs(items[seq].param3))
+              for seq in points if items[seq].command == C.MAV_CMD_NAV_LOITER_TURNS and items[seq].param3]
+    circ = [_on_circle(np.hypot(*(p[(t >= t0) & (t <= t1), :2] - c).T) - r, r) for t0, t1, c, r in radius
+            if t0 and t1]
+    if circ:
+        out.update(_stats("loiter_radius_err", np.concatenate(circ)))
+    out.update(_belly_touchdown(truth, items, points))
+    return out
+
+
+def _on_circle(err, radius: float):
+    """The radius errors from the first time within 10 % of the radius on (the way onto the circle left out)."""
+    near = np.flatnonzero(np.abs(err) < 0.1 * radius)
+    return err[near[0]:] if len(near) else err[:0]
+
+
+def _belly_touchdown(truth, items, points) -> dict:
+    land = [seq for seq in points if items[seq].command == C.MAV_CMD_NAV_LAND]
+    touchdowns = np.asarray(truth["touchdowns"], dtype=float).reshape(-1, 2)
+    if not land or not len(touchdowns):
+        return {}
+    t, p, v = truth["t"], truth["pos"], truth["vel"]
+    seq = land[-1]
+    aim, before = np.asarray(points[seq]), np.asarray(points[max(s for s in points if s < seq)])
+    td_t, sink = touchdowns[0]               # a hand-launched wing's first contact is its landing
+    i = min(int(np.searchsorted(t, td_t)), len(t) - 1)
+    moving = np.flatnonzero((t > td_t) & (np.hypot(v[:, 0], v[:, 1]) > 0.05))
+    stop = moving[-1] + 1 if len(moving) else i
+    stop = min(stop, len(t) - 1)
+    line = (aim - before) / (np.hypot(*(aim - before)) or 1.0)
+    rel = p[i, :2] - aim
+    return {"touchdown_from_aim_m": float(np.hypot(*rel)), "touchdown_past_aim_m": float(rel @ line),
+            "touchdown_off_line_m": float(rel[1] * line[0] - rel[0] * line[1]), "touchdown_sink_mps": float(sink),
+            "touchdown_s": float(td_t), "slide_m": float(np.hypot(*(p[stop, :2] - p[i, :2]))),
+            "stop_from_aim_m": float(np.hypot(*(p[stop, :2] - aim)))}

@@ -3,6 +3,7 @@ reads it): ULog topic ``truth``'s fields, grouped as truth.npz's arrays are."""
 from __future__ import annotations
 
 TOPIC = "truth"
-GROUPS = {"pos": ("n", "e", "d"), "vel": ("vn", "ve", "vd"), "quat": ("qw", "qx", "qy", "qz")}
-SCALARS = ("on_ground", "battery_v", "battery_a", "battery_soc")
-FIELDS = GROUPS["pos"] + GROUPS["vel"] + GROUPS["quat"] + SCALARS
+GROUPS = {"pos": ("n", "e", "d"), "vel": ("vn", "ve", "vd"), "quat": ("qw", "qx", "qy", "qz"),
+          "wind": ("wn", "we", "wd")}
+SCALARS = ("on_ground", "battery_v", "battery_a", "battery_soc", "airspeed")
+FIELDS = GROUPS["pos"] + GROUPS["vel"] + GROUPS["quat"] + SCALARS + GROUPS["wind"]

@@ -21,8 +21,12 @@ but does not tune them; the structure and the gains are ours, Micropilot-like):
   +-FWP_ALT_ERR, theta_d within [-FWP_PIT_MIN, FWP_PIT_MAX]; h_d is the setpoint's altitude (the
   leg's, the climb-out's target, the glide path's below the aircraft on an approach);
 - airspeed -> throttle: FWP_THR_TRIM + K_P e_V + K_I int e_V, clamped to 0..1;
-- course -> roll: phi_d = FWP_HDG_P wrap(chi_d - chi) within +-FWP_ROLL_MAX, chi the course
-  over the ground (the navigator's vector field commands a course; the thesis' "bearing").
+- course -> roll: phi_d = FWP_HDG_FF atan(V chi_d' / g) + FWP_HDG_P wrap(chi_d - chi) within
+  +-FWP_ROLL_MAX, chi the course over the ground (the navigator's vector field commands a course;
+  the thesis' "bearing"); the first term is the coordinated turn's bank for the commanded course
+  rate (chi_d' differenced and low-passed over FWP_HDG_TAU), so a loiter circle or a turn needs
+  no standing course error to hold its bank (ours; the proportional loop alone flew the 25 m
+  circle at 29-31 m).
 
 Phases: FLY as above; LAUNCH (in the hand, fcc/fixedwing/launch.py) and FLARE fly wings level
 at a held pitch (FWP_LAUN_PIT, FWP_FLARE_PIT) with the motor off, as ArduPlane holds its
@@ -43,6 +47,7 @@ from fcc.fixedwing.phases import FLARE, FLY, LAUNCH
 from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathSetpoint, SysIdStatus,
                         VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab.sysid import AXES
+from vocab.atmosphere import G0
 from vocab.params import Param
 
 PARAMS = (
@@ -63,6 +68,8 @@ PARAMS = (
     Param("FWP_SPD_I", 0.05, 0.0, 5.0, "Airspeed loop: throttle per m/s s"),
     Param("FWP_THR_TRIM", 0.35, 0.0, 1.0, "Throttle in level cruise"),
     Param("FWP_HDG_P", 1.0, 0.0, 10.0, "Course loop: roll rad per rad of course error"),
+    Param("FWP_HDG_FF", 1.0, 0.0, 2.0, "Course loop: share of the coordinated-turn bank for the course rate"),
+    Param("FWP_HDG_TAU", 0.5, 0.0, 5.0, "Course loop: low-pass time constant of the commanded course rate (s)"),
     Param("FWP_ROLL_MAX", 35.0, 5.0, 70.0, "Roll command limit (deg)"),
     Param("FWP_LAUN_PIT", 10.0, -10.0, 30.0, "Pitch held in the hand before a hand launch (deg)"),
     Param("FWP_FLARE_PIT", 8.0, -10.0, 30.0, "Pitch held in the flare, motor off (deg)"),
@@ -88,6 +95,8 @@ class PidControlModule:
         self.configure(params)
         self._last_us = None
         self._phase = None
+        self._chi_d = None             # the last course command (rad) and its low-passed rate (rad/s)
+        self._chi_rate = 0.0
 
     def configure(self, p) -> None:
         self.p = {q.name: p[q.name] for q in PARAMS}
@@ -112,6 +121,7 @@ class PidControlModule:
             self._phase = phase
             for loop in (self.pitch, self.roll, self.alt, self.speed):
                 loop.reset()
+            self._chi_d, self._chi_rate = None, 0.0
         if phase == FLY:
             theta_d, phi_d, throttle = self._guide(dt, sp, att, pos, air)
         elif phase in (LAUNCH, FLARE):
@@ -144,8 +154,18 @@ class PidControlModule:
         throttle = p["FWP_THR_TRIM"] + _held(self.speed, sp.speed, air.tas, dt, -p["FWP_THR_TRIM"],
                                              1.0 - p["FWP_THR_TRIM"])
         chi = math.atan2(pos.vy, pos.vx) if math.hypot(pos.vx, pos.vy) > 1.0 else att.yaw
-        phi_d = max(-self.phi_max, min(self.phi_max, p["FWP_HDG_P"] * math.remainder(sp.chi - chi, math.tau)))
-        return theta_d, phi_d, throttle
+        turn = p["FWP_HDG_FF"] * math.atan(air.tas * self._course_rate(sp.chi, dt) / G0)
+        phi_d = turn + p["FWP_HDG_P"] * math.remainder(sp.chi - chi, math.tau)
+        return theta_d, max(-self.phi_max, min(self.phi_max, phi_d)), throttle
+
+    def _course_rate(self, chi_d: float, dt: float) -> float:
+        """The commanded course's rate (rad/s), differenced and low-passed over FWP_HDG_TAU."""
+        if self._chi_d is not None:
+            rate = math.remainder(chi_d - self._chi_d, math.tau) / dt
+            tau = self.p["FWP_HDG_TAU"]
+            self._chi_rate += (1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0) * (rate - self._chi_rate)
+        self._chi_d = chi_d
+        return self._chi_rate
 
     def _attitude(self, dt, att, phi_d, theta_d):
         """The inner loops: (roll, pitch) commands -1..1."""
