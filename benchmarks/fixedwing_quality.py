@@ -5,7 +5,12 @@
 
 ``--vehicle flying_wing`` (seed 002) prints the flying wing's open-loop modes, its PID gains found
 by Complex-RF (nominal and robust) and their step figures on every model, and draws the pole map
-and the step responses (sitl/experiments/flying_wing_gains.py).
+and the step responses (sitl/experiments/flying_wing_gains.py). Then it flies the thesis' mission
+in lockstep SITL (sitl/experiments/flying_wing_mission.py: hand launch, two waypoints 20 m apart,
+two loiter turns, belly landing) with each gain set on the nominal simulator and on simulators
+whose C_mq and C_lp are off by +-10 % (the FCC not told), then in 3 m/s of wind with turbulence,
+then in a rising crosswind, and prints the mission errors per case (ground truth) and draws the
+paths over the map with the waypoints' acceptance circles (``--no-missions``: the design only).
 
 Flies sitl/experiments/backstepping.py's profile (our rebuild of Figs. 3-4) with each law in calm
 air and in the wind shear with the gust at 100 s, prints the table -- RMS and maximum V, gamma, chi
@@ -117,7 +122,7 @@ def figures(runs, out: str) -> list:
     return written
 
 
-def flying_wing(out: str) -> int:
+def flying_wing(out: str, missions: bool = True) -> int:
     """Seed 002: the model's open-loop modes, the gains (nominal and robust) and their step figures
     on the three models of each loop (sitl/experiments/flying_wing_gains.py), with figures."""
     from sim_bridge.dynamics.linear import modes, period
@@ -145,7 +150,120 @@ def flying_wing(out: str) -> int:
                       f"{f['rise_s']:>8.2f}{f['sse']:>8.4f}{f['pm_deg']:>8.1f}{f['gm_db']:>8.1f}")
     for path in wing_figures(m, result, out):
         print(f"figure: {path}")
+    if missions:
+        wing_missions(result, out)
     return 0
+
+
+MISSION_COLUMNS = (("cross_track_rms", "xt rms", 2), ("cross_track_max", "xt max", 2),
+                   ("height_err_rms", "h rms", 2), ("height_err_max", "h max", 2),
+                   ("airspeed_err_rms", "V rms", 2), ("airspeed_err_max", "V max", 2),
+                   ("loiter_radius_err_rms", "R rms", 2), ("touchdown_past_aim_m", "td past", 1),
+                   ("touchdown_off_line_m", "td off", 2), ("touchdown_sink_mps", "sink", 2), ("slide_m", "slide", 1))
+SIM_CASES = (("nominal", {}), ("C_mq -10 %", {"C_mq": 0.9}), ("C_mq +10 %", {"C_mq": 1.1}),
+             ("C_lp -10 %", {"C_lp": 0.9}), ("C_lp +10 %", {"C_lp": 1.1}),
+             ("both -10 %", {"C_mq": 0.9, "C_lp": 0.9}), ("both +10 %", {"C_mq": 1.1, "C_lp": 1.1}))
+CROSSWINDS = (2.0, 4.0, 6.0, 7.0, 8.0)
+
+
+def _wind(speed: float, from_deg: float) -> dict:
+    """A steady wind with Dryden turbulence of the same W20 (sim_bridge/environment.py)."""
+    return {"wind_speed": speed, "wind_dir_deg": from_deg, "turbulence": {"w20": speed}}
+
+
+def _legs_ok(r) -> bool:
+    """Both waypoints reached, never more than 5 m (their acceptance radius) off a leg."""
+    return {1, 2} <= set(r.get("reached", ())) and r.get("cross_track_max", math.inf) < 5.0
+
+
+def _done(r) -> bool:
+    """Every item reached, landed and disarmed."""
+    return not r.get("error") and bool(r.get("disarmed")) and r.get("reached") == [0, 1, 2, 3, 4]
+
+
+def mission_table(rows) -> str:
+    head = f"{'case':<34}{'legs':<5}{'done':<5}" + "".join(f"{label:>9}" for _, label, _ in MISSION_COLUMNS)
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        cells = "".join(f"{r[k]:>9.{n}f}" if k in r else f"{'-':>9}" for k, _, n in MISSION_COLUMNS)
+        lines.append(f"{r['case']:<34}{'yes' if _legs_ok(r) else 'NO':<5}{'yes' if _done(r) else 'NO':<5}{cells}")
+    return "\n".join(lines)
+
+
+def wing_missions(result, out: str, instance: int = 590) -> list:
+    """Fly the cases, print the tables, draw the paths; returns the rows. The legs are judged on the
+    waypoints' 5 m acceptance radius, the mission on landing and disarming within 300 s."""
+    from sitl.experiments.flying_wing_mission import Case, fly
+    sets = {name: {loop: (g["kp"], g["ki"], g["kd"]) for loop, g in ((lp, result[lp]["gains"][name])
+                                                                     for lp in ("pitch", "roll"))}
+            for name in ("nominal", "robust")}
+    cases = [Case(f"{gains} gains, sim {label}", sets[gains], aero) for label, aero in SIM_CASES
+             for gains in ("nominal", "robust")]
+    cases += [Case(f"{gains} gains, wind 3 m/s from {d}", sets[gains], env=_wind(3.0, deg), seed=1)
+              for d, deg in (("E", 90.0), ("N", 0.0)) for gains in ("nominal", "robust")]
+    cases += [Case(f"robust gains, crosswind {w:g} m/s", sets["robust"], env=_wind(w, 90.0), seed=2)
+              for w in CROSSWINDS]
+    folder = os.path.join(out, "flying_wing_missions")
+    w0 = time.perf_counter()
+    rows = [fly(c, instance, folder) for c in cases]
+    print(f"\nseed 002's mission in lockstep SITL ({len(rows)} flights, {time.perf_counter() - w0:.0f} s wall): "
+          "errors from ground truth on the legs after the take-off (cross-track xt, height h above the launch, "
+          "airspeed V vs 10 m/s; m, m/s), the loiter's radius R, the belly touchdown (m past the aim at home, "
+          "m off the approach line, sink m/s, slide m)")
+    print(mission_table(rows))
+    sweep = rows[-len(CROSSWINDS):]
+    for what, ok in (("the waypoint legs survive", _legs_ok), ("the whole mission survives", _done)):
+        passed = [f"{w:g}" for w, r in zip(CROSSWINDS, sweep) if ok(r)]
+        print(f"crosswind from the east (across the legs and the approach, turbulence of the same W20) {what}: "
+              f"{', '.join(passed) or 'none'} m/s of {', '.join(f'{w:g}' for w in CROSSWINDS)}")
+    for path in mission_figures(rows, out):
+        print(f"figure: {path}")
+    return rows
+
+
+def mission_figures(rows, out: str) -> list:
+    """The paths over the map with the waypoints' acceptance circles and the loiter circle, and height."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from gcs_tools import missionfile
+    from gcs_tools.mission_eval import planned_points
+    from sitl.experiments.flying_wing_mission import MISSION
+    items = missionfile.read(MISSION).items
+    points = planned_points(items, (0.0, 0.0))
+    shown = [r for r in rows if "truth" in r and ("sim nominal" in r["case"] or "wind 3 m/s from E" in r["case"])]
+    fig, (ax, ax_h) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1, 1.4]})
+    for r in shown:
+        truth = np.load(r["truth"])
+        ax.plot(truth["pos"][:, 1], truth["pos"][:, 0], lw=1, label=r["case"])
+        ax_h.plot(truth["t"], -truth["pos"][:, 2], lw=1, label=r["case"])
+    for item in items:
+        if item.seq not in points:
+            continue
+        n, e = points[item.seq]
+        radius = item.param3 if item.command == 18 else item.param2
+        if radius:
+            loiter = item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS
+            ax.add_patch(plt.Circle((e, n), abs(radius), fill=False, ls="--" if loiter else "-", zorder=5,
+                                    color="k", lw=1.5 if loiter else 1.0))
+        ax.plot(e, n, "k+")
+        ax.annotate(f"{item.seq}", (e, n), textcoords="offset points", xytext=(4, 4))
+    ax.set(title="path (north up): acceptance circles (5 m), loiter (25 m, dashed)", xlabel="east (m)",
+           ylabel="north (m)", aspect="equal")
+    ax.grid(True)
+    ax_h.axhline(16.8, color="k", lw=0.8, ls=":")
+    ax_h.set(title="height above the grass (the legs at 15 m above the hand, 16.8 m)", xlabel="t (s)",
+             ylabel="height (m)")
+    ax_h.grid(True)
+    ax_h.legend(fontsize=7)
+    path = os.path.join(out, "flying_wing_mission.png")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return [path]
 
 
 def wing_figures(m, result, out: str) -> list:
@@ -193,10 +311,11 @@ def main() -> int:
     ap.add_argument("--out", default="runs/fixedwing_quality")
     ap.add_argument("--seconds", type=float, default=200.0)
     ap.add_argument("--vehicle", choices=("a37", "flying_wing"), default="a37",
-                    help="a37: seed 001's experiment; flying_wing: seed 002's model and gains")
+                    help="a37: seed 001's experiment; flying_wing: seed 002's model, gains and mission")
+    ap.add_argument("--no-missions", action="store_true", help="flying_wing: the design only, no SITL flights")
     args = ap.parse_args()
     if args.vehicle == "flying_wing":
-        return flying_wing(args.out)
+        return flying_wing(args.out, missions=not args.no_missions)
     vdef = load_vehicle("a37")
     rows, runs, sim_s, wall_s = [], {"calm": [], "gust": []}, 0.0, 0.0
     for air in ("calm", "gust"):

@@ -66,7 +66,7 @@ def vehicle_file(aero: dict, folder: Path) -> str:
 
 def fly(case: Case, instance: int, out_dir) -> dict:
     out_dir = Path(out_dir)
-    run = out_dir / case.name.replace(" ", "_").replace("%", "pct")
+    run = out_dir / re.sub(r"[^A-Za-z0-9.+-]+", "_", case.name.replace("%", "pct"))
     run.mkdir(parents=True, exist_ok=True)
     items = missionfile.read(MISSION).items
     cfg = SitlConfig(vehicle=vehicle_file(case.aero, run), airframe="flying_wing", instance=instance,
@@ -75,7 +75,10 @@ def fly(case: Case, instance: int, out_dir) -> dict:
 
     def script(gcs, plan, rec):
         records["rec"] = rec
-        fly_mission(gcs, plan, rec)
+        try:
+            fly_mission(gcs, plan, rec)
+        finally:                           # a mission that times out keeps what it reached
+            rec.reached = list(gcs.reached)
     summary = run_flight(cfg, MissionPlan(path=str(MISSION), items=items, mission_timeout_s=300), script=script)
     result = {"case": case.name, "error": summary.get("error"), "reached": summary.get("reached", []),
               "disarmed": "disarmed" in summary.get("phases", {}), "speedup": summary.get("speedup")}
