@@ -190,6 +190,7 @@ def wing_flight(truth, items, reached, speed: float) -> dict:
       altitudes: home is where it was armed, in the hand), the airspeed error from ``speed``;
     - the loiters' radius error (distance from the centre less the radius) while circling, from the
       first time within 10 % of the radius;
+    - the largest bank from the throw to the touchdown (``bank_max_deg``);
     - the belly landing: the first ground contact after the launch -- its distance from the
       LAND item's point (and along and across the approach: positive past the aim, right of the
       line), the sink rate, and how far it slid until it stopped.
@@ -221,6 +222,10 @@ def wing_flight(truth, items, reached, speed: float) -> dict:
     if circ:
         out.update(_stats("loiter_radius_err", np.concatenate(circ)))
     out.update(_belly_touchdown(truth, items, points))
+    end = out.get("touchdown_s", t[-1])
+    airborne = (t > t[np.argmax(np.linalg.norm(truth["vel"], axis=1) > 1.0)]) & (t < end)
+    if airborne.any():
+        out["bank_max_deg"] = float(np.degrees(np.abs(truth["euler"][airborne, 0])).max())
     return out
 
 

@@ -143,3 +143,33 @@ def test_the_launch_detector_wants_the_acceleration_for_its_whole_time():
     assert d.launched_us == 8 * 20_000
     d.reset()
     assert d.launched_us is None
+
+
+def _pid_step(tas: float, chi_d: float = 2.0):
+    """One step of the PID module flying level at ``tas`` m/s, course 0, asked for course ``chi_d``."""
+    from fcc.fixedwing.phases import FLY
+    from fcc.fixedwing.pid_control import PidControlModule
+    from fcc.app import param_groups
+    from fcc.params import ParamStore
+    from vocab.params import collect
+    from fcc.topics import (AirData, AttitudeSetpoint, Bus, FlightPathSetpoint, VehicleAttitude,
+                            VehicleLocalPosition, VehicleStatus)
+    bus = Bus()
+    airframe = load_airframe("flying_wing")
+    module = PidControlModule(bus, ParamStore(collect(param_groups("fixedwing")), airframe.params),
+                              airframe.aircraft)
+    bus.publish(FlightPathSetpoint(t_us=0, speed=10.0, gamma=0.0, chi=chi_d, phase=FLY, line_n=math.nan,
+                                   line_e=math.nan, line_chi=math.nan, down=-30.0))
+    bus.publish(VehicleAttitude(t_us=0, qw=1.0))
+    bus.publish(VehicleLocalPosition(t_us=0, vx=tas, z=-20.0))
+    bus.publish(AirData(t_us=0, tas=tas, valid=True, flying=True))
+    bus.publish(VehicleStatus(t_us=0, armed=True, home_valid=True))
+    module.update(4000)
+    return bus.get(AttitudeSetpoint)
+
+
+def test_below_the_stall_speed_the_pid_loops_level_the_nose_and_limit_the_bank():
+    fast, slow = _pid_step(10.0), _pid_step(5.0)                # FW_AIRSPD_STALL 7 m/s
+    assert fast.pitch > 0.0 and math.degrees(fast.roll) == pytest.approx(35.0)   # climb 10 m, turn hard
+    assert slow.pitch <= 0.0
+    assert math.degrees(slow.roll) == pytest.approx(35.0 * (5.0 / 7.0) ** 2, rel=1e-6)

@@ -125,7 +125,7 @@ class FixedWingControlModule:
             speed = max(p["FW_AIRSPD_MIN"], min(p["FW_AIRSPD_MAX"], speed))
             if air.tas < p["FW_AIRSPD_STALL"]:
                 gamma = min(gamma, 0.0)
-            if status.home_valid and status.home_z - pos.z < p["FW_MIN_ALT"] and not _near_runway(sp):
+            if status.home_valid and status.home_z - pos.z < p["FW_MIN_ALT"] and not near_runway(sp):
                 gamma = max(gamma, 0.0)
         speed, gamma, chi = self._prefilter(speed, gamma, sp.chi, dt)
         wind = (air.wind_n, air.wind_e, air.wind_d) if p["FWC_USE_WIND"] else (0.0, 0.0, 0.0)
@@ -176,6 +176,6 @@ class FixedWingControlModule:
         return aileron, elevator, rudder, throttle, brake, (0.0, theta_d)
 
 
-def _near_runway(sp) -> bool:
+def near_runway(sp) -> bool:
     """A setpoint of a take-off or landing (its centreline is set): the minimum altitude does not apply."""
     return not math.isnan(sp.line_chi)

@@ -26,7 +26,16 @@ but does not tune them; the structure and the gains are ours, Micropilot-like):
   the thesis' "bearing"); the first term is the coordinated turn's bank for the commanded course
   rate (chi_d' differenced and low-passed over FWP_HDG_TAU), so a loiter circle or a turn needs
   no standing course error to hold its bank (ours; the proportional loop alone flew the 25 m
-  circle at 29-31 m).
+  circle at 29-31 m). The course loop is slow beside the roll loop (K_P 0.5 rad/rad, a 2 s
+  filter): with K_P 1 and 0.5 s the commanded course, which the vector field computes from the
+  wobbling position, fed its wobble back and the loiter banked +-50-60 deg with the elevons
+  hard over (measured; now a steady 23 deg on the 25 m circle, 22.2 deg the ideal).
+
+Limits, as the back-stepping module has them (fcc/fixedwing/control.py) and ArduPlane's stall
+prevention: the speed command within [FW_AIRSPD_MIN, FW_AIRSPD_MAX]; below FW_AIRSPD_STALL the
+pitch command at most level (theta_d <= 0: the thrust's excess goes into speed) and the bank
+limit scaled by (V / FW_AIRSPD_STALL)^2, the load factor the wing can still carry; below
+FW_MIN_ALT above home (outside take-off and landing) the altitude error at least level.
 
 Phases: FLY as above; LAUNCH (in the hand, fcc/fixedwing/launch.py) and FLARE fly wings level
 at a held pitch (FWP_LAUN_PIT, FWP_FLARE_PIT) with the motor off, as ArduPlane holds its
@@ -43,6 +52,7 @@ from __future__ import annotations
 import math
 
 from fcc.control.pid import PID
+from fcc.fixedwing.control import near_runway
 from fcc.fixedwing.phases import FLARE, FLY, LAUNCH
 from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathSetpoint, SysIdStatus,
                         VehicleAttitude, VehicleLocalPosition, VehicleStatus)
@@ -67,9 +77,9 @@ PARAMS = (
     Param("FWP_SPD_P", 0.1, 0.0, 5.0, "Airspeed loop: throttle per m/s of airspeed error"),
     Param("FWP_SPD_I", 0.05, 0.0, 5.0, "Airspeed loop: throttle per m/s s"),
     Param("FWP_THR_TRIM", 0.35, 0.0, 1.0, "Throttle in level cruise"),
-    Param("FWP_HDG_P", 1.0, 0.0, 10.0, "Course loop: roll rad per rad of course error"),
+    Param("FWP_HDG_P", 0.5, 0.0, 10.0, "Course loop: roll rad per rad of course error"),
     Param("FWP_HDG_FF", 1.0, 0.0, 2.0, "Course loop: share of the coordinated-turn bank for the course rate"),
-    Param("FWP_HDG_TAU", 0.5, 0.0, 5.0, "Course loop: low-pass time constant of the commanded course rate (s)"),
+    Param("FWP_HDG_TAU", 2.0, 0.0, 10.0, "Course loop: low-pass time constant of the commanded course rate (s)"),
     Param("FWP_ROLL_MAX", 35.0, 5.0, 70.0, "Roll command limit (deg)"),
     Param("FWP_LAUN_PIT", 10.0, -10.0, 30.0, "Pitch held in the hand before a hand launch (deg)"),
     Param("FWP_FLARE_PIT", 8.0, -10.0, 30.0, "Pitch held in the flare, motor off (deg)"),
@@ -100,6 +110,7 @@ class PidControlModule:
 
     def configure(self, p) -> None:
         self.p = {q.name: p[q.name] for q in PARAMS}
+        self.p.update({k: p[k] for k in ("FW_AIRSPD_MIN", "FW_AIRSPD_MAX", "FW_AIRSPD_STALL", "FW_MIN_ALT")})
         r = math.radians
         self.pitch.set_gains(p["FWP_PIT_P"], p["FWP_PIT_I"], kd=p["FWP_PIT_D"], wc=p["FWP_D_WC"])
         self.roll.set_gains(p["FWP_ROL_P"], p["FWP_ROL_I"], kd=p["FWP_ROL_D"], wc=p["FWP_D_WC"])
@@ -123,7 +134,7 @@ class PidControlModule:
                 loop.reset()
             self._chi_d, self._chi_rate = None, 0.0
         if phase == FLY:
-            theta_d, phi_d, throttle = self._guide(dt, sp, att, pos, air)
+            theta_d, phi_d, throttle = self._guide(dt, sp, att, pos, air, status)
         elif phase in (LAUNCH, FLARE):
             theta_d, phi_d, throttle = (self.launch_pitch if phase == LAUNCH else self.flare_pitch), 0.0, 0.0
         else:
@@ -142,21 +153,25 @@ class PidControlModule:
         self.bus.publish(AttitudeSetpoint(t_us=now_us, roll=phi_d, pitch=theta_d, yaw=sp.chi, yaw_rate=0.0,
                                           thrust=throttle, active=True))
 
-    def _guide(self, dt, sp, att, pos, air):
-        """The outer loops: (theta_d, phi_d, throttle)."""
+    def _guide(self, dt, sp, att, pos, air, status):
+        """The outer loops: (theta_d, phi_d, throttle), within the limits of the module docstring."""
         p = self.p
-        if math.isnan(sp.down):
-            e_h = 0.0
-        else:
-            e_h = max(-p["FWP_ALT_ERR"], min(p["FWP_ALT_ERR"], pos.z - sp.down))
+        e_h = 0.0 if math.isnan(sp.down) else max(-p["FWP_ALT_ERR"], min(p["FWP_ALT_ERR"], pos.z - sp.down))
+        if status.home_valid and status.home_z - pos.z < p["FW_MIN_ALT"] and not near_runway(sp):
+            e_h = max(e_h, 0.0)
         theta_d = self.theta_trim + _held(self.alt, e_h, 0.0, dt, self.theta_min - self.theta_trim,
                                           self.theta_max - self.theta_trim)
-        throttle = p["FWP_THR_TRIM"] + _held(self.speed, sp.speed, air.tas, dt, -p["FWP_THR_TRIM"],
+        speed = max(p["FW_AIRSPD_MIN"], min(p["FW_AIRSPD_MAX"], sp.speed))
+        throttle = p["FWP_THR_TRIM"] + _held(self.speed, speed, air.tas, dt, -p["FWP_THR_TRIM"],
                                              1.0 - p["FWP_THR_TRIM"])
         chi = math.atan2(pos.vy, pos.vx) if math.hypot(pos.vx, pos.vy) > 1.0 else att.yaw
         turn = p["FWP_HDG_FF"] * math.atan(air.tas * self._course_rate(sp.chi, dt) / G0)
         phi_d = turn + p["FWP_HDG_P"] * math.remainder(sp.chi - chi, math.tau)
-        return theta_d, max(-self.phi_max, min(self.phi_max, phi_d)), throttle
+        phi_max = self.phi_max
+        if air.tas < p["FW_AIRSPD_STALL"]:
+            theta_d = min(theta_d, 0.0)
+            phi_max *= (air.tas / p["FW_AIRSPD_STALL"]) ** 2
+        return theta_d, max(-phi_max, min(phi_max, phi_d)), throttle
 
     def _course_rate(self, chi_d: float, dt: float) -> float:
         """The commanded course's rate (rad/s), differenced and low-passed over FWP_HDG_TAU."""
