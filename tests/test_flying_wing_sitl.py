@@ -108,3 +108,34 @@ def test_mavsdk_uploads_the_two_waypoint_mission_and_the_wing_flies_it_and_lands
     td = min(int(np.searchsorted(truth["t"], truth["touchdowns"][0][0])), len(p) - 1)
     assert math.hypot(*p[td, :2]) < 20.0                # on the approach, near home (the aim)
     assert mavlink.MAV_CMD_NAV_LAND == items[-1].command
+
+
+# -- what an ArduPlane user expects of a small wing: a sensible RTL --
+
+def test_a_lost_link_brings_the_wing_home_to_circle_at_its_rtl_height(tmp_path):
+    """The ground station's heartbeat stops on the first leg: "link lost", RTL -- the mission has no
+    DO_LAND_START, so home at FWN_RTL_ALT (20 m above the field) and a FWN_LOITER_R (25 m) circle about
+    it, as ArduPlane's RTL loiters over home (RTL_AUTOLAND 0)."""
+    from gcs_tools import missionfile
+    from sitl.flight import MissionPlan, run_flight, start_mission
+    from sitl.processes import SitlConfig
+    from vocab import modes
+    items = missionfile.read(MISSION).items
+    cfg = SitlConfig(vehicle="flying_wing", instance=inst(66), run_dir=str(tmp_path / "run"))
+
+    def script(gcs, plan, rec):
+        start_mission(gcs, plan, rec)
+        gcs.wait(lambda: any(seq == 0 for _, seq in gcs.reached), 60.0, "take-off done")
+        gcs.link_down = lambda sim_s: True
+        gcs.wait(lambda: gcs.mode == modes.RTL, 30.0, "RTL")
+        rec.mark("rtl", gcs)
+        gcs.hold(60.0)
+        rec.mark("end", gcs)
+    summary = run_flight(cfg, MissionPlan("wing link loss", items), script=script)
+    assert "end" in summary["phases"], (summary.get("error"), summary.get("events"))
+    truth = dict(np.load(tmp_path / "run" / "truth.npz"))
+    t, p = truth["t"], truth["pos"]
+    last = (t > summary["phases"]["end"] - 20.0) & (t <= summary["phases"]["end"])
+    radius = np.hypot(p[last, 0], p[last, 1])
+    assert np.all(np.abs(radius - 25.0) < 5.0)                   # on the circle about home
+    assert np.all(np.abs(-p[last, 2] - 20.0) < 2.5)              # at 20 m above the grass
