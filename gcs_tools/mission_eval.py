@@ -181,13 +181,13 @@ def _stats(prefix: str, e) -> dict:
     return {f"{prefix}_rms": float(np.sqrt(np.mean(e * e))), f"{prefix}_max": float(e.max())} if len(e) else {}
 
 
-def wing_flight(truth, items, reached, speed: float) -> dict:
+def wing_flight(truth, items, reached, speed: float | None = None) -> dict:
     """A hand-launched, belly-landed wing's mission judged from ground truth (seed 002's flight):
 
     - on the legs from the end of the take-off (its item reached) to the last waypoint: the
       cross-track error from the planned leg flown (the climb-out's leg from the launch point),
       the height error from each leg's altitude above the launch point (the mission's relative
-      altitudes: home is where it was armed, in the hand), the airspeed error from ``speed``;
+      altitudes: home is where it was armed, in the hand), the airspeed error from ``speed`` (if given);
     - the loiters' radius error (distance from the centre less the radius) while circling, from the
       first time within 10 % of the radius;
     - the largest bank from the throw to the touchdown (``bank_max_deg``);
@@ -211,10 +211,11 @@ def wing_flight(truth, items, reached, speed: float) -> dict:
         sel = (t >= t0) & (t <= t1)
         xt.append(_signed_distance(p[sel, :2], a, b))
         dh.append(-(p[sel, 2] - launch_down) - alt)
-        dv.append(air[sel] - speed)
+        dv.append(air[sel] - (speed or 0.0))
     if legs:
-        out.update(_stats("cross_track", np.concatenate(xt)), **_stats("height_err", np.concatenate(dh)),
-                   **_stats("airspeed_err", np.concatenate(dv)))
+        out.update(_stats("cross_track", np.concatenate(xt)), **_stats("height_err", np.concatenate(dh)))
+        if speed:
+            out.update(_stats("airspeed_err", np.concatenate(dv)))
     radius = [(when.get(seq - 1), when.get(seq), points[seq], abs(items[seq].param3))
               for seq in points if items[seq].command == C.MAV_CMD_NAV_LOITER_TURNS and items[seq].param3]
     circ = [_on_circle(np.hypot(*(p[(t >= t0) & (t <= t1), :2] - c).T) - r, r) for t0, t1, c, r in radius

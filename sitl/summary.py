@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from gcs_tools.mission_eval import evaluate, max_tilt_deg
+from gcs_tools.mission_eval import evaluate, max_tilt_deg, wing_flight
 
 
 def _window(t, t0, t1):
@@ -73,6 +73,8 @@ def summarise(procs, plan, rec) -> dict:
     if hasattr(plan, "items"):
         out["mission"] = plan.path
         out.update(evaluate(truth, plan.items, rec, origin))
+        if not truth["on_ground"][0]:                 # thrown from the hand (or started in the air)
+            out["wing"] = wing_flight(truth, plan.items, rec.reached)
     if "disarmed" in rec.phases:
         end = truth["pos"][np.searchsorted(t, rec.phases["disarmed"]).clip(0, len(t) - 1)]
         out["touchdown_distance_m"] = float(math.hypot(end[0] - origin[0], end[1] - origin[1]))
@@ -95,7 +97,8 @@ def format_summary(s: dict) -> str:
         order = "in order" if s["reached_in_order"] else f"OUT OF ORDER (expected {s['expected_reached']})"
         lines.append(f"  mission {s['mission']}: {len(s['reached'])} items reached {order}"
                      + (f", DO_JUMP repeats {s['jumps']}" if s["jumps"] else ""))
-    if "max_cross_track_m" in s:
+    w = s.get("wing", {})
+    if "max_cross_track_m" in s and "cross_track_max" not in w:    # a wing's loiters are no leg's deviation
         lines.append(f"  cross-track error max {s['max_cross_track_m']:.3f} m, RMS {s['rms_cross_track_m']:.3f} m")
     if "land_error_m" in s:
         lines.append(f"  landed {s['land_error_m']:.3f} m from the mission's land point")
@@ -103,6 +106,16 @@ def format_summary(s: dict) -> str:
         lines.append(f"  runway touchdown {s['runway_past_aim_m']:.1f} m past the aim point, "
                      f"{s['runway_off_centreline_m']:+.2f} m off the centreline (right +), "
                      f"sink {s['runway_sink_mps']:.2f} m/s")
+    if "cross_track_max" in w:
+        lines.append(f"  legs: cross-track RMS {w['cross_track_rms']:.2f} m (max {w['cross_track_max']:.2f}), height "
+                     f"RMS {w['height_err_rms']:.2f} m (max {w['height_err_max']:.2f}); largest bank "
+                     f"{w.get('bank_max_deg', 0.0):.0f} deg")
+    if "loiter_radius_err_rms" in w:
+        lines.append(f"  loiter radius error RMS {w['loiter_radius_err_rms']:.2f} m")
+    if "touchdown_past_aim_m" in w:
+        lines.append(f"  belly touchdown {w['touchdown_past_aim_m']:.1f} m past the aim, "
+                     f"{w['touchdown_off_line_m']:+.2f} m off the approach (right +), sink "
+                     f"{w['touchdown_sink_mps']:.2f} m/s, slid {w['slide_m']:.1f} m")
     if "touchdown_distance_m" in s:
         lines.append(f"  touchdown {s['touchdown_distance_m']:.3f} m from the take-off point"
                      + (f" at {s['touchdown_speed_mps']:.2f} m/s" if "touchdown_speed_mps" in s else ""))
