@@ -27,7 +27,9 @@
                                  the seed-004 tuning procedure on an identification
                                  flight's log: rate models, drag, designed gains, a
                                  parameter file, PNGs; --push sets them on the vehicle
-                                 as ``params load`` does
+                                 as ``params load`` does. A fixed-wing log takes the
+                                 fixed-wing path (gcs_tools/tune/fixedwing.py): elevator
+                                 -> pitch and aileron -> roll, seed 002's PID gains FWP_*
 
 Every command that talks to a vehicle takes ``--connect URL`` (pymavlink
 form, default ``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends
@@ -649,10 +651,14 @@ def _sysid(args) -> None:
                                wait=not args.no_wait)
 
 
-TUNE_HELP = "tune the FCC from an identification flight's log (seed 004 sec. 3.3)"
+TUNE_HELP = "tune the FCC from an identification flight's log (seed 004 sec. 3.3; fixed wing: seed 002 ch. 6-7)"
 TUNE_DESCRIPTION = ("Rate models from the DO_SYSID excitations (Step 1), drag and C_thr (Step 4), attitude PID / "
                     "yaw FF-PI by ISE optimisation (Steps 2-3), observer, FL and position gains (Step 5) from one "
-                    "fcc_log.npz; writes a parameter file, PNGs and summary.json.")
+                    "fcc_log.npz; writes a parameter file, PNGs and summary.json. A fixed-wing log "
+                    "(FlightPathSetpoint, FWP_* parameters) takes the fixed-wing path instead: elevator -> pitch and "
+                    "aileron -> roll "
+                    "transfer functions from the roll/pitch excitations (frequency responses, CIFER-cost fits), "
+                    "seed 002's PID gains FWP_PIT_* / FWP_ROL_* by Complex-RF (nominal and robust).")
 
 
 def _tune_parser(sub) -> None:
@@ -690,6 +696,12 @@ def add_tune_arguments(tune) -> None:
                           "offset has)")
     des.add_argument("--c-thr", type=_c_thr, metavar="hover|joint|VALUE",
                      help="C_thr from the hover (default), the Eq. 4 least squares, or given")
+    fw = tune.add_argument_group("fixed wing")
+    fw.add_argument("--surface-max-deg", type=float, metavar="DEG",
+                    help="surface deflection at command 1 (default: the log's, else 20)")
+    fw.add_argument("--servo-lag", type=float, metavar="S", dest="servo_lag_s",
+                    help="a first-order servo lag added to the identified plant for the design (default 0: the "
+                         "data hold the servo flown)")
     bw = tune.add_argument_group("bandwidths (default: those flown, from the log's parameters)")
     for flag, name, text in (("--obs-bw-h", "obs_bw_h", "horizontal observer error bandwidth (rad/s, Eq. 30)"),
                              ("--obs-bw-v", "obs_bw_v", "vertical observer error bandwidth (rad/s)"),
@@ -704,23 +716,32 @@ def add_tune_arguments(tune) -> None:
 
 def _tune(args, annotate=None) -> None:
     """``annotate(result)``, if given, adds to the result before it is written (sitl tune's truth table)."""
-    from gcs_tools.tune import paramfile, pipeline     # scipy, python-control, matplotlib: only here
+    from gcs_tools.tune import fixedwing, paramfile, pipeline     # scipy, python-control, matplotlib: only here
     log = pipeline.load_log(args.log)
     folder = args.log if os.path.isdir(args.log) else os.path.dirname(os.path.abspath(args.log))
     out = args.out or os.path.join(folder, "tuned.params")
     report_dir = args.report_dir or os.path.join(folder, "tune")
-    options = pipeline.options_from(
-        roll_from_pitch=args.roll_from_pitch, yaw_order=args.yaw_order, rates=not args.drag_only,
-        drag=not args.no_drag,
-        robust=not args.nominal, perturb=args.perturb, frac=args.frac, pm_min=args.pm_min, gm_min_db=args.gm_min,
-        c_thr=args.c_thr, yaw_ki_min=args.yaw_ki_min,
-        **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h", "pos_zeta_h",
-                                         "pos_wn_v", "pos_zeta_v")})
-    result = pipeline.tune_from_log(log, options)
-    if annotate is not None:
-        annotate(result)
+    design = dict(robust=not args.nominal, perturb=args.perturb, frac=args.frac, pm_min=args.pm_min,
+                  gm_min_db=args.gm_min)
+    if fixedwing.is_fixed_wing(log):
+        path = fixedwing
+        if annotate is not None:
+            raise GcsError("sitl tune --truth: the fixed-wing path has no identified-vs-true table yet "
+                           "(tests/test_tune_fixedwing.py compares with sim_bridge/dynamics/linear.py)")
+        result = fixedwing.tune_from_log(log, fixedwing.options_from(
+            surface_max_deg=args.surface_max_deg, servo_lag_s=args.servo_lag_s, **design))
+    else:
+        path = pipeline
+        options = pipeline.options_from(
+            roll_from_pitch=args.roll_from_pitch, yaw_order=args.yaw_order, rates=not args.drag_only,
+            drag=not args.no_drag, c_thr=args.c_thr, yaw_ki_min=args.yaw_ki_min, **design,
+            **{k: getattr(args, k) for k in ("obs_bw_h", "obs_bw_v", "fl_bw_h", "fl_bw_v", "pos_wn_h",
+                                             "pos_zeta_h", "pos_wn_v", "pos_zeta_v")})
+        result = pipeline.tune_from_log(log, options)
+        if annotate is not None:
+            annotate(result)
     try:
-        files = pipeline.write_outputs(result, out, report_dir, log)
+        files = path.write_outputs(result, out, report_dir, log)
         push_file = out
         if args.push and os.path.splitext(out)[1].lower() in (".json", ".toml"):   # params load reads QGC
             push_file = os.path.join(report_dir, "tuned.params")

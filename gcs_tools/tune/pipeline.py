@@ -87,7 +87,7 @@ from gcs_tools.tune import design, dragfit, paramfile, sysid
 
 __all__ = ["TuneError", "TuneOptions", "Segment", "TuneResult", "load_log", "flown_params", "find_segments",
            "rate_data", "drag_data", "tune_from_log", "markdown_table", "write_outputs",
-           "plot_timeline", "options_from", "REQUIRED_TOPICS"]
+           "finish_outputs", "plot_timeline", "options_from", "REQUIRED_TOPICS"]
 
 RATE_FIELD = {"roll": "p", "pitch": "q", "yaw": "r"}
 OUTPUT = {"roll": ("VehicleAttitude", "p"), "pitch": ("VehicleAttitude", "q"), "yaw": ("VehicleAttitude", "r"),
@@ -735,7 +735,8 @@ def plot_timeline(res: TuneResult, log: dict, path):
                 used = res.segments.get(name) is s
                 tag = "" if used else " (not fitted)"
                 if name == "thrust":
-                    tag += " (in the drag fit)" if res.options.drag_thrust_excitation else " (not in the drag fit)"
+                    in_drag = getattr(res.options, "drag_thrust_excitation", False)   # the fixed-wing path: none
+                    tag += " (in the drag fit)" if in_drag else " (not in the drag fit)"
                 ax.axvspan(s.window[0] - t0, s.window[1] - t0, color=colours[name], alpha=0.25 if used else 0.08)
                 ax.text(s.start - t0, ax.get_ylim()[1], f" {'+'.join(s.signals)}{tag}", fontsize=7, va="top")
     ax = axes[4]
@@ -788,6 +789,13 @@ def write_outputs(res: TuneResult, out, report_dir, log: dict | None = None, fmt
         names = {"roll": "roll angle", "pitch": "pitch angle", "yaw": "yaw rate"}
         files["designs"] = str(report.plot_designs({names[a]: d for a, d in res.designs.items()},
                                                    os.path.join(report_dir, "designs.png")))
+    return finish_outputs(res, files, report_dir, log)
+
+
+def finish_outputs(res, files: dict, report_dir, log: dict | None = None) -> dict:
+    """The last step of ``write_outputs`` (and of the fixed-wing path's, fixedwing.write_outputs): the log's
+    time line PNG (given ``log``) and ``summary.json`` (``res.summary()`` and the files) in ``report_dir``,
+    added to ``files``, which is returned."""
     if log is not None:
         files["timeline"] = str(plot_timeline(res, log, os.path.join(report_dir, "timeline.png")))
     summary = res.summary()
@@ -800,12 +808,13 @@ def write_outputs(res: TuneResult, out, report_dir, log: dict | None = None, fmt
     return files
 
 
-def options_from(**kw) -> TuneOptions:
-    """TuneOptions from keyword arguments, those that are None left at their defaults
-    (the CLI's way: an option not given keeps the default)."""
-    names = {f.name for f in fields(TuneOptions)}
+def options_from(options_class=TuneOptions, /, **kw):
+    """TuneOptions (or another options dataclass, e.g. fixedwing.FixedWingOptions) from keyword
+    arguments, those that are None left at their defaults (the CLI's way: an option not given
+    keeps the default)."""
+    names = {f.name for f in fields(options_class)}
     unknown = set(kw) - names
     if unknown:
         raise TypeError(f"unknown tuning options: {', '.join(sorted(unknown))}")
-    base = TuneOptions()
-    return TuneOptions(**{n: (kw[n] if kw.get(n) is not None else getattr(base, n)) for n in names})
+    base = options_class()
+    return options_class(**{n: (kw[n] if kw.get(n) is not None else getattr(base, n)) for n in names})

@@ -6,6 +6,10 @@
   data and fitted line, the residuals against x, their histogram.
 - ``plot_designs``: step responses of the designed loops on every model
   they were designed for, with the python-control margins in the legend.
+- ``plot_frequency_fit``: a frequency-domain fit (the fixed-wing path's,
+  fixedwing.AngleFit): the estimated response's magnitude and phase with the
+  model's, the points fitted marked, and the coherence.
+- ``plot_step_responses``: step responses given as curves, one panel each.
 """
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from gcs_tools.tune.design import _Loops  # noqa: E402
 
-__all__ = ["plot_tf_fit", "plot_drag_fit", "plot_designs"]
+__all__ = ["plot_tf_fit", "plot_drag_fit", "plot_designs", "plot_frequency_fit", "plot_step_responses"]
 
 MAX_POINTS = 20000          # scatter points drawn per axis (a random subset beyond)
 
@@ -125,5 +129,63 @@ def plot_designs(designs: dict, path, t_end: float | None = None):
                   frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_frequency_fit(fit, path, title: str = ""):
+    """Bode plot of a frequency-domain fit: the estimate (filled: the points fitted, open: left out) and the
+    model over the estimate's frequencies, the coherence below; saved to ``path``."""
+    fr = fit.response
+    f, h = fr.f_hz, fr.h
+    fm = np.logspace(np.log10(f.min()), np.log10(f.max()), 400)
+    hm = fit.frequency(2 * np.pi * fm)
+    fig, (ax_m, ax_p, ax_c) = plt.subplots(3, 1, figsize=(9, 8), sharex=True,
+                                           gridspec_kw=dict(height_ratios=(3, 3, 1.4)))
+    used = fit.used
+    for ax, data, model, unit in ((ax_m, 20 * np.log10(np.abs(h)), 20 * np.log10(np.abs(hm)), "dB"),
+                                  (ax_p, np.degrees(np.angle(h)), np.degrees(np.unwrap(np.angle(hm))), "deg")):
+        if unit == "deg":      # the data's phase wrapped onto the model's branch
+            ref = np.interp(f, fm, model)
+            data = ref + ((data - ref + 180.0) % 360.0 - 180.0)
+        ax.semilogx(f[used], data[used], "o", ms=4, color="C0", label="estimate (fitted)")
+        ax.semilogx(f[~used], data[~used], "o", ms=4, mfc="none", color="0.6", label="estimate (not fitted)")
+        ax.semilogx(fm, model, color="C3", lw=1.4, label="model")
+        ax.set_ylabel(f"{'magnitude' if unit == 'dB' else 'phase'} ({unit})")
+        ax.grid(alpha=0.3, which="both")
+    ax_m.legend(loc="lower left", fontsize=8)
+    head = f"{title}\n" if title else ""
+    ax_m.set_title(f"{head}{fit.text()}\norder {fit.order[0]}/{fit.order[1]}, J {fit.cost:.3g}", fontsize=9)
+    ax_c.semilogx(f, fr.coherence, "o-", ms=3, color="C2")
+    ax_c.set_ylim(0.0, 1.05)
+    ax_c.set_ylabel("coherence")
+    ax_c.set_xlabel("frequency (Hz)")
+    ax_c.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_step_responses(panels: dict, path, ylabel: str = "response to a unit step command"):
+    """Step responses {panel title: [(label, t, y, dashed), ...]}, one panel each (a row of up to 2 panels
+    per line); saved to ``path``."""
+    n = len(panels)
+    cols = min(n, 2)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.8 * rows), squeeze=False)
+    for ax, (title, curves) in zip(axes.flat, panels.items()):
+        for label, t, y, dashed in curves:
+            ax.plot(t, y, ls="--" if dashed else "-", lw=0.9 if dashed else 1.4, label=label)
+        ax.axhline(1.0, color="k", lw=0.5)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

@@ -22,28 +22,30 @@ Here, per loop:
   *reduction* that destabilises it (python-control's gm < 1) -- the gains in [0, GAIN_MAX];
 - robust: the sum of the objectives over the three models, the constraints on all.
 Step figures per gain set and model: overshoot (%), 2 % settling time and rise time (python-control).
+
+The design itself -- closed loop, objective, constraints, the Complex-RF search, the step figures -- is
+gcs_tools/tune/fixedwing.py's, where ``gcs tune``'s fixed-wing path runs it on the transfer functions it
+identifies from a flight log (this module adds the simulator's linear model and the servo lag; gcs_tools may
+not import the simulator, so the shared part lives there).
 """
 from __future__ import annotations
 
 import dataclasses
-import math
 
-import control as ct
 import numpy as np
-from scipy import signal
 
-from gcs_tools.tune.complex_rf import complex_rf
-from gcs_tools.tune.design import fast_margins, pid_poly
-from gcs_tools.tune.sysid import discretize_zoh
+from gcs_tools.tune.fixedwing import (DT, GAIN_MAX, GM_MIN_DB, HORIZON_S, PM_MIN, W_C, closed_loop, design,
+                                      feasible, step_error_cost, step_figures)
 from sim_bridge.dynamics.linear import transfer_function
 from sim_bridge.vehicle import load_vehicle
 
+__all__ = ["SPEED", "ALT", "SERVO_TAU", "PERTURBED", "FRACTION", "plants", "run",
+           # the design, gcs_tools/tune/fixedwing.py's, under the names the benchmarks and tests use
+           "DT", "GAIN_MAX", "GM_MIN_DB", "HORIZON_S", "PM_MIN", "W_C", "closed_loop", "design", "feasible",
+           "step_error_cost", "step_figures"]
+
 SPEED, ALT = 10.0, 100.0
-W_C = 50.0
 SERVO_TAU = 0.05                          # s: a hobby servo's 60 deg in about 0.1 s, as a first-order lag
-HORIZON_S, DT = 10.0, 0.01
-PM_MIN, GM_MIN_DB = 45.0, 6.0
-GAIN_MAX = (5.0, 10.0, 1.0)              # K_P, K_I, K_D (rad of surface per rad, per rad s, per rad/s)
 PERTURBED = {"pitch": "C_mq", "roll": "C_lp"}
 FRACTION = 0.10
 
@@ -59,64 +61,6 @@ def plants(vehicle: str = "flying_wing", loop: str = "pitch") -> dict:
         sign = 1.0 if num[-1] / den[-1] > 0 else -1.0
         out[label] = (sign * num, np.polymul(den, [SERVO_TAU, 1.0]))
     return out
-
-
-def closed_loop(gains, plant):
-    cn, cd = pid_poly(gains[0], gains[1], 0.0, gains[2], W_C)
-    gn, gd = plant
-    ln, ld = np.polymul(cn, gn), np.polymul(cd, gd)
-    return (ln, ld), (ln, np.polyadd(ld, ln))
-
-
-def step_error_cost(cl) -> float:
-    """sum_k e_k^2 dt of the unit step over HORIZON_S, the response sampled exactly (zero-order hold)."""
-    num, den = cl
-    b, a, _ = discretize_zoh(num / den[0], den / den[0], DT)
-    e = 1.0 - signal.lfilter(b, a, np.ones(int(round(HORIZON_S / DT))))
-    return float(np.sum(e * e) * DT)
-
-
-def _feasible(gains, models) -> bool:
-    for plant in models.values():
-        (ln, ld), (num, den) = closed_loop(gains, plant)
-        if np.any(np.real(np.roots(den)) >= 0.0):
-            return False
-        gm, pm, _, _ = fast_margins(ln, ld)
-        if pm < PM_MIN or abs(20 * math.log10(gm)) < GM_MIN_DB:
-            return False
-    return True
-
-
-def design(models: dict, seed: int = 2, max_evals: int = 800) -> dict:
-    """The gains minimising the summed objective over ``models`` within the constraints."""
-    def cost(x):
-        return sum(step_error_cost(closed_loop(x, p)[1]) for p in models.values())
-
-    lo, hi = np.zeros(3), np.array(GAIN_MAX)
-    start = next((x for x in _starts() if _feasible(x, models)), None)
-    if start is None:        # the roll loop is open-loop unstable: zero gains are no start
-        raise ValueError("no stabilising gains with the required margins on the start grid")
-    res = complex_rf(cost, lo, hi, feasible=lambda x: _feasible(x, models), x0=start, rng=seed,
-                     max_evals=max_evals, restarts=3, tol_func=1e-7, tol_x=1e-5)
-    return {"kp": float(res.x[0]), "ki": float(res.x[1]), "kd": float(res.x[2]), "cost": float(res.fun),
-            "evaluations": int(res.nfev)}
-
-
-def _starts():
-    """A coarse grid of gains, smallest first, to find a feasible first point for the search."""
-    for kp in (0.05, 0.1, 0.2, 0.5, 1.0, 2.0):
-        for kd in (0.0, 0.02, 0.05, 0.1, 0.2):
-            for ki in (0.0, 0.1 * kp, kp):
-                yield np.array([kp, ki, kd])
-
-
-def step_figures(gains, plant) -> dict:
-    (ln, ld), cl = closed_loop(gains, plant)
-    info = ct.step_info(ct.tf(*cl), T=np.arange(0.0, 3 * HORIZON_S, DT), SettlingTimeThreshold=0.02)
-    gm, pm, _, _ = fast_margins(ln, ld)
-    return {"overshoot_pct": float(info["Overshoot"]), "settling_s": float(info["SettlingTime"]),
-            "rise_s": float(info["RiseTime"]), "sse": step_error_cost(cl), "pm_deg": pm,
-            "gm_db": 20 * math.log10(gm) if math.isfinite(gm) else math.inf}
 
 
 def run(vehicle: str = "flying_wing") -> dict:
