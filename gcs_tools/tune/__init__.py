@@ -16,6 +16,12 @@
     pipeline    all of it on an FCC flight log (fcc_log.npz): the DO_SYSID
                 windows, the airborne drag data, the design, the outputs --
                 what ``gcs tune LOG`` runs (``tune_from_log``, ``write_outputs``).
+    fixedwing   the fixed-wing path of ``gcs tune`` (issue #15, seed 002 ch. 6-7):
+                elevator -> pitch and aileron -> roll from the DO_SYSID spans of a
+                flying-wing log (frequency responses, CIFER-cost transfer-function
+                fits, a closed-loop replay), seed 002's PID gains FWP_PIT_* /
+                FWP_ROL_* by Complex-RF, nominal and robust; also the angle-loop
+                design sitl/experiments/flying_wing_gains.py runs on the model.
 
 The modules above ``pipeline`` take numpy arrays. By hand, a whole run::
 
@@ -32,6 +38,9 @@ The modules above ``pipeline`` take numpy arrays. By hand, a whole run::
     paramfile.write_param_file("tuned.params", params)             # gcs params load tuned.params
     report.plot_tf_fit(pitch, "pitch.png"); report.plot_drag_fit(drag, "drag.png")
     report.plot_designs({"pitch": pid, "yaw rate": ffpi}, "loops.png")
+
+A fixed-wing log (``fixedwing.is_fixed_wing``) goes through ``fixedwing.tune_from_log`` and
+``fixedwing.write_outputs`` instead; ``gcs tune`` chooses.
 
 In SITL, ``sitl tune LOG --truth VEHICLE`` adds the identified-vs-true table
 (sitl/tune_truth.py: the simulator's vehicle file in the same terms).

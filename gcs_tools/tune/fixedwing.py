@@ -40,8 +40,9 @@ parameters flown. From there, per axis:
 
    ``band_hz`` (default 0.3-8 Hz): below ~0.25 Hz the pitch response is not the elevator's alone -- the airspeed
    loop's throttle answers the phugoid the excitation starts, an input correlated with r that a SISO estimate
-   folds in (on the SITL log |H| at 0.12-0.25 Hz was 0.3-0.6 of the elevator-only linear model's, at
-   0.3-4 Hz within 3 %). The loops' crossovers (2-3 Hz) and the roll's Dutch roll (0.66 Hz) are inside.
+   folds in (on the SITL log |H| at 0.12-0.25 Hz was 0.3-1.25 times the elevator-only linear model's, at
+   0.31 Hz 10 % off, from 0.5 Hz to 4 Hz within 3 %). The loops' crossovers (2-3 Hz) and the roll's Dutch
+   roll (0.66 Hz) are inside.
 
 5. Order (seed 002 ch. 6: both transfer functions 4th order, 2 zeros): relative degree 2 (surface -> moment
    -> rate -> angle), orders 0/2, 1/3 and 2/4 fitted. A model on which the loop flown (6.) is unstable is not
@@ -63,11 +64,17 @@ parameters flown. From there, per axis:
 7. Design (seed 002 ch. 7, Appendix E): the PID of each loop by Complex-RF on the identified plant
    (``design``; the thesis' unit-step summed squared error over HORIZON_S, closed loop stable, phase margin
    >= ``pm_min`` and a gain margin of ``gm_min_db`` either way on every model; gains in [0, ``gain_max``]).
-   Plant: the fitted model with its delay, plus ``extra_delay_s`` (half the FCC's 4 ms sample: the
-   zero-order hold of its output, as the multirotor path) as a 2nd-order Pade, plus ``servo_lag_s`` (default
-   0): the identified plant already holds whatever servo the aircraft has (the SITL's are rate-limited
-   without lag, so nothing is added); sitl/experiments/flying_wing_gains.py's 50 ms lag is a model-based
-   design's stand-in for that, which ``servo_lag_s = 0.05`` reproduces for a like-for-like comparison.
+   Plant: the fitted model with its delay (a 2nd-order Pade) -- which already holds the zero-order hold of
+   the FCC's output: a frequency response of held, sampled data has its half-sample lag (closed-loop data
+   simulated without any delay fit 1.4-2.0 ms at 250 Hz), so ``extra_delay_s`` defaults to 0 here, where the
+   multirotor path, whose time-domain fit models the hold exactly, adds the half sample -- plus
+   ``servo_lag_s`` (default 0): the identified plant already holds whatever servo the aircraft has (the
+   SITL's are rate-limited without lag, so nothing is added); sitl/experiments/flying_wing_gains.py's 50 ms
+   lag is a model-based design's stand-in for that, which ``servo_lag_s = 0.05`` reproduces for a
+   like-for-like comparison. Without a lag the step error's optimum has a 20-40 ms rise and the roll's K_I
+   runs to the box's wall (a note says so); flown in SITL (missions/flying_wing_two_points.waypoints) such
+   gains tracked the attitude set points better than the airframe's (roll error rms 1.22 against 1.95 deg,
+   pitch 0.64 against 0.74 deg), with more surface activity (roll command std 0.22 against 0.14).
    Derivative filter w_c: the FWP_D_WC flown (not designed). Robust (Table 7.2's idea, "the three systems
    together"): the thesis perturbs C_mq / C_lp, which an identified transfer function does not have; as the
    multirotor path (design.perturbed_models) the identified plant's gain and its time scale (every pole, zero
@@ -336,10 +343,11 @@ def fit_frequency_response(fr: FrequencyResponse, n_zeros: int, n_poles: int, *,
     lo[-1], hi[-1] = 0.0, max_delay_s
     best = None
     for delay in np.arange(0.0, max_delay_s + 1e-9, 0.004):
-        x0 = np.concatenate((_sanathanan_koerner(w, h, sw, n_zeros, n_poles, delay),
-                             [min(max(delay, 1e-6), max_delay_s - 1e-6)]))
-        res = optimize.least_squares(_residual, x0, args=(w, h, sw, n_zeros, n_poles), bounds=(lo, hi),
-                                     x_scale="jac")
+        with np.errstate(all="ignore"):          # a start far off overflows on its way (its residual: 1e6)
+            x0 = np.concatenate((_sanathanan_koerner(w, h, sw, n_zeros, n_poles, delay),
+                                 [min(max(delay, 1e-6), max_delay_s - 1e-6)]))
+            res = optimize.least_squares(_residual, x0, args=(w, h, sw, n_zeros, n_poles), bounds=(lo, hi),
+                                         x_scale="jac")
         if best is None or res.cost < best.cost:
             best = res
     b, a, tau = _split(best.x, n_zeros, n_poles)
@@ -380,24 +388,23 @@ def replay(fit: AngleFit, t, setpoint, r, y, gains) -> None:
     unstable on the model."""
     t, (setpoint, r), y, dt = _uniform(t, (setpoint, r), y)
     fit.t, fit.u, fit.y, fit.dt, fit.flown = t, r, y, dt, tuple(float(g) for g in gains)
-    fit.y_fit = np.full(len(t), np.nan)
+    fit.y_fit, fit.mse, fit.fit_percent, fit.vaf = np.full(len(t), np.nan), math.nan, math.nan, math.nan
     gn, gd = mr_design.with_delay((fit.num, fit.den), fit.delay)
     cn, cd = pid_poly(gains[0], gains[1], 0.0, gains[2], gains[3])
     den = np.polyadd(np.polymul(cd, gd), np.polymul(cn, gn))           # 1 + C G, over cd gd
     if np.any(np.real(np.roots(den)) >= 0.0):
         return
-    try:
-        with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"):
+        try:
             y_fit = (simulate_tf(np.polymul(cn, gn) / den[0], den / den[0], dt, setpoint)   # G C/(1 + G C) set point
                      + simulate_tf(np.polymul(cd, gn) / den[0], den / den[0], dt, r))      # G/(1 + G C) r
-    except (ValueError, np.linalg.LinAlgError):       # a model too stiff to sample (a pole far beyond 1/dt)
-        return
-    if not np.all(np.isfinite(y_fit)):
-        return
-    y_fit = y_fit + np.mean(y - y_fit)
-    fit.y_fit = y_fit
-    fit.mse, fit.fit_percent = _metrics(y, y_fit)
-    fit.vaf = float(1.0 - np.var(y - y_fit) / np.var(y)) if np.var(y) > 0 else math.nan
+        except (ValueError, np.linalg.LinAlgError):   # a model too stiff to sample (a pole far beyond 1/dt)
+            return
+        y_fit = y_fit + np.mean(y - y_fit)
+        mse, fit_percent = _metrics(y, y_fit)
+        vaf = float(1.0 - np.var(y - y_fit) / np.var(y)) if np.var(y) > 0 else math.nan
+    if np.all(np.isfinite(y_fit)) and math.isfinite(mse):    # else a replay that ran away: no replay
+        fit.y_fit, fit.mse, fit.fit_percent, fit.vaf = y_fit, mse, fit_percent, vaf
 
 
 def _uniform(t, held, y):
@@ -436,7 +443,7 @@ class FixedWingOptions:
     max_evals: int = 800
     surface_max_deg: float | None = None     # None: the log's SURFACE_PARAM, else SURFACE_MAX_DEG
     servo_lag_s: float = 0.0             # a first-order lag added to the identified plant for the design
-    extra_delay_s: float = 0.5 * mr_design.FCC_DT
+    extra_delay_s: float = 0.0             # beyond the fitted delay, which holds the ZOH's half sample
     band_hz: tuple = (0.3, 8.0)
     min_coherence: float = 0.6
     max_delay_s: float = 0.05
