@@ -33,10 +33,11 @@ parameters flown. From there, per axis:
    Sanathanan-Koerner iterations (linear least squares on N - H D relative to H D_previous) for each delay of
    a grid over [0, ``max_delay_s``], each refined by ``scipy.optimize.least_squares``; the best one kept. The
    poles are free: the roll plant is unstable (the Dutch roll), which an output-error fit cannot simulate.
-   Why not sysid.fit_tf's output error (the multirotor's Step 1)? On the SITL flying wing's log it fitted
-   elevator -> pitch at 72-80 % with a DC gain 1.5-4 times the true one (the altitude and airspeed loops move
-   the pitch at low frequency, and the output error follows them), and aileron -> roll not at all (fit < 30 %:
-   simulated open loop over the span, the unstable Dutch roll of any model but the exact one diverges).
+   Why not sysid.fit_tf's output error (the multirotor's Step 1)? On SITL flying-wing logs it fitted
+   elevator -> pitch at 72-88 % with a DC gain 1.3-4 times the linear model's (the altitude and airspeed loops
+   move the pitch at low frequency, and the output error follows them), and aileron -> roll at 11-58 % with
+   no model near the linear one (simulated open loop over the span, the unstable Dutch roll of any model but
+   the exact one diverges).
 
    ``band_hz`` (default 0.3-8 Hz): below ~0.25 Hz the pitch response is not the elevator's alone -- the airspeed
    loop's throttle answers the phugoid the excitation starts, an input correlated with r that a SISO estimate
@@ -50,7 +51,7 @@ parameters flown. From there, per axis:
    lowers J ORDER_GAIN (1.5) times and by more than ORDER_MIN_DJ (1) (ours, as pipeline's yaw order rule). On
    the SITL log: pitch 1/3 (J 38 / 3.2 / 0.7 for 0/2, 1/3, 2/4, but the 2/4 puts the phugoid in the right half
    plane, where the flown loop goes unstable: it follows the airspeed loop's share below the band; the short
-   period of the 1/3 is the linear model's within 5 %), roll 2/4 (J 401 / 90 / 3.8: the Dutch roll and its
+   period of the 1/3 is the linear model's within 6 %), roll 2/4 (J 401 / 90 / 3.8: the Dutch roll and its
    zero pair are in the band). On synthetic closed-loop data from the linear models (no airspeed loop) both
    axes take the 2/4 (tests/test_tune_fixedwing.py).
 
@@ -105,7 +106,7 @@ from gcs_tools.tune.sysid import TFFit, _metrics, discretize_zoh, resample_unifo
 
 __all__ = ["W_C", "HORIZON_S", "DT", "PM_MIN", "GM_MIN_DB", "GAIN_MAX", "closed_loop", "step_error_cost",
            "feasible", "design", "step_figures", "FrequencyResponse", "frequency_response", "AngleFit",
-           "fit_frequency_response", "identify", "is_fixed_wing", "angle_data", "FixedWingOptions",
+           "fit_frequency_response", "identify", "replay", "is_fixed_wing", "angle_data", "FixedWingOptions",
            "FixedWingResult", "tune_from_log", "write_outputs", "options_from"]
 
 # --- the loop design (seed 002 ch. 7), shared with sitl/experiments/flying_wing_gains.py -----------------
@@ -441,9 +442,9 @@ class FixedWingOptions:
     gain_max: tuple = GAIN_MAX
     seed: int = 2
     max_evals: int = 800
-    surface_max_deg: float | None = None     # None: the log's SURFACE_PARAM, else SURFACE_MAX_DEG
+    surface_max_deg: float | None = None  # None: the log's SURFACE_PARAM, else SURFACE_MAX_DEG
     servo_lag_s: float = 0.0             # a first-order lag added to the identified plant for the design
-    extra_delay_s: float = 0.0             # beyond the fitted delay, which holds the ZOH's half sample
+    extra_delay_s: float = 0.0           # beyond the fitted delay (which holds the ZOH's half sample)
     band_hz: tuple = (0.3, 8.0)
     min_coherence: float = 0.6
     max_delay_s: float = 0.05
@@ -465,7 +466,7 @@ class FixedWingResult:
     surface_source: str
     segments: dict = field(default_factory=dict)        # axis -> pipeline.Segment fitted
     fits: dict = field(default_factory=dict)            # axis -> AngleFit
-    designs: dict = field(default_factory=dict)         # axis -> {"models", "wc", "nominal", "robust"}
+    designs: dict = field(default_factory=dict)         # axis -> {"plants", "wc", "delay_s", "nominal", ...}
     params: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     timeline: dict = field(default_factory=dict)        # for pipeline.plot_timeline
