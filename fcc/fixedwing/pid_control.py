@@ -61,12 +61,12 @@ from vocab.atmosphere import G0
 from vocab.params import Param
 
 PARAMS = (
-    Param("FWP_PIT_P", 1.219, 0.0, 20.0, "Pitch loop K_P: elevator rad per rad (seed 002's robust Complex-RF set)"),
-    Param("FWP_PIT_I", 3.743, 0.0, 50.0, "Pitch loop K_I: elevator rad per rad s"),
+    Param("FWP_PIT_P", 1.223, 0.0, 20.0, "Pitch loop K_P: elevator rad per rad (seed 002's robust Complex-RF set)"),
+    Param("FWP_PIT_I", 3.486, 0.0, 50.0, "Pitch loop K_I: elevator rad per rad s"),
     Param("FWP_PIT_D", 0.187, 0.0, 5.0, "Pitch loop K_D: elevator rad per rad/s"),
-    Param("FWP_ROL_P", 0.337, 0.0, 20.0, "Roll loop K_P: aileron rad per rad (seed 002's robust Complex-RF set)"),
-    Param("FWP_ROL_I", 7.835, 0.0, 50.0, "Roll loop K_I: aileron rad per rad s"),
-    Param("FWP_ROL_D", 0.339, 0.0, 5.0, "Roll loop K_D: aileron rad per rad/s"),
+    Param("FWP_ROL_P", 0.321, 0.0, 20.0, "Roll loop K_P: aileron rad per rad (seed 002's robust Complex-RF set)"),
+    Param("FWP_ROL_I", 8.134, 0.0, 50.0, "Roll loop K_I: aileron rad per rad s"),
+    Param("FWP_ROL_D", 0.342, 0.0, 5.0, "Roll loop K_D: aileron rad per rad/s"),
     Param("FWP_D_WC", 50.0, 1.0, 500.0, "Pitch and roll loops: derivative filter cut-off (rad/s)"),
     Param("FWP_ALT_P", 0.06, 0.0, 2.0, "Altitude loop: pitch rad per m of altitude error"),
     Param("FWP_ALT_I", 0.01, 0.0, 2.0, "Altitude loop: pitch rad per m s"),
