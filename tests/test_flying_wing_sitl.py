@@ -62,7 +62,7 @@ def test_the_legs_are_flown_on_the_line_at_height_and_speed(flight):
 def test_the_loiter_holds_its_radius_at_a_steady_bank(flight):
     result, _, _ = flight
     assert result["loiter_radius_err_rms"] < 2.0       # measured 0.9 m on a 25 m circle
-    assert result["bank_max_deg"] < 50.0               # measured 44: the roll-in to a 35 deg command
+    assert result["bank_max_deg"] < 47.0               # measured 40: the roll-in to a 35 deg command
 
 
 def test_the_belly_landing_touches_down_near_home_on_the_approach_and_slides_to_a_stop(flight):

@@ -33,7 +33,7 @@ from sim_bridge.dynamics.linear import transfer_function
 from sim_bridge.vehicle import load_vehicle
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "flying_wing_identification.waypoints"
-FLOWN = {"pitch": (1.219, 3.743, 0.187, 50.0), "roll": (0.337, 7.835, 0.339, 50.0)}   # the airframe's FWP_*
+FLOWN = {"pitch": (1.223, 3.486, 0.187, 50.0), "roll": (0.321, 8.134, 0.342, 50.0)}   # the airframe's FWP_*
 MAX_RAD = math.radians(20.0)
 DT = 0.004
 # the excitation the SITL flight sends per axis: (signal 0 chirp, amplitude, duration s, f0 Hz, f1 Hz)

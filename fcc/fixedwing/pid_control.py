@@ -29,7 +29,9 @@ but does not tune them; the structure and the gains are ours, Micropilot-like):
   circle at 29-31 m). The course loop is slow beside the roll loop (K_P 0.5 rad/rad, a 2 s
   filter): with K_P 1 and 0.5 s the commanded course, which the vector field computes from the
   wobbling position, fed its wobble back and the loiter banked +-50-60 deg with the elevons
-  hard over (measured; now a steady 23 deg on the 25 m circle, 22.2 deg the ideal).
+  hard over (measured; now a steady 23 deg on the 25 m circle, 22.2 deg the ideal). The bank
+  command moves at most FWP_ROLL_SLEW (PX4's roll-rate limit FW_R_RMAX does the like): a 35 deg
+  step into a turn overshot to 57 deg on the roll PID's large K_I.
 
 Limits, as the back-stepping module has them (fcc/fixedwing/control.py) and ArduPlane's stall
 prevention: the speed command within [FW_AIRSPD_MIN, FW_AIRSPD_MAX]; below FW_AIRSPD_STALL the
@@ -81,6 +83,7 @@ PARAMS = (
     Param("FWP_HDG_FF", 1.0, 0.0, 2.0, "Course loop: share of the coordinated-turn bank for the course rate"),
     Param("FWP_HDG_TAU", 2.0, 0.0, 10.0, "Course loop: low-pass time constant of the commanded course rate (s)"),
     Param("FWP_ROLL_MAX", 35.0, 5.0, 70.0, "Roll command limit (deg)"),
+    Param("FWP_ROLL_SLEW", 60.0, 0.0, 1000.0, "Roll command slew-rate limit (deg/s; 0: none)"),
     Param("FWP_LAUN_PIT", 10.0, -10.0, 30.0, "Pitch held in the hand before a hand launch (deg)"),
     Param("FWP_FLARE_PIT", 8.0, -10.0, 30.0, "Pitch held in the flare, motor off (deg)"),
 )
@@ -107,6 +110,7 @@ class PidControlModule:
         self._phase = None
         self._chi_d = None             # the last course command (rad) and its low-passed rate (rad/s)
         self._chi_rate = 0.0
+        self._phi_d = None             # the last (slewed) bank command (rad)
 
     def configure(self, p) -> None:
         self.p = {q.name: p[q.name] for q in PARAMS}
@@ -132,7 +136,7 @@ class PidControlModule:
             self._phase = phase
             for loop in (self.pitch, self.roll, self.alt, self.speed):
                 loop.reset()
-            self._chi_d, self._chi_rate = None, 0.0
+            self._chi_d, self._chi_rate, self._phi_d = None, 0.0, None
         if phase == FLY:
             theta_d, phi_d, throttle = self._guide(dt, sp, att, pos, air, status)
         elif phase in (LAUNCH, FLARE):
@@ -171,7 +175,14 @@ class PidControlModule:
         if air.tas < p["FW_AIRSPD_STALL"]:
             theta_d = min(theta_d, 0.0)
             phi_max *= (air.tas / p["FW_AIRSPD_STALL"]) ** 2
-        return theta_d, max(-phi_max, min(phi_max, phi_d)), throttle
+        return theta_d, self._slew(max(-phi_max, min(phi_max, phi_d)), dt), throttle
+
+    def _slew(self, phi_d: float, dt: float) -> float:
+        step = math.radians(self.p["FWP_ROLL_SLEW"]) * dt
+        if self._phi_d is not None and step > 0.0:
+            phi_d = max(self._phi_d - step, min(self._phi_d + step, phi_d))
+        self._phi_d = phi_d
+        return phi_d
 
     def _course_rate(self, chi_d: float, dt: float) -> float:
         """The commanded course's rate (rad/s), differenced and low-passed over FWP_HDG_TAU."""

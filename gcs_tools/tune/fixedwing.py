@@ -10,9 +10,9 @@ parameters flown. From there, per axis:
 1. Span: ``pipeline.find_segments`` (SysIdStatus active on the axis, runs less than ``merge_gap_s`` apart
    joined, padded, clipped to the time in the air).
 
-2. Units: u and r in rad of surface deflection, the command times the surface limit -- the log's
-   ``param.<SURFACE_PARAM>`` where an FCC logs one, else ``surface_max_deg`` (default 20 deg, the flying
-   wing's elevons: fcc/airframes/flying_wing.toml). The FCC's FWP_* gains are rad of surface per rad and it
+2. Units: u and r in rad of surface deflection, the command times the surface limit -- ``surface_max_deg``
+   (default 20 deg, the flying wing's elevons: fcc/airframes/flying_wing.toml; the limit is the airframe
+   file's, which the log does not hold). The FCC's FWP_* gains are rad of surface per rad and it
    divides its PID's output by the same limit, so the limit cancels in the loop: a wrong one scales the
    identified plant and the designed gains by the same factor -- the loop designed is right, the FWP_* values
    written are off by the ratio of the true limit to the assumed one.
@@ -417,8 +417,7 @@ def _uniform(t, held, y):
 # --- the log path: gcs tune LOG on a fixed-wing log -------------------------------------------------------
 
 PARAM_PREFIX = {"pitch": "FWP_PIT", "roll": "FWP_ROL"}
-SURFACE_PARAM = "FWP_SURF_MAX"           # deg: where an FCC logs its surface limit (today's keeps it in the
-SURFACE_MAX_DEG = 20.0                   # airframe's channel table and logs none): else this default
+SURFACE_MAX_DEG = 20.0                   # deg: the airframe's elevon limit, unless given (the log holds none)
 MIN_RATE_HZ = 50.0                       # below: the log cannot resolve the short period (~2 Hz) and crossover
 MIN_SEGMENT_S = 10.0                     # advised: a few periods of the lowest frequency fitted
 REQUIRED = ("ActuatorControls.t_us", "ActuatorControls.roll", "ActuatorControls.pitch", "VehicleAttitude.t_us",
@@ -442,7 +441,7 @@ class FixedWingOptions:
     gain_max: tuple = GAIN_MAX
     seed: int = 2
     max_evals: int = 800
-    surface_max_deg: float | None = None  # None: the log's SURFACE_PARAM, else SURFACE_MAX_DEG
+    surface_max_deg: float | None = None  # None: SURFACE_MAX_DEG
     servo_lag_s: float = 0.0             # a first-order lag added to the identified plant for the design
     extra_delay_s: float = 0.0           # beyond the fitted delay (which holds the ZOH's half sample)
     band_hz: tuple = (0.3, 8.0)
@@ -564,10 +563,8 @@ def tune_from_log(log: dict, options: FixedWingOptions | None = None) -> FixedWi
     flown = {k[len("param."):]: float(np.asarray(v)) for k, v in log.items() if k.startswith("param.")}
     if o.surface_max_deg is not None:
         limit, source = float(o.surface_max_deg), "given"
-    elif SURFACE_PARAM in flown:
-        limit, source = flown[SURFACE_PARAM], f"the log's {SURFACE_PARAM}"
     else:
-        limit, source = SURFACE_MAX_DEG, "default: the log has none"
+        limit, source = SURFACE_MAX_DEG, "default: the flying wing's elevons"
     res = FixedWingResult(options=o, flown=flown, log_rate_hz=1.0 / float(np.median(np.diff(t_all))),
                           duration_s=float(t_all[-1] - t_all[0]), surface_max_deg=limit, surface_source=source)
     segs, notes = pipeline.find_segments(log, o)
