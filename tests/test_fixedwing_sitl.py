@@ -100,22 +100,11 @@ def _touchdown(truth):
 
 
 def test_mavsdk_flies_the_a37_circuit_to_a_touchdown_on_the_centreline(sitl_factory):
-    from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw
-
-    from test_mavsdk import Client, wait_until
+    from test_mavsdk import Client
     procs = sitl_factory(inst(47), vehicle="a37")
     c = Client(inst(47))
     try:
-        wait_until(c.healthy, 30, "health all OK")
-        items = missionfile_items("a37_circuit")
-        mission = c.plugin(MissionRaw)
-        mission.upload_mission([MissionItem(i.seq, i.frame, i.command, int(i.seq == 0), i.autocontinue,
-                                            i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z, 0)
-                                for i in items])
-        c.action.arm()
-        mission.start_mission()
-        wait_until(lambda: c.telemetry.in_air(), 60, "in the air (take-off roll done)")
-        c.wait_landed_and_disarmed(300)
+        c.fly_mission_raw(missionfile_items("a37_circuit"), "in the air (take-off roll done)", 300)
     finally:
         c.close()
     procs.stop()

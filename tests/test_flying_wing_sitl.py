@@ -78,23 +78,13 @@ def test_the_belly_landing_touches_down_near_home_on_the_approach_and_slides_to_
 # -- a real ground station flies it: MAVSDK --
 
 def test_mavsdk_uploads_the_two_waypoint_mission_and_the_wing_flies_it_and_lands(sitl_factory):
-    from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw
-
     from gcs_tools import missionfile
-    from test_mavsdk import Client, wait_until
+    from test_mavsdk import Client
     items = missionfile.read(MISSION).items
     procs = sitl_factory(inst(67), vehicle="flying_wing")
     c = Client(inst(67))
     try:
-        wait_until(c.healthy, 30, "health all OK")
-        mission = c.plugin(MissionRaw)
-        mission.upload_mission([MissionItem(i.seq, i.frame, i.command, int(i.seq == 0), i.autocontinue,
-                                            i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z, 0)
-                                for i in items])
-        c.action.arm()
-        mission.start_mission()
-        wait_until(lambda: c.telemetry.in_air(), 60, "in the air (thrown)")
-        c.wait_landed_and_disarmed(240)
+        c.fly_mission_raw(items, "in the air (thrown)", 240)
     finally:
         c.close()
     procs.stop()

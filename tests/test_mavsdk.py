@@ -77,6 +77,20 @@ class Client:
         self.action.takeoff()
         wait_until(lambda: self.altitude() > altitude - 0.3, 30, "take-off altitude")
 
+    def fly_mission_raw(self, items, airborne: str, landed_timeout_s: float) -> None:
+        """Upload ``items`` (gcs_tools.missionfile items) with MissionRaw, arm, start, wait airborne, then
+        landed and disarmed."""
+        from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw
+        wait_until(self.healthy, 30, "health all OK")
+        mission = self.plugin(MissionRaw)
+        mission.upload_mission([MissionItem(i.seq, i.frame, i.command, int(i.seq == 0), i.autocontinue,
+                                            i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z, 0)
+                                for i in items])
+        self.action.arm()
+        mission.start_mission()
+        wait_until(lambda: self.telemetry.in_air(), 60, airborne)
+        self.wait_landed_and_disarmed(landed_timeout_s)
+
     def wait_landed_and_disarmed(self, timeout_s: float = 60.0) -> None:
         wait_until(lambda: not self.telemetry.armed(), timeout_s, "disarm after landing")
         # EXTENDED_SYS_STATE streams at 1 Hz of wall time; at --speed max the 1 s (sim) between

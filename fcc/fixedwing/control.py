@@ -94,12 +94,11 @@ class FixedWingControlModule:
         self.cascade = None            # rebuilt with the new gains at the next flying step
 
     def update(self, now_us: int) -> None:
-        sp, att = self.bus.get(FlightPathSetpoint), self.bus.get(VehicleAttitude)
-        pos, air, status = self.bus.get(VehicleLocalPosition), self.bus.get(AirData), self.bus.get(VehicleStatus)
-        if sp is None or att is None or pos is None or air is None or status is None:
+        inputs = controller_inputs(self.bus)
+        if inputs is None:
             return
-        dt = 0.004 if self._last_us is None else min(0.05, max(1e-4, (now_us - self._last_us) * 1e-6))
-        self._last_us = now_us
+        sp, att, pos, air, status = inputs
+        dt, self._last_us = step_dt(self._last_us, now_us), now_us
         phase = sp.phase if status.armed else IDLE
         if phase in (FLY, FLARE):
             out = self._fly(dt, sp, att, pos, air, status)
@@ -174,6 +173,18 @@ class FixedWingControlModule:
         throttle = 1.0 if phase == ROLL else 0.0
         brake = 1.0 if phase == IDLE else (sp.brake if phase == ROLLOUT else 0.0)
         return aileron, elevator, rudder, throttle, brake, (0.0, theta_d)
+
+
+def controller_inputs(bus):
+    """(setpoint, attitude, position, air data, status) from the bus, or None while one is missing."""
+    inputs = (bus.get(FlightPathSetpoint), bus.get(VehicleAttitude), bus.get(VehicleLocalPosition), bus.get(AirData),
+              bus.get(VehicleStatus))
+    return None if any(x is None for x in inputs) else inputs
+
+
+def step_dt(last_us, now_us: int) -> float:
+    """The time since the last step (s), 4 ms for the first, bounded."""
+    return 0.004 if last_us is None else min(0.05, max(1e-4, (now_us - last_us) * 1e-6))
 
 
 def near_runway(sp) -> bool:

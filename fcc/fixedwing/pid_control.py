@@ -54,10 +54,9 @@ from __future__ import annotations
 import math
 
 from fcc.control.pid import PID
-from fcc.fixedwing.control import near_runway
+from fcc.fixedwing.control import controller_inputs, near_runway, step_dt
 from fcc.fixedwing.phases import FLARE, FLY, LAUNCH
-from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathSetpoint, SysIdStatus,
-                        VehicleAttitude, VehicleLocalPosition, VehicleStatus)
+from fcc.topics import ActuatorControls, AttitudeSetpoint, SysIdStatus
 from vocab.sysid import AXES
 from vocab.atmosphere import G0
 from vocab.params import Param
@@ -125,12 +124,11 @@ class PidControlModule:
         self.launch_pitch, self.flare_pitch = r(p["FWP_LAUN_PIT"]), r(p["FWP_FLARE_PIT"])
 
     def update(self, now_us: int) -> None:
-        sp, att = self.bus.get(FlightPathSetpoint), self.bus.get(VehicleAttitude)
-        pos, air, status = self.bus.get(VehicleLocalPosition), self.bus.get(AirData), self.bus.get(VehicleStatus)
-        if sp is None or att is None or pos is None or air is None or status is None:
+        inputs = controller_inputs(self.bus)
+        if inputs is None:
             return
-        dt = 0.004 if self._last_us is None else min(0.05, max(1e-4, (now_us - self._last_us) * 1e-6))
-        self._last_us = now_us
+        sp, att, pos, air, status = inputs
+        dt, self._last_us = step_dt(self._last_us, now_us), now_us
         phase = sp.phase if status.armed else None
         if phase != self._phase:
             self._phase = phase
