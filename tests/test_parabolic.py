@@ -1,0 +1,88 @@
+"""Seed 003: Taylor-mode automatic differentiation, the feedback linearisation's structure, and the
+ballistic phase flown on the simulator's transport (sitl/experiments/parabolic.py)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fcc.control import taylor as T
+from fcc.control.taylor import Jet
+from sim_bridge.vehicle import load_vehicle
+from vocab.atmosphere import air, gravity
+
+
+def test_jets_give_the_derivatives_of_elementary_functions():
+    t = Jet.variable(0.3, 4)
+    for jet, exact in ((T.sin(t * t), lambda x: math.sin(x * x)), (T.atan2(T.sin(t), 1.0 + t), None),
+                       (T.sqrt(1.0 + t * t) / (2.0 + T.cos(t)), lambda x: math.sqrt(1 + x * x) / (2 + math.cos(x))),
+                       (T.asin(0.5 * t), lambda x: math.asin(0.5 * x)), (T.atan(t), math.atan)):
+        f = exact or (lambda x: math.atan2(math.sin(x), 1.0 + x))
+        h = 1e-2          # central differences, 5-point: the 1st and 2nd derivatives to ~1e-8
+        fd1 = (-f(0.3 + 2 * h) + 8 * f(0.3 + h) - 8 * f(0.3 - h) + f(0.3 - 2 * h)) / (12 * h)
+        fd2 = (-f(0.3 + 2 * h) + 16 * f(0.3 + h) - 30 * f(0.3) + 16 * f(0.3 - h) - f(0.3 - 2 * h)) / (12 * h * h)
+        assert jet.derivative(0) == pytest.approx(f(0.3), abs=1e-12)
+        assert jet.derivative(1) == pytest.approx(fd1, abs=1e-7)
+        assert jet.derivative(2) == pytest.approx(fd2, abs=1e-5)
+
+
+def test_the_taylor_expansion_of_an_ode_is_its_solution():
+    """z' = -z^2, z(0) = 1: z = 1/(1 + t) = 1 - t + t^2 - t^3 + ..."""
+    (z,) = T.ode_taylor(lambda s: [-1.0 * s[0] * s[0]], [1.0], 4)
+    assert z.c == pytest.approx([1.0, -1.0, 1.0, -1.0, 1.0])
+
+
+@pytest.fixture(scope="module")
+def entry():
+    from sitl.experiments import parabolic as pb
+    v = load_vehicle("zero_g")
+    vel, euler, rates, thrust, _ = pb.entry_state(v, 0.0)
+    return pb.model(v), [*vel, *euler, *rates, thrust / v.max_thrust, 0.0]
+
+
+def test_two_integrators_on_the_throttle_give_relative_degrees_3_3_3_2_and_an_invertible_decoupling(entry):
+    from fcc.fixedwing.parabolic import ORDERS, N_STATE, decoupling, relative_degrees
+    m, z = entry
+    rho, g = air(6000.0).density, gravity(6000.0)
+    assert relative_degrees(m, z, rho, g) == ORDERS == (3, 3, 3, 2)
+    assert sum(ORDERS) == N_STATE                  # full linearisation: no zero dynamics
+    _, _, a = decoupling(m, z, rho, g)
+    assert np.linalg.cond(a) < 1e4                 # 231 at the entry
+
+
+def test_the_output_derivatives_agree_with_a_simulated_trajectory(entry):
+    """y, y', y'', y''' by the jets against a polynomial fit of the outputs along an RK4 trajectory."""
+    from fcc.fixedwing.parabolic import dynamics, output_derivatives, outputs
+    m, z = entry
+    rho, g = air(6000.0).density, gravity(6000.0)
+    u = (0.3, 0.01, 0.02, -0.01)
+
+    def f(s):
+        return [float(x) for x in dynamics(m, s, u, rho, g)]
+
+    h, traj = 0.01, [z]
+    for _ in range(6):
+        s = traj[-1]
+        k1 = f(s)
+        k2 = f([a + h / 2 * b for a, b in zip(s, k1)])
+        k3 = f([a + h / 2 * b for a, b in zip(s, k2)])
+        k4 = f([a + h * b for a, b in zip(s, k3)])
+        traj.append([a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)])
+    ys = np.array([[float(y) for y in outputs(s)] for s in traj])
+    jets = output_derivatives(m, z, u, rho, g, 3)
+    t = np.arange(len(ys)) * h
+    for i in range(4):
+        c = np.polyfit(t, ys[:, i], 5)[::-1]
+        np.testing.assert_allclose(jets[i], [c[0], c[1], 2 * c[2], 6 * c[3]], rtol=1e-3, atol=1e-5)
+
+
+def test_the_ballistic_phase_holds_microgravity_for_over_15_s():
+    """The issue's goal, on the true state: |a| < 0.01 g for at least 15 s; measured 16.6 s (exact entry),
+    16.4 s with 0.02 rad / rad/s perturbations; velocity within 0.03 m/s of the parabola after 5 s."""
+    from sitl.experiments import parabolic as pb
+    m = pb.metrics(pb.fly(load_vehicle("zero_g"), 20.0, perturbation=0.02))
+    assert m["micro_g_s"] >= 15.0, m
+    assert m["accel_g_max_after_5s"] < 0.01
+    assert m["vel_err_after_5s_mps"] < 0.1
+    assert m["pos_err_max_m"] < 3.0                # measured 1.6 m: the first second's transient
