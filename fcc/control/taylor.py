@@ -12,12 +12,15 @@ is then k! h(z(t))_k: for a control-affine system with the inputs held, that is 
 derivative L_f^k h plus, at the relative degree, L_g L_f^(k-1) h u -- what feedback
 linearisation needs (fcc/fixedwing/parabolic.py).
 
-Plain floats mix with jets (a float is a constant series). Python lists, not numpy: the series
-are short (order 2-4) and the per-element overhead of numpy dominated at that length.
+Plain floats mix with jets (a float is a constant series). The series are Python lists of
+coefficients; a coefficient may be a numpy array, which runs several expansions at once (the same
+model with different inputs, elementwise: fcc/fixedwing/parabolic.py's decoupling matrix).
 """
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 
 class Jet:
@@ -42,7 +45,7 @@ class Jet:
         return self.c[k] * math.factorial(k)
 
     def _other(self, y):
-        return y.c if isinstance(y, Jet) else [float(y)] + [0.0] * (len(self.c) - 1)
+        return y.c if isinstance(y, Jet) else [y] + [0.0] * (len(self.c) - 1)
 
     def __add__(self, y):
         return Jet([a + b for a, b in zip(self.c, self._other(y))])
@@ -90,7 +93,7 @@ def _unary(x, f0, build):
 
 
 def _sin_cos(a):
-    s, c = [math.sin(a[0])], [math.cos(a[0])]
+    s, c = [np.sin(a[0])], [np.cos(a[0])]
     for k in range(1, len(a)):
         s.append(sum(i * a[i] * c[k - i] for i in range(1, k + 1)) / k)
         c.append(-sum(i * a[i] * s[k - i] for i in range(1, k + 1)) / k)
@@ -98,20 +101,20 @@ def _sin_cos(a):
 
 
 def sin(x):
-    return _unary(x, math.sin, lambda a: Jet(_sin_cos(a)[0]))
+    return _unary(x, np.sin, lambda a: Jet(_sin_cos(a)[0]))
 
 
 def cos(x):
-    return _unary(x, math.cos, lambda a: Jet(_sin_cos(a)[1]))
+    return _unary(x, np.cos, lambda a: Jet(_sin_cos(a)[1]))
 
 
 def sqrt(x):
     def build(a):
-        r = [math.sqrt(a[0])]
+        r = [np.sqrt(a[0])]
         for k in range(1, len(a)):
             r.append((a[k] - sum(r[i] * r[k - i] for i in range(1, k))) / (2.0 * r[0]))
         return Jet(r)
-    return _unary(x, math.sqrt, build)
+    return _unary(x, np.sqrt, build)
 
 
 def _integrate_derivative(a, f0: float, dfdx):
@@ -124,17 +127,18 @@ def _integrate_derivative(a, f0: float, dfdx):
 
 
 def atan(x):
-    return _unary(x, math.atan, lambda a: _integrate_derivative(a, math.atan(a[0]), 1.0 / (1.0 + Jet(a) * Jet(a))))
+    return _unary(x, np.arctan, lambda a: _integrate_derivative(a, np.arctan(a[0]), 1.0 / (1.0 + Jet(a) * Jet(a))))
 
 
 def asin(x):
-    return _unary(x, math.asin, lambda a: _integrate_derivative(a, math.asin(a[0]), 1.0 / sqrt(1.0 - Jet(a) * Jet(a))))
+    return _unary(x, np.arcsin,
+                  lambda a: _integrate_derivative(a, np.arcsin(a[0]), 1.0 / sqrt(1.0 - Jet(a) * Jet(a))))
 
 
 def atan2(y, x):
     """The angle of (x, y), continuous along the series (its derivative (x y' - y x') / (x^2 + y^2))."""
     if not isinstance(y, Jet) and not isinstance(x, Jet):
-        return math.atan2(y, x)
+        return np.arctan2(y, x)
     n = (y if isinstance(y, Jet) else x).order
     y, x = (v if isinstance(v, Jet) else Jet([v] + [0.0] * n) for v in (y, x))
     return _angle(y, x)
@@ -144,7 +148,7 @@ def _angle(y: Jet, x: Jet) -> Jet:
     r2 = x * x + y * y
     dy, dx = _d(y), _d(x)                    # series of y', x'
     rate = (x * dy - y * dx) / r2           # the angle's rate, as a series
-    out = [math.atan2(y.c[0], x.c[0])]
+    out = [np.arctan2(y.c[0], x.c[0])]
     for k in range(1, len(y.c)):
         out.append(rate.c[k - 1] / k)
     return Jet(out)
@@ -157,9 +161,9 @@ def _d(x: Jet) -> Jet:
 
 def ode_taylor(f, z0, order: int):
     """The solution of z' = f(z) (``f`` maps a list of jets to a list of jets or floats) about z0, as jets."""
-    z = [Jet([float(v)] + [0.0] * order) for v in z0]
+    z = [Jet([v] + [0.0] * order) for v in z0]
     for k in range(order):
         dz = f(z)
         for zi, di in zip(z, dz):
-            zi.c[k + 1] = (di.c[k] if isinstance(di, Jet) else (float(di) if k == 0 else 0.0)) / (k + 1)
+            zi.c[k + 1] = (di.c[k] if isinstance(di, Jet) else (di if k == 0 else 0.0)) / (k + 1)
     return z

@@ -137,17 +137,16 @@ def relative_degrees(m: Model, z0, rho: float, g: float, eps: float = 1e-3, max_
     return tuple(found)
 
 
+UNIT_INPUTS = np.vstack([np.zeros(4), np.eye(4)]).T        # per input: 0, then 1 in its own column
+
+
 def decoupling(m: Model, z0, rho: float, g: float, wind=(0.0, 0.0, 0.0)):
-    """(derivatives below the relative degree, b, A): y^(r) = b + A u."""
-    base = output_derivatives(m, z0, (0.0,) * 4, rho, g, 3, wind)
-    b = np.array([base[i][ORDERS[i]] for i in range(4)])
-    a = np.zeros((4, 4))
-    for j in range(4):
-        u = [0.0] * 4
-        u[j] = 1.0
-        moved = output_derivatives(m, z0, u, rho, g, 3, wind)
-        a[:, j] = [moved[i][ORDERS[i]] - b[i] for i in range(4)]
-    return [row[:r] for row, r in zip(base, ORDERS)], b, a
+    """(derivatives below the relative degree, b, A): y^(r) = b + A u. Five expansions at once (inputs 0,
+    then each unit input), as numpy arrays in the jets' coefficients."""
+    d = output_derivatives(m, z0, tuple(UNIT_INPUTS), rho, g, 3, wind)
+    top = np.array([d[i][r] for i, r in enumerate(ORDERS)])          # 4 x 5
+    lower = [[float(np.asarray(x).flat[0]) for x in row[:r]] for row, r in zip(d, ORDERS)]
+    return lower, top[:, 0], top[:, 1:] - top[:, :1]
 
 
 def butterworth(order: int, w: float) -> tuple:
