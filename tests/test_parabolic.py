@@ -86,3 +86,25 @@ def test_the_ballistic_phase_holds_microgravity_for_over_15_s():
     assert m["accel_g_max_after_5s"] < 0.01
     assert m["vel_err_after_5s_mps"] < 0.1
     assert m["pos_err_max_m"] < 3.0                # measured 1.6 m: the first second's transient
+
+
+def test_the_whole_manoeuvre_pulls_up_floats_15_s_and_pulls_out_to_level_flight():
+    """Level at 150 m/s, the back-stepping pull-up to 45 deg, the push-over, the ballistic phase to -45 deg,
+    the pull-out: measured 15.8 s below 0.01 g (the goal: 15), residual <= 0.0013 g, within 0.33 m of the
+    parabola fixed at t_in, 2.9 g at most in the pull-out, no abort."""
+    from sitl.experiments import parabolic as pb
+    run = pb.fly_manoeuvre(load_vehicle("zero_g"), 60.0)
+    m = pb.manoeuvre_metrics(run)
+    assert m["aborted"] == "" and m["end_phase"] == "pull-out" and abs(m["end_gamma_deg"]) < 1.0
+    assert m["micro_g_s"] >= 15.0 and m["accel_g_max_after_5s"] < 0.005, m
+    assert m["pos_err_max_m"] < 1.0 and m["vel_err_after_5s_mps"] < 0.02
+    assert m["load_g_max"] < pb.LOAD_BOX_G[1] + 0.5            # the pull-up and pull-out stay near 2-3 g
+    assert {"level", "pull-up", "ballistic", "pull-out"} == set(run.phase)
+
+
+def test_leaving_the_box_aborts_to_level_flight():
+    from sitl.experiments import parabolic as pb
+    assert pb._box(math.radians(16.0), 1.0, 120.0).startswith("alpha")
+    assert pb._box(0.0, 2.8, 120.0).startswith("load factor")
+    assert pb._box(0.0, 0.0, 60.0).startswith("speed")
+    assert pb._box(0.0, 0.0, 120.0) == ""

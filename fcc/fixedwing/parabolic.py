@@ -26,6 +26,13 @@ the simulator's (vocab/aero.py's stability-axis coefficients, seed 001's force m
 axes with Euler angles; the outputs are the mixed-axes model's wind-axes variables computed from
 that state -- the same dynamics in other coordinates, so its Lie derivatives are the paper's.
 
+The engines (ours; the paper's model has none): the throttle integrators' state delta_p is the
+engines' thrust over its maximum -- the measured or modelled thrust at each step, not a pure
+integral, so a lag and a saturation cannot wind it up -- and the command sent is
+delta_p + tau delta_p', the first-order lag tau inverted, clamped to 0..1. Without that, an entry
+at full thrust (the pull-up's) spooling down over 0.5 s drove the integral to -0.6 while the
+engines sat at idle, and the ballistic phase flew at 0.02 g on the drag.
+
 The reference (Sec. 2b): the motion of a body under gravity alone, from the entry at t_in --
 V_x constant (horizontal, along the entry course), V_y = 0, V_z(t) = G (t - t_in) + V_z(t_in)
 (down positive) -- as outputs V_d = |V|, Theta_d = atan2(-V_z, V_x), Psi_d the entry course,
@@ -55,6 +62,7 @@ class Model:
     mass: float
     inertia: tuple            # Ixx, Iyy, Izz, Ixz
     max_thrust: float
+    thrust_tau: float = 0.0   # the engines' first-order lag (s)
 
 
 def _body_to_ned(phi, theta, psi):
@@ -196,8 +204,12 @@ class ParabolicController:
         self.ref = Ballistic(t, v_ned, g)
         self.dp, self.dp_dot = throttle, 0.0
 
-    def update(self, t: float, dt: float, v_ned, euler, rates, rho: float, g: float, wind=(0.0, 0.0, 0.0)):
-        """(throttle 0..1, delta_a, delta_e, delta_r rad) for the state now; advances the throttle's integrators."""
+    def update(self, t: float, dt: float, v_ned, euler, rates, rho: float, g: float, wind=(0.0, 0.0, 0.0),
+               thrust: float | None = None):
+        """(throttle 0..1, delta_a, delta_e, delta_r rad) for the state now (``thrust``: the engines' now, N);
+        advances the throttle's integrators."""
+        if thrust is not None:
+            self.dp = thrust / self.model.max_thrust
         z = (*v_ned, *euler, *rates, self.dp, self.dp_dot)
         lower, b, a = decoupling(self.model, z, rho, g, wind)
         ref = self.ref.outputs(t)
@@ -210,4 +222,8 @@ class ParabolicController:
         w1, da, de, dr = np.linalg.solve(a, v - b)
         self.dp_dot += w1 * dt
         self.dp += self.dp_dot * dt
-        return self.dp, float(da), float(de), float(dr)
+        throttle = self.dp + self.model.thrust_tau * self.dp_dot
+        if not 0.0 <= throttle <= 1.0:          # saturated: the rate that keeps the command at its limit
+            throttle = min(1.0, max(0.0, throttle))
+            self.dp_dot = (throttle - self.dp) / self.model.thrust_tau if self.model.thrust_tau else 0.0
+        return throttle, float(da), float(de), float(dr)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fcc.fixedwing.parabolic import Model, ParabolicController, outputs
+from fcc.fixedwing.parabolic import Ballistic, Model, ParabolicController, outputs
 from sim_bridge.dynamics.fixedwing import FixedWing, FixedWingDef
 from vocab.aero import COEFFICIENTS
 from vocab.atmosphere import G0, air, gravity
@@ -48,7 +48,7 @@ class Run:
 
 def model(v: FixedWingDef) -> Model:
     return Model({k: v.aero.get(k, 0.0) for k in COEFFICIENTS}, v.span, v.chord, v.area, v.mass, v.inertia,
-                 v.max_thrust)
+                 v.max_thrust, v.thrust_tau)
 
 
 def entry_state(v: FixedWingDef, perturbation: float):
@@ -82,7 +82,8 @@ def fly(v: FixedWingDef, seconds: float = 20.0, perturbation: float = 0.0, w=(1.
         t = k * DT
         h = -body.p[2]
         if k % every == 0:
-            cmd = ctl.update(t, every * DT, body.v, body.euler(), body.omega, air(h).density, gravity(h))
+            cmd = ctl.update(t, every * DT, body.v, body.euler(), body.omega, air(h).density, gravity(h),
+                             thrust=body.thrust)
             throttle, surfaces = cmd[0], cmd[1:]
             for s, d in zip((v.aileron, v.elevator, v.rudder), surfaces):
                 u[s.channel] = s.command(d)
@@ -115,9 +116,151 @@ def metrics(run: Run, g: float = None) -> dict:
         if start is not None and (not ok or i == len(low) - 1):
             length = (t[i] if not ok else t[i] + (t[1] - t[0])) - start
             best, start = max(best, length), None
-    settled = t > 5.0
+    settled = t > min(5.0, t[-1] / 2)
     return {"micro_g_s": float(best), "accel_g_max_after_5s": float(a[settled].max()),
             "accel_g_rms_after_5s": float(np.sqrt(np.mean(a[settled] ** 2))),
             "pos_err_max_m": float(np.linalg.norm(pos - ref_p, axis=1).max()),
             "vel_err_max_mps": float(np.linalg.norm(vel - ref_v, axis=1).max()),
             "vel_err_after_5s_mps": float(np.linalg.norm(vel - ref_v, axis=1)[settled].max())}
+
+
+# -- the whole manoeuvre, as a parabolic-flight crew flies it ---------------------------------------
+
+LEVEL_SPEED = 150.0                      # m/s, level at ENTRY_ALT before the pull-up
+PULL_UP_DEG, PULL_UP_S = 45.0, 10.0      # the pull-up's climb angle (the A300 Zero-G: 47), over a cosine ramp
+PULL_OUT_DEG = -45.0                     # the ballistic phase ends at this flight-path angle (Zero-G: -42)
+LEVEL_S = 5.0
+INJECTION_S = 2.0                        # the push-over: the reference follows the state, then is frozen
+ENGINES_SETTLED_S = 0.5                  # ... once the throttle has been off its limits this long
+# The abort box (ours, Novespace-like): leaving it in the ballistic phase hands the aircraft back to
+# the normal controller, which levels it.
+ALPHA_BOX_DEG = (-10.0, 15.0)
+LOAD_BOX_G = (-1.0, 2.5)
+SPEED_BOX = (70.0, 230.0)
+PHASES = ("level", "pull-up", "ballistic", "pull-out", "abort")
+
+
+@dataclass
+class Manoeuvre(Run):
+    phase: list = field(default_factory=list)
+    alpha_deg: list = field(default_factory=list)
+    gamma_deg: list = field(default_factory=list)
+    load_g: list = field(default_factory=list)       # the specific force along -z body, g
+    injection_s: float | None = None
+    t_in: float | None = None                       # the parabola's start: the push-over done
+    exit_s: float | None = None
+    aborted: str = ""
+
+
+def _pull(t: float, t0: float, start: float, goal: float) -> float:
+    """A cosine ramp from ``start`` to ``goal`` (rad) over PULL_UP_S from t0."""
+    from sitl.experiments.backstepping import ramp
+    return start + (goal - start) * ramp(t, t0, PULL_UP_S)
+
+
+def _box(alpha: float, load: float, speed: float) -> str:
+    """Why the state is outside the abort box, or ''."""
+    if not ALPHA_BOX_DEG[0] <= math.degrees(alpha) <= ALPHA_BOX_DEG[1]:
+        return f"alpha {math.degrees(alpha):.1f} deg"
+    if not LOAD_BOX_G[0] <= load <= LOAD_BOX_G[1]:
+        return f"load factor {load:.2f} g"
+    if not SPEED_BOX[0] <= speed <= SPEED_BOX[1]:
+        return f"speed {speed:.0f} m/s"
+    return ""
+
+
+def fly_manoeuvre(v: FixedWingDef, seconds: float = 80.0, env=None, noise: dict | None = None, seed: int = 0,
+                  w=(1.5, 1.5, 1.5, 3.0)) -> Manoeuvre:
+    """Level flight, the pull-up (seed 001's back-stepping, fcc/fixedwing/backstepping.py, on V and gamma),
+    the ballistic phase (seed 003's law) from the pull-up's end at PULL_UP_DEG to PULL_OUT_DEG, and the
+    pull-out back to level. The ballistic phase begins with INJECTION_S of push-over in which the law
+    tracks a parabola restarted from the state at every step (only the 0 g motion is asked for: the
+    pull-up's 1.7 g cannot end at once, and the parabola fixed at the pull-up's end left a 1.8 m/s
+    speed error that idle thrust took 14 s of 0.02 g to remove), and on until the engines, at full
+    thrust for the pull-up, have spooled down: the throttle command off its limits for
+    ENGINES_SETTLED_S; then the parabola is fixed (the paper's t_in) and tracked. All on the state the controllers are given: the truth, plus white noise of
+    ``noise`` = {"v": m/s, "angle": rad, "rate": rad/s} standard deviations (a stand-in for an estimator's
+    errors, ours), in the wind of ``env`` (an Environment: turbulence) if given -- which the controllers
+    do not know: they fly on the inertial velocity with a calm-air model (an FCC knows a mean wind, not
+    the gusts), so turbulence is a disturbance, as on a real parabolic flight."""
+    from fcc.fixedwing.backstepping import AircraftState, BacksteppingController
+    from sitl.experiments.backstepping import airframe
+    rng = np.random.default_rng(seed)
+    sig = {"v": 0.0, "angle": 0.0, "rate": 0.0} | (noise or {})
+    body = FixedWing(v, alt0=0.0)
+    body.start_level(LEVEL_SPEED, ENTRY_ALT)
+    bs = BacksteppingController(airframe(v), {})
+    dfl = ParabolicController(model(v), w)
+    u, run, calm = [0.0] * 16, Manoeuvre(), (0.0, 0.0, 0.0)
+    phase, t_pull, gamma_from, every = "level", None, 0.0, round(1.0 / (CONTROL_HZ * DT))
+    free_since = math.inf                # since when the throttle command has been off its limits
+    for k in range(round(seconds / DT)):
+        t = k * DT
+        wind = env.wind_ned(t, body.p, body.air_data(calm)[0]) if env else calm
+        vel = tuple(x + rng.normal(0.0, sig["v"]) for x in body.v) if sig["v"] else body.v
+        euler = tuple(x + rng.normal(0.0, sig["angle"]) for x in body.euler()) if sig["angle"] else body.euler()
+        rates = tuple(x + rng.normal(0.0, sig["rate"]) for x in body.omega) if sig["rate"] else body.omega
+        h = -body.p[2]
+        speed, alpha, _ = body.air_data(wind)
+        gamma = math.atan2(-body.v[2], math.hypot(body.v[0], body.v[1]))
+        load = -body.specific_force_body()[2] / G0
+        if phase == "level" and t >= LEVEL_S:
+            phase, t_pull, gamma_from = "pull-up", t, 0.0
+        elif phase == "pull-up" and gamma >= math.radians(PULL_UP_DEG) - 0.005:
+            phase, run.injection_s, free_since = "ballistic", t, t
+            dfl.start(t, vel, gravity(h), body.thrust / v.max_thrust)
+        elif phase == "ballistic" and (gamma <= math.radians(PULL_OUT_DEG) or _box(alpha, load, speed)):
+            run.aborted = "" if gamma <= math.radians(PULL_OUT_DEG) else _box(alpha, load, speed)
+            phase, t_pull, gamma_from, run.exit_s = "abort" if run.aborted else "pull-out", t, gamma, t
+            bs = BacksteppingController(airframe(v), {})
+            bs.thrust = body.thrust
+        if phase == "ballistic":
+            if run.t_in is None:                        # the parabola starts where the push-over ends (t_in)
+                dfl.ref = Ballistic(t, vel, gravity(h))
+                if t >= run.injection_s + INJECTION_S and t - free_since >= ENGINES_SETTLED_S:
+                    run.t_in = t
+            if k % every == 0:
+                cmd = dfl.update(t, every * DT, vel, euler, rates, air(h).density, gravity(h), calm, body.thrust)
+                if not 0.0 < cmd[0] < 1.0:
+                    free_since = t
+                u[v.thrust_channel] = cmd[0]
+                for s, d in zip((v.aileron, v.elevator, v.rudder), cmd[1:]):
+                    u[s.channel] = s.command(d)
+        else:
+            goal = math.radians(PULL_UP_DEG) if phase == "pull-up" else 0.0
+            gamma_d = goal if phase == "level" else _pull(t, t_pull, gamma_from, goal)
+            q = quat_from_euler(*euler)
+            out = bs.update(DT, AircraftState(vel, q, rates, h, calm), LEVEL_SPEED, gamma_d, 0.0)
+            u[v.thrust_channel] = out.thrust / v.max_thrust
+            for s, d in zip((v.aileron, v.elevator, v.rudder), out.surfaces):
+                u[s.channel] = s.command(d)
+        if k % every == 0:
+            run.t.append(t)
+            run.pos.append(body.p)
+            run.vel.append(body.v)
+            run.accel_g.append(math.sqrt(sum(f * f for f in body.specific_force_body())) / G0)
+            run.phase.append(phase)
+            run.alpha_deg.append(math.degrees(alpha))
+            run.gamma_deg.append(math.degrees(gamma))
+            run.load_g.append(load)
+        body.step(DT, u, wind)
+    return run
+
+
+def manoeuvre_metrics(run: Manoeuvre) -> dict:
+    """metrics() over the ballistic phase from t_in (the push-over's end), and how the manoeuvre went."""
+    out = {"injection_s": run.injection_s, "t_in_s": run.t_in, "exit_s": run.exit_s, "aborted": run.aborted,
+           "load_g_max": float(max(run.load_g)), "alpha_deg_range": (float(min(run.alpha_deg)),
+                                                                      float(max(run.alpha_deg))),
+           "end_phase": run.phase[-1], "end_gamma_deg": run.gamma_deg[-1]}
+    if run.injection_s is None:
+        return out
+    t_in = run.t_in if run.t_in is not None else math.inf
+    sel = [i for i, ph in enumerate(run.phase) if ph == "ballistic" and run.t[i] >= t_in]
+    if not sel:
+        return out
+    part = Run(t=[run.t[i] - t_in for i in sel], pos=[run.pos[i] for i in sel],
+               vel=[run.vel[i] for i in sel], accel_g=[run.accel_g[i] for i in sel])
+    out.update(metrics(part, gravity(-run.pos[sel[0]][2])))
+    out["ballistic_s"] = part.t[-1]
+    return out
