@@ -12,6 +12,11 @@ whose C_mq and C_lp are off by +-10 % (the FCC not told), then in 3 m/s of wind 
 then in a rising crosswind, and prints the mission errors per case (ground truth) and draws the
 paths over the map with the waypoints' acceptance circles (``--no-missions``: the design only).
 
+``--vehicle zero_g`` (seed 003) flies the parabolic flight in one process on the true state
+(sitl/experiments/parabolic.py): the ballistic phase alone from the paper's entry, then the whole
+manoeuvre (level, pull-up, push-over, ballistic, pull-out) in calm air, with state noise, in
+turbulence, and both; prints the microgravity figures beside the paper's and draws the manoeuvre.
+
 Flies sitl/experiments/backstepping.py's profile (our rebuild of Figs. 3-4) with each law in calm
 air and in the wind shear with the gust at 100 s, prints the table -- RMS and maximum V, gamma, chi
 errors, peak alpha deviation after the gust, recovery time, thrust saturation time -- and what the
@@ -306,16 +311,85 @@ def wing_figures(m, result, out: str) -> list:
     return paths
 
 
+PARABOLA_COLUMNS = (("micro_g_s", "<0.01g s", 2), ("accel_g_max_after_5s", "|a| max g", 4),
+                    ("accel_g_rms_after_5s", "|a| rms g", 4), ("pos_err_max_m", "pos err m", 3),
+                    ("vel_err_after_5s_mps", "vel err m/s", 4), ("load_g_max", "n max g", 2))
+
+
+def zero_g(out: str) -> int:
+    """Seed 003: the parabolic flight's cases, the table and the figure."""
+    from sim_bridge.environment import Environment
+    from sitl.experiments import parabolic as pb
+    v = load_vehicle("zero_g")
+    noise = {"v": 0.05, "angle": 0.002, "rate": 0.002}
+    turbulence = {"turbulence": {"w20": 7.7}}
+    rows, runs, w0 = [], {}, time.perf_counter()
+    for name, pert in (("ballistic only, exact entry", 0.0), ("ballistic only, 0.02 perturbed", 0.02)):
+        rows.append((name, pb.metrics(pb.fly(v, 20.0, perturbation=pert))))
+    for name, env, sigma in (("manoeuvre, calm", None, None), ("manoeuvre, state noise", None, noise),
+                             ("manoeuvre, light turbulence", turbulence, None),
+                             ("manoeuvre, turbulence + noise", turbulence, noise)):
+        run = pb.fly_manoeuvre(v, 60.0, env=Environment(env, seed=3) if env else None, noise=sigma)
+        runs[name] = run
+        rows.append((name, pb.manoeuvre_metrics(run)))
+    print(f"seed 003, parabolic flight of the zero_g transport (true state, {time.perf_counter() - w0:.0f} s wall): "
+          "ballistic figures from t_in (the manoeuvre: the push-over's end)")
+    head = f"{'case':<34}" + "".join(f"{label:>12}" for _, label, _ in PARABOLA_COLUMNS) + "  aborted"
+    print(head)
+    for name, m in rows:
+        cells = "".join(f"{m[k]:>12.{n}f}" if k in m else f"{'-':>12}" for k, _, n in PARABOLA_COLUMNS)
+        print(f"{name:<34}{cells}  {m.get('aborted') or '-'}")
+    print("the paper (true state, no actuator limits, 15 s): position error < 0.1 m, velocity error < 1e-3 m/s; "
+          "state noise: white, v 0.05 m/s, angles 0.002 rad, rates 0.002 rad/s (a stand-in for an estimator); "
+          "turbulence: MIL-F-8785C, W20 7.7 m/s, unknown to the controllers")
+    print(f"figure: {parabola_figure(runs, out)}")
+    return 0
+
+
+def parabola_figure(runs: dict, out: str) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    os.makedirs(out, exist_ok=True)
+    fig, axes = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
+    for name, run in runs.items():
+        if "noise" in name and "turbulence" not in name:
+            continue
+        t = np.array(run.t)
+        axes[0].plot(t, [-p[2] for p in run.pos], label=name)
+        axes[1].semilogy(t, np.maximum(run.accel_g, 1e-5), label=name)
+        axes[2].plot(t, run.gamma_deg, label=name)
+        axes[3].plot(t, run.alpha_deg, label=name)
+    axes[1].axhline(0.01, color="k", ls=":", lw=0.8)
+    for ax, label in zip(axes, ("height m", "|a| at the CG, g", "flight-path angle deg", "alpha deg")):
+        ax.set_ylabel(label)
+        ax.grid(True)
+    run = runs["manoeuvre, calm"]
+    for ax in axes:
+        ax.axvspan(run.t_in, run.exit_s, color="0.9", zorder=0)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("seed 003: level, pull-up, push-over, ballistic (shaded, calm), pull-out")
+    axes[-1].set_xlabel("t (s)")
+    path = os.path.join(out, "zero_g_parabola.png")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/fixedwing_quality")
     ap.add_argument("--seconds", type=float, default=200.0)
-    ap.add_argument("--vehicle", choices=("a37", "flying_wing"), default="a37",
-                    help="a37: seed 001's experiment; flying_wing: seed 002's model, gains and mission")
+    ap.add_argument("--vehicle", choices=("a37", "flying_wing", "zero_g"), default="a37",
+                    help="a37: seed 001's experiment; flying_wing: seed 002's model, gains and mission; "
+                         "zero_g: seed 003's parabolic flight")
     ap.add_argument("--no-missions", action="store_true", help="flying_wing: the design only, no SITL flights")
     args = ap.parse_args()
     if args.vehicle == "flying_wing":
         return flying_wing(args.out, missions=not args.no_missions)
+    if args.vehicle == "zero_g":
+        return zero_g(args.out)
     vdef = load_vehicle("a37")
     rows, runs, sim_s, wall_s = [], {"calm": [], "gust": []}, 0.0, 0.0
     for air in ("calm", "gust"):
