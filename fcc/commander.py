@@ -51,8 +51,9 @@ class Commander:
     ``ground_contact``, ``reset``, ``configure``), the multirotor's by default; ``failsafe_actions``:
     the class's replacements for FAILSAFE_ACTIONS entries."""
 
-    def __init__(self, bus, params, land_detector=None, failsafe_actions=None):
+    def __init__(self, bus, params, land_detector=None, failsafe_actions=None, extra_modes=()):
         self.bus = bus
+        self.extra_modes = tuple(extra_modes)        # modes the vehicle class adds (a fixed-wing's PARABOLA)
         self.land_detector = land_detector or LandDetector(params)
         self.failsafe_actions = FAILSAFE_ACTIONS | dict(failsafe_actions or {})
         self.configure(params)
@@ -153,7 +154,7 @@ class Commander:
 
     def set_mode(self, main: int, sub: int):
         wanted = (main, sub)
-        if wanted not in AVAILABLE:
+        if wanted not in AVAILABLE + self.extra_modes:
             return False, f"mode {modes.name(main, sub)} not available"
         if self._fallback_flies() and self.armed:
             return False, "a control task failed: the fallback is landing"
@@ -324,6 +325,8 @@ class Commander:
             self._set_mode(modes.LOITER)
         if self.mode == modes.TAKEOFF and target is not None and target.reached:
             self.bus.emit(SEV_INFO, "Takeoff complete")
+            self._set_mode(modes.LOITER)
+        if self.mode == modes.PARABOLA and target is not None and target.reached:
             self._set_mode(modes.LOITER)
         if landed and (self._fallback_flies() or target is not None and target.landing):
             if self._landed_since is None:

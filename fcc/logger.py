@@ -30,7 +30,8 @@ from array import array
 
 import numpy as np
 
-from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AirData, AttitudeSetpoint, FallbackState,
+from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AirData, AttitudeSetpoint, BallisticCommand,
+                        FallbackState,
                         FlightPathSetpoint, HealthStatus, SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint,
                         VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
@@ -46,7 +47,7 @@ PARAMS = (
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
           AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault,
-          FallbackState, AirData, FlightPathSetpoint)
+          FallbackState, AirData, FlightPathSetpoint, BallisticCommand)
 TEXT_FIELDS = {"failsafe", "task"}       # the logged topics' fields that hold text
 NAN = float("nan")
 

@@ -204,6 +204,12 @@ class SysIdRequest(Msg):
     __slots__ = ("t_us", "axis", "signal", "amp", "duration", "f0", "f1", "serial")
 
 
+class BallisticCommand(Msg):
+    """Seed 003's law's output in a parabola's BALLISTIC phase (fcc/fixedwing/parabolic.py): throttle 0..1
+    and aileron, elevator, rudder commands -1..1; ``fixed``: the parabola is fixed (t_in passed)."""
+    __slots__ = ("t_us", "throttle", "aileron", "elevator", "rudder", "fixed")
+
+
 class SysIdStatus(Msg):
     """The running excitation: axis (1 roll, 2 pitch, 3 yaw, 4 thrust),
     signal (0 chirp, 1 doublets, 2 3-2-1-1), active, and the value added to

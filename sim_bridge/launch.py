@@ -74,3 +74,31 @@ class HandLaunch:
         body.p, body.v, body.q, body.omega = p, v, self.q, (0.0, 0.0, 0.0)
         body.accel_ned = tuple(accel * di for di in self.direction)
         body.on_ground = False
+
+
+class AirHold:
+    """An in-air start held in trimmed level flight until the autopilot has been armed ``delay`` s -- a
+    pilot flying the aircraft until the autopilot takes over (ours, for a vehicle without a take-off of
+    its own in SITL: seed 003's transport). While held the aircraft moves on at its trim velocity,
+    attitude, thrust and surfaces (FixedWing.start_level's), whatever the channels say; then free."""
+
+    def __init__(self, body, delay: float):
+        self.delay = delay
+        self.v, self.q, self.thrust = body.v, body.q, body.thrust
+        self.surfaces, self.servos = body.surfaces, body.servos
+        self.p0, self.t0 = body.p, body.t
+        self.phase = HELD
+        self.armed_at = None
+
+    def constrain(self, body, armed: bool) -> None:
+        if self.phase == FREE:
+            return
+        if armed and self.armed_at is None:
+            self.armed_at = body.t
+        dt = body.t - self.t0
+        body.p = tuple(p + v * dt for p, v in zip(self.p0, self.v))
+        body.v, body.q, body.omega = self.v, self.q, (0.0, 0.0, 0.0)
+        body.thrust, body.surfaces, body.servos = self.thrust, self.surfaces, self.servos
+        body.accel_ned = (0.0, 0.0, 0.0)
+        if self.armed_at is not None and body.t >= self.armed_at + self.delay:
+            self.phase = FREE

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from sim_bridge.battery import Battery, BatterySample, isa_density
 from sim_bridge.dynamics import make_body
 from sim_bridge.dynamics.fixedwing import FixedWingDef
-from sim_bridge.launch import HandLaunch
+from sim_bridge.launch import AirHold, HandLaunch
 from sim_bridge.environment import Environment
 from sim_bridge.faults import Fault, FaultSchedule, SensorFaults
 from sim_bridge.sensors import GpsSample, SensorSample, Sensors
@@ -89,8 +89,9 @@ class Simulation:
                  home=DEFAULT_HOME, battery: dict | None = None, faults=(), world: dict | None = None,
                  start: dict | None = None):
         """``start``: a fixed-wing's in-air start, {"speed": m/s, "altitude": m above home,
-        "heading_deg": deg} -- flying level at its trim (sim_bridge/dynamics/fixedwing.py) --, or its
-        hand launch, {"launch": "hand", "speed": m/s, ...} (sim_bridge/launch.py)."""
+        "heading_deg": deg} -- flying level at its trim (sim_bridge/dynamics/fixedwing.py); with
+        "launch": "air", held there until the autopilot has been armed "delay_s" (sim_bridge/launch.py) --,
+        or its hand launch, {"launch": "hand", "speed": m/s, ...}."""
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.vehicle = vehicle if isinstance(vehicle, (VehicleDef, FixedWingDef)) else load_vehicle(vehicle)
@@ -129,15 +130,19 @@ class Simulation:
         if not isinstance(self.vehicle, FixedWingDef):
             raise ValueError(f"start: an in-air start is for fixed-wing vehicles, not {self.vehicle.name!r}")
         t = Table(start, "start ", "start")
-        if t.string("launch", default="", choices=("", "hand")):
+        launch = t.string("launch", default="", choices=("", "hand", "air"))
+        if launch == "hand":
             self.launch = HandLaunch(t)
             t.done()
             self.launch.place(self.body)
             return
         speed, height = t.number("speed"), t.number("altitude")
         heading = math.radians(t.number("heading_deg", signed=True, default=0.0))
+        delay = t.number("delay_s", positive=False, default=2.0) if launch == "air" else None
         t.done()
         self.start_commands = self.body.start_level(speed, ground_alt + height, heading)
+        if launch == "air":
+            self.launch = AirHold(self.body, delay)
 
     def step(self, controls) -> None:
         """Advance one IMU period with actuator controls (>= n_motors floats in 0..1; of the rest only

@@ -4,7 +4,7 @@ Streamed as it runs, a ULog beside the ``.npz`` path (``truth.npz`` -> ``truth.u
 vocab/ulog.py), so a ``kill -9`` of the simulator loses at most FLUSH_S of simulated time:
 topic ``truth`` (timestamp = sim time us; ``n, e, d`` m, ``vn, ve, vd`` m/s NED, ``qw, qx,
 qy, qz`` body->NED, ``on_ground`` 0/1, ``battery_v, battery_a, battery_soc``, ``airspeed`` m/s
-and the wind ``wn, we, wd`` m/s NED at the vehicle), topic
+the wind ``wn, we, wd`` m/s NED at the vehicle, the acceleration ``an, ae, ad`` m/s^2 NED), topic
 ``touchdown`` (``v_down`` m/s, at each touchdown's time) and each fault event as a logged
 string; the info block holds the vehicle and the seed. The world's arrays (below) are in the
 ``.npz`` only.
@@ -14,7 +14,8 @@ The simulator also writes one ``.npz`` when the run ends: ``t`` (s), ``pos``/``v
 ``touchdowns`` (rows of sim time s, vertical speed m/s). ``sitl fly`` and the
 tests compute accuracy figures from it. Battery, at the same instants:
 ``battery_v`` (terminal voltage V), ``battery_a`` (current A), ``battery_soc``
-(0..1); ``airspeed`` (|v - wind|, m/s) and ``wind`` (NED m/s). Faults: ``fault_t`` (s) and ``fault_event`` (text: the faults active
+(0..1); ``airspeed`` (|v - wind|, m/s), ``wind`` (NED m/s) and ``accel`` (NED m/s^2, gravity
+included: the specific force an accelerometer at the CG feels is accel - g). Faults: ``fault_t`` (s) and ``fault_event`` (text: the faults active
 from then on), one entry per fault event.
 
 World (sim_bridge/world.py), only when one is configured, at the same instants:
@@ -64,7 +65,7 @@ class TruthLog:
         t = self.sim.time_usec
         bat = self.sim.battery
         row = (*body.p, *body.v, *body.q, float(body.on_ground), bat.voltage, bat.current, bat.soc,
-               self.sim.airspeed(), *self.sim.wind)
+               self.sim.airspeed(), *self.sim.wind, *body.accel_ned)
         self.rows.append((t / 1e6, *row))
         self.ulog.data(truth_format.TOPIC, t, row)
         self._stream_events()
@@ -84,7 +85,7 @@ class TruthLog:
     def write(self) -> None:
         self._stream_events()
         self.ulog.close()
-        data = np.array(self.rows, dtype=float).reshape(-1, 19)
+        data = np.array(self.rows, dtype=float).reshape(-1, 22)
         events = self.sim.fault_events
         touchdowns = np.array([(t, vz) for t, vz in self.sim.body.touchdowns], dtype=float).reshape(-1, 2)
         folder = os.path.dirname(os.path.abspath(self.path))
@@ -93,7 +94,7 @@ class TruthLog:
         np.savez(tmp, t=data[:, 0], pos=data[:, 1:4], vel=data[:, 4:7], quat=data[:, 7:11],
                  euler=quats_to_euler(data[:, 7:11]), on_ground=data[:, 11] > 0.5, touchdowns=touchdowns,
                  battery_v=data[:, 12], battery_a=data[:, 13], battery_soc=data[:, 14], airspeed=data[:, 15],
-                 wind=data[:, 16:19],
+                 wind=data[:, 16:19], accel=data[:, 19:22],
                  fault_t=np.array([t for t, _ in events], dtype=float),
                  fault_event=np.array([text for _, text in events], dtype=str), **self._world_arrays())
         os.replace(tmp, self.path)

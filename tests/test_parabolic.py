@@ -108,3 +108,39 @@ def test_leaving_the_box_aborts_to_level_flight():
     assert pb._box(0.0, 2.8, 120.0).startswith("load factor")
     assert pb._box(0.0, 0.0, 60.0).startswith("speed")
     assert pb._box(0.0, 0.0, 120.0) == ""
+
+
+def test_a_ground_station_flies_the_parabola_mode_on_the_fcc(tmp_path):
+    """Through MAVLink (missions/scenarios/parabola.toml): DO_SET_MODE to PARABOLA (custom main 4, sub 20) is
+    accepted and shows in HEARTBEAT, the FCC pulls up, floats, pulls out and hands back to LOITER. On its
+    estimated state the 0 g is rougher than on the truth: measured 4.8 s below 0.01 g, 0.029 g RMS."""
+    from conftest import inst
+    from sitl.scenario_run import run_scenario
+    s = run_scenario("parabola", instance=inst(68), run_dir=str(tmp_path / "run"))
+    texts = [text for _, _, text in s["events"]]
+    order = [texts.index(x) for x in ("Mode PARABOLA", "Parabola: pull-up", "Parabola: 0 g", "Parabola: fixed",
+                                      "Parabola: pull-out", "Mode LOITER")]
+    assert order == sorted(order), texts
+    f = s["figures"]
+    assert s["passed"] and f["aborted"] == "" and f["ballistic_s"] > 12.0, f
+    assert f["micro_g_s"] >= 3.0 and f["accel_g_rms"] < 0.05
+    log = dict(np.load(tmp_path / "run" / "fcc_log.npz"))
+    assert (log["VehicleStatus.sub_mode"] == 20).any()          # logged
+    assert log["BallisticCommand.fixed"].any()
+
+
+def test_the_parabola_mode_is_refused_where_the_airframe_does_not_offer_it():
+    from fcc.commander import Commander
+    from fcc.fixedwing import vehicle
+    from fcc.app import param_groups
+    from fcc.params import ParamStore
+    from fcc.airframes import load_airframe
+    from fcc.topics import Bus
+    from vocab import modes
+    from vocab.params import collect
+    for name, offered in (("a37", False), ("zero_g", True)):
+        p = ParamStore(collect(param_groups("fixedwing")), load_airframe(name).params)
+        c = Commander(Bus(), p, **vehicle.commander_options(p))
+        ok, why = c.set_mode(*modes.PARABOLA)
+        assert ok == offered, (name, why)
+        assert offered or "not available" in why

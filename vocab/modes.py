@@ -16,6 +16,7 @@ SUB_LOITER = 3
 SUB_MISSION = 4
 SUB_RTL = 5
 SUB_LAND = 6
+SUB_PARABOLA = 20              # ours (PX4 has no such AUTO sub-mode): seed 003's parabolic flight
 
 NAMES = {
     (MAIN_MANUAL, SUB_NONE): "MANUAL",
@@ -26,6 +27,7 @@ NAMES = {
     (MAIN_AUTO, SUB_RTL): "RTL",
     (MAIN_AUTO, SUB_LAND): "LAND",
     (MAIN_OFFBOARD, SUB_NONE): "OFFBOARD",
+    (MAIN_AUTO, SUB_PARABOLA): "PARABOLA",
 }
 
 TAKEOFF = (MAIN_AUTO, SUB_TAKEOFF)
@@ -34,6 +36,7 @@ LAND = (MAIN_AUTO, SUB_LAND)
 RTL = (MAIN_AUTO, SUB_RTL)
 MISSION = (MAIN_AUTO, SUB_MISSION)
 OFFBOARD = (MAIN_OFFBOARD, SUB_NONE)
+PARABOLA = (MAIN_AUTO, SUB_PARABOLA)      # custom_mode = 4 << 16 | 20 << 24 = 0x14040000
 
 
 def encode(main: int, sub: int) -> int:

@@ -4,6 +4,6 @@ from __future__ import annotations
 
 TOPIC = "truth"
 GROUPS = {"pos": ("n", "e", "d"), "vel": ("vn", "ve", "vd"), "quat": ("qw", "qx", "qy", "qz"),
-          "wind": ("wn", "we", "wd")}
+          "wind": ("wn", "we", "wd"), "accel": ("an", "ae", "ad")}
 SCALARS = ("on_ground", "battery_v", "battery_a", "battery_soc", "airspeed")
-FIELDS = GROUPS["pos"] + GROUPS["vel"] + GROUPS["quat"] + SCALARS + GROUPS["wind"]
+FIELDS = GROUPS["pos"] + GROUPS["vel"] + GROUPS["quat"] + SCALARS + GROUPS["wind"] + GROUPS["accel"]

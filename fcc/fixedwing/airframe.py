@@ -16,8 +16,8 @@ from the simulator's truth (sim_bridge/vehicles/<name>.toml), as a real aircraft
     [aircraft.aero]      C_L0 = 0.2 ...   (vocab.aero.COEFFICIENTS; missing = 0)
     [aircraft.channels]  aileron = [channel, max_deg, sign]; elevator; rudder; throttle = ch; brake = ch
 
-A tailless wing names two elevons instead of the three surfaces (``elevon_left``,
-``elevon_right``, each [channel, max_deg, sign]; no rudder, the brakes optional). Its aileron,
+The brakes are optional (a vehicle without wheels). A tailless wing names two elevons instead of
+the three surfaces (``elevon_left``, ``elevon_right``, each [channel, max_deg, sign]; no rudder). Its aileron,
 elevator and rudder are then virtual: channel None, an elevon's limit, and the sign that makes
 +1 a positive torque by the model's own C_lda and C_mde; fcc/fixedwing/mixer.py mixes them into
 the elevons (delta_L = delta_e + delta_a, delta_R = delta_e - delta_a, trailing edge down: the
@@ -104,8 +104,7 @@ def parse_aircraft(doc, fail) -> Aircraft:
     else:
         surfaces = tuple(_surface(channels, name, fail) for name in SURFACES)
     throttle = _channel(channels.get("throttle"), "aircraft.channels.throttle", fail)
-    brake = None if elevons and "brake" not in channels else _channel(channels.get("brake"),
-                                                                        "aircraft.channels.brake", fail)
+    brake = None if "brake" not in channels else _channel(channels.get("brake"), "aircraft.channels.brake", fail)
     aircraft = Aircraft(None, surfaces, throttle, brake, elevons, controller)
     used = aircraft.channels
     if len(set(used)) != len(used):

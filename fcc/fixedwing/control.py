@@ -37,6 +37,9 @@ derives it on the true state):
 - no wind estimate by default (FWC_USE_WIND): with the first air-data wind estimate the A-37 was
   lost in its first turn although the estimate was within 1.2 m/s of the calm truth; with zero
   wind and the true state the same FCC flew the box of missions/a37_circuit.waypoints.
+In the BALLISTIC phase of a parabolic flight (fcc/fixedwing/parabola.py) seed 003's feedback
+linearisation flies instead: this module passes on its BallisticCommand (fcc/fixedwing/parabolic.py).
+
 With those, on its estimated state, the A-37 flies missions/a37_circuit.waypoints from the take-off
 roll to the roll-out, and its failsafes (tests/test_fixedwing_sitl.py), GPS loss included: the
 estimator then dead-reckons on air data (fcc/estimation/estimator.py) and the navigator circles.
@@ -47,9 +50,9 @@ import math
 
 from fcc.fixedwing import backstepping
 from fcc.fixedwing.backstepping import AircraftState, BacksteppingController
-from fcc.fixedwing.phases import FLARE, FLY, IDLE, ROLL, ROLLOUT
-from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, FlightPathSetpoint, VehicleAttitude,
-                        VehicleLocalPosition, VehicleStatus)
+from fcc.fixedwing.phases import BALLISTIC, FLARE, FLY, IDLE, ROLL, ROLLOUT
+from fcc.topics import (ActuatorControls, AirData, AttitudeSetpoint, BallisticCommand, FlightPathSetpoint,
+                        VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
 
 PARAMS = (
@@ -100,7 +103,9 @@ class FixedWingControlModule:
         sp, att, pos, air, status = inputs
         dt, self._last_us = step_dt(self._last_us, now_us), now_us
         phase = sp.phase if status.armed else IDLE
-        if phase in (FLY, FLARE):
+        if phase == BALLISTIC:
+            out = self._ballistic(att)
+        elif phase in (FLY, FLARE):
             out = self._fly(dt, sp, att, pos, air, status)
         else:
             self.cascade, self._v, self._cmd = None, None, None
@@ -138,6 +143,15 @@ class FixedWingControlModule:
             throttle = 0.0
             self.cascade.thrust = self.thrust
         return da, de, dr, throttle, 0.0, (d["mu_d"], d["alpha_d"] + gamma)
+
+    def _ballistic(self, att):
+        """Seed 003's law's latest commands (fcc/fixedwing/parabolic.py's ParabolicModule, its own task); the
+        cascade restarts after the phase."""
+        self.cascade, self._v, self._cmd = None, None, None
+        cmd = self.bus.get(BallisticCommand)
+        if cmd is None:
+            return 0.0, 0.0, 0.0, self.thrust / self.aircraft.model.max_thrust, 0.0, (0.0, att.pitch)
+        return cmd.aileron, cmd.elevator, cmd.rudder, cmd.throttle, 0.0, (0.0, att.pitch)
 
     def _prefilter(self, speed, gamma, chi, dt):
         """The navigator's commands through a first-order low-pass (the course unwrapped first)."""

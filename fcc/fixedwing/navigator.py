@@ -19,7 +19,9 @@ As PX4's fixed-wing navigator and ArduPlane fly them:
   runway);
 - RTL: with a landing sequence in the mission (DO_LAND_START) the mission from there; without
   one, home at FWN_RTL_ALT above it (climbing first if lower) and a loiter over home;
-- LAND: the landing sequence if the mission has one, otherwise straight in to home.
+- LAND: the landing sequence if the mission has one, otherwise straight in to home;
+- PARABOLA (ours, FWZ_ENABLE): a parabolic flight from here on this course (fcc/fixedwing/parabola.py),
+  then ``reached`` (the commander switches to LOITER).
 
 Published each step: the FlightPathSetpoint, NavTarget (the point flown to, ``reached``, and the
 take-off and landing flags the commander acts on), TrajectorySetpoint (its height and the
@@ -34,11 +36,12 @@ from fcc.commander import ON_GROUND
 from fcc.fixedwing import guidance
 from fcc.fixedwing.guidance import Leg, Orbit, PathFollower, cross_track, passed
 from fcc.fixedwing.launch import HandLaunch, LaunchDetector
+from fcc.fixedwing.parabola import Parabola
 from fcc.fixedwing.mission import FixedWingMission, land_start
 from fcc.fixedwing.phases import FLY, IDLE
 from fcc.fixedwing.runway import Command, Landing, Takeoff, fly_path
 from fcc.navigation.mission import local_point, mission_status, new_request
-from fcc.topics import (FlightPathSetpoint, HealthStatus, Mission, MissionSetCurrent, NavRequest, NavTarget,
+from fcc.topics import (AirData, FlightPathSetpoint, HealthStatus, Mission, MissionSetCurrent, NavRequest, NavTarget,
                         SensorImu, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab import modes
 from vocab.params import Param
@@ -47,6 +50,7 @@ PARAMS = (
     Param("FWN_RTL_ALT", 300.0, 5.0, 3000.0, "Fixed-wing RTL: height above home to return at (m)"),
 )
 NAN = math.nan
+SEV_INFO = 6
 
 
 class _Follow:
@@ -126,11 +130,15 @@ class FixedWingNavigator:
             self._mode, self.activity = None, None
             self._publish(now_us, Command(0.0, 0.0, att.yaw, IDLE), here, here, False)
             return
+        t = now_us * 1e-6
         if mode != self._mode:
             self._mode = mode
             self.activity = self._enter(mode, status, here, att.yaw)
         self._requests(here)
-        t = now_us * 1e-6
+        if isinstance(self.activity, Parabola):
+            text = self.activity.observe(t, (pos.vx, pos.vy, pos.vz), self.bus.get(AirData), self.bus.get(SensorImu))
+            if text:
+                self.bus.emit(SEV_INFO, text)
         cmd = self.activity.command(t, here, math.hypot(pos.vx, pos.vy), self.follower)
         if cmd is None:                             # the mission is over: loiter where it ended
             self.activity = self._loiter(here)
@@ -148,6 +156,9 @@ class FixedWingNavigator:
 
     def _enter(self, mode, status, here, yaw):
         home = (status.home_x, status.home_y, status.home_z + self.field_below_home)
+        if mode == modes.PARABOLA:
+            pos = self.bus.get(VehicleLocalPosition)
+            return Parabola(here, math.atan2(pos.vy, pos.vx), self.trim, self._now_us * 1e-6, self.p)
         if mode == modes.TAKEOFF:
             return _Single(self._takeoff(here[:2], yaw, home[2], status.home_z - status.takeoff_alt, self.trim))
         if mode == modes.MISSION:

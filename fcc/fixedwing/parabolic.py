@@ -47,6 +47,10 @@ import numpy as np
 
 from fcc.control import taylor as T
 from fcc.control.taylor import Jet
+from fcc.fixedwing.phases import BALLISTIC
+from fcc.topics import ActuatorControls, AirData, BallisticCommand, FlightPathSetpoint, VehicleAttitude, \
+    VehicleLocalPosition
+from vocab.atmosphere import gravity
 
 ORDERS = (3, 3, 3, 2)                       # relative degrees of V, Theta, Psi, Phi
 N_STATE = 11                                # vn ve vd, phi theta psi, p q r, delta_p, delta_p'
@@ -63,6 +67,13 @@ class Model:
     inertia: tuple            # Ixx, Iyy, Izz, Ixz
     max_thrust: float
     thrust_tau: float = 0.0   # the engines' first-order lag (s)
+
+    @classmethod
+    def of(cls, airframe) -> "Model":
+        """From the FCC's airframe model (fcc/fixedwing/backstepping.Airframe)."""
+        g = airframe.geometry
+        return cls(airframe.coefficients, g.span, g.chord, g.area, airframe.mass, airframe.inertia,
+                   airframe.max_thrust, airframe.thrust_tau)
 
 
 def _body_to_ned(phi, theta, psi):
@@ -192,17 +203,40 @@ class ParabolicController:
     """The law of the module docstring at ``dt``; ``start`` fixes the reference, ``update`` gives the commands.
 
     ``w``: the Butterworth cut-offs (rad/s) of V, Theta, Psi and Phi's error dynamics (ours: the paper's r
-    is lost; 1.5 rad/s on the speed and path, 3 on the bank, well inside the airliner's short period)."""
+    is lost; 1.5 rad/s on the speed and path, 3 on the bank, well inside the airliner's short period).
 
-    def __init__(self, model: Model, w=(1.5, 1.5, 1.5, 3.0)):
+    ``inject`` instead of ``start`` begins a real entry (ours): for ``injection_s`` of push-over, and on
+    until the throttle command has been off its limits ``settle_s`` (the engines, at full thrust for the
+    pull-up, spooled down), the parabola is restarted from the state at every update -- only the 0 g
+    motion is asked for -- and then fixed: ``t_in``. A parabola fixed at the pull-up's end left a
+    1.8 m/s speed error that idle thrust took 14 s of 0.02 g of drag to remove."""
+
+    def __init__(self, model: Model, w=(1.5, 1.5, 1.5, 3.0), injection_s: float = 2.0, settle_s: float = 0.5):
         self.model = model
         self.gains = [butterworth(r, wi) for r, wi in zip(ORDERS, w)]
+        self.injection_s, self.settle_s = injection_s, settle_s
         self.ref = None
         self.dp = self.dp_dot = 0.0
+        self.t_in = None              # when the parabola was fixed
+        self._inject_until = None     # (end of the push-over, since when the throttle is off its limits)
 
     def start(self, t: float, v_ned, g: float, throttle: float) -> None:
         self.ref = Ballistic(t, v_ned, g)
         self.dp, self.dp_dot = throttle, 0.0
+        self.t_in, self._inject_until = t, None
+
+    def inject(self, t: float, v_ned, g: float, throttle: float) -> None:
+        self.start(t, v_ned, g, throttle)
+        self.t_in, self._inject_until = None, (t + self.injection_s, t)
+
+    def _follow_entry(self, t: float, v_ned, g: float) -> None:
+        if self._inject_until is None:
+            return
+        end, free_since = self._inject_until
+        if t >= end and t - free_since >= self.settle_s:
+            self.t_in, self._inject_until = t, None
+        else:
+            self.ref = Ballistic(t, v_ned, g)
 
     def update(self, t: float, dt: float, v_ned, euler, rates, rho: float, g: float, wind=(0.0, 0.0, 0.0),
                thrust: float | None = None):
@@ -210,6 +244,7 @@ class ParabolicController:
         advances the throttle's integrators."""
         if thrust is not None:
             self.dp = thrust / self.model.max_thrust
+        self._follow_entry(t, v_ned, g)
         z = (*v_ned, *euler, *rates, self.dp, self.dp_dot)
         lower, b, a = decoupling(self.model, z, rho, g, wind)
         ref = self.ref.outputs(t)
@@ -226,4 +261,47 @@ class ParabolicController:
         if not 0.0 <= throttle <= 1.0:          # saturated: the rate that keeps the command at its limit
             throttle = min(1.0, max(0.0, throttle))
             self.dp_dot = (throttle - self.dp) / self.model.thrust_tau if self.model.thrust_tau else 0.0
+            if self._inject_until is not None:
+                self._inject_until = (self._inject_until[0], t)
         return throttle, float(da), float(de), float(dr)
+
+
+class ParabolicModule:
+    """The law as an FCC task (fcc/fixedwing/vehicle.py, 50 Hz: ~6 ms of Taylor arithmetic per update): in
+    the BALLISTIC phase, on the estimate, a BallisticCommand for the controller (fcc/fixedwing/control.py);
+    entered with the push-over (ParabolicController.inject), announced once the parabola is fixed. The
+    engines' thrust is its own model of them (the commands through thrust_tau, from the pull-up's last)."""
+
+    def __init__(self, bus, aircraft):
+        self.bus, self.aircraft = bus, aircraft
+        self.law = None
+        self._last_us = None
+
+    def configure(self, p) -> None:
+        pass
+
+    def update(self, now_us: int) -> None:
+        sp, att = self.bus.get(FlightPathSetpoint), self.bus.get(VehicleAttitude)
+        pos, air = self.bus.get(VehicleLocalPosition), self.bus.get(AirData)
+        if sp is None or sp.phase != BALLISTIC or att is None or pos is None or air is None:
+            self.law = None
+            return
+        t, v, g = now_us * 1e-6, (pos.vx, pos.vy, pos.vz), gravity(pos.ref_alt - pos.z)
+        model = self.aircraft.model
+        if self.law is None:                    # the engines at the pull-up's last command, spooled
+            ctl = self.bus.get(ActuatorControls)
+            throttle = ctl.thrust if ctl is not None else 0.0
+            self.law = ParabolicController(Model.of(model))
+            self.law.inject(t, v, g, throttle)
+            self._last_us, self._thrust = None, throttle * model.max_thrust
+        dt = 0.02 if self._last_us is None else (now_us - self._last_us) * 1e-6
+        self._last_us = now_us
+        fixed = self.law.t_in is not None
+        throttle, *surfaces = self.law.update(t, dt, v, (att.roll, att.pitch, att.yaw), (att.p, att.q, att.r),
+                                              air.rho, g, thrust=self._thrust)
+        self._thrust += (model.max_thrust * throttle - self._thrust) * -math.expm1(-dt / model.thrust_tau)
+        if self.law.t_in is not None and not fixed:
+            self.bus.emit(6, "Parabola: fixed")
+        a, e, r = (max(-1.0, min(1.0, s.command(d))) for s, d in zip(self.aircraft.surfaces, surfaces))
+        self.bus.publish(BallisticCommand(t_us=now_us, throttle=throttle, aileron=a, elevator=e, rudder=r,
+                                          fixed=self.law.t_in is not None))

@@ -7,7 +7,9 @@
 - FLARE: the last metres of a landing -- back-stepping on a shallowing path, engine idle;
 - ROLLOUT: on the runway after touchdown -- engine idle, nose down, steering, brakes (or, on
   its belly, sliding to a stop);
-- LAUNCH: in the hand before a hand launch -- motor off, wings level (fcc/fixedwing/launch.py).
+- LAUNCH: in the hand before a hand launch -- motor off, wings level (fcc/fixedwing/launch.py);
+- BALLISTIC: a parabolic flight's microgravity phase -- seed 003's feedback linearisation
+  (fcc/fixedwing/parabolic.py) on the surfaces and throttle (fcc/fixedwing/parabola.py).
 """
-IDLE, ROLL, FLY, FLARE, ROLLOUT, LAUNCH = 0, 1, 2, 3, 4, 5
+IDLE, ROLL, FLY, FLARE, ROLLOUT, LAUNCH, BALLISTIC = 0, 1, 2, 3, 4, 5, 6
 ON_RUNWAY = (IDLE, ROLL, ROLLOUT)

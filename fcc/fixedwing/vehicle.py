@@ -12,12 +12,13 @@ from __future__ import annotations
 
 from fcc import land_detector
 from fcc.fixedwing import air_data, backstepping, control, guidance, land_detector as fw_land, launch, mission, \
-    navigator, pid_control, runway
+    navigator, parabola, pid_control, runway
 from fcc.fixedwing.air_data import AirDataModule
 from fcc.fixedwing.control import FixedWingControlModule
 from fcc.fixedwing.land_detector import FixedWingLandDetector
 from fcc.fixedwing.mixer import FixedWingMixer
 from fcc.fixedwing.navigator import FixedWingNavigator
+from fcc.fixedwing.parabolic import ParabolicModule
 from fcc.fixedwing.pid_control import PidControlModule
 from fcc.control import sysid
 from fcc.scheduler import Task
@@ -26,7 +27,7 @@ from vocab import modes
 
 PARAM_GROUPS = (land_detector.PARAMS, fw_land.PARAMS, air_data.PARAMS, backstepping.PARAMS, control.PARAMS,
                 guidance.PARAMS, mission.PARAMS, navigator.PARAMS, runway.PARAMS, launch.PARAMS, pid_control.PARAMS,
-                sysid.PARAMS)
+                sysid.PARAMS, parabola.PARAMS)
 CONTROLLERS = {"backstepping": FixedWingControlModule, "pid": PidControlModule}
 FAILSAFE_ACTIONS = {
     "battery_critical": ("Critical battery: returning to land", modes.RTL),
@@ -35,13 +36,15 @@ FAILSAFE_ACTIONS = {
 
 
 def commander_options(p) -> dict:
-    return {"land_detector": FixedWingLandDetector(p), "failsafe_actions": FAILSAFE_ACTIONS}
+    return {"land_detector": FixedWingLandDetector(p), "failsafe_actions": FAILSAFE_ACTIONS,
+            "extra_modes": (modes.PARABOLA,) if p["FWZ_ENABLE"] else ()}
 
 
 def build(bus, p, airframe) -> dict:
     return {"air_data": AirDataModule(bus, p, airframe.aircraft), "navigator": FixedWingNavigator(bus, p),
             "control": CONTROLLERS[airframe.aircraft.controller](bus, p, airframe.aircraft),
-            "mixer": FixedWingMixer(bus, airframe.aircraft), "sysid": sysid.SysIdModule(bus, p)}
+            "mixer": FixedWingMixer(bus, airframe.aircraft), "sysid": sysid.SysIdModule(bus, p),
+            "parabolic": ParabolicModule(bus, airframe.aircraft)}
 
 
 def tasks(m: dict) -> list[Task]:
@@ -50,6 +53,7 @@ def tasks(m: dict) -> list[Task]:
         Task("air_data", m["air_data"].update, 250, 150, 2, r.LAND),
         Task("navigator", m["navigator"].update, 50, 600, 20, r.LAND),
         Task("sysid", m["sysid"].update, 250, 100, 40, r.STOP),
+        Task("parabolic", m["parabolic"].update, 50, 15000, 45, r.LAND),
         Task("fw_control", m["control"].update, 250, 400, 50, r.STOP),
         Task("mixer", m["mixer"].update, 250, 100, 60, r.STOP),
     ]

@@ -185,12 +185,17 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
 
 
 def _start(top: Table) -> dict | None:
-    """The vehicle's own start (``[start]``: a hand launch, sim_bridge/launch.py), checked."""
+    """The vehicle's own start (``[start]``: a hand launch or a held air start, sim_bridge/launch.py), checked."""
     if not top.has("start"):
         return None
     start = top.table("start")
-    if start.string("launch", choices=("hand",)) == "hand":
+    if start.string("launch", choices=("hand", "air")) == "hand":
         HandLaunch(start)
+    else:
+        for key in ("speed", "altitude"):
+            start.number(key)
+        start.number("heading_deg", signed=True, default=0.0)
+        start.number("delay_s", positive=False, default=2.0)
     start.done()
     return dict(start.data)
 

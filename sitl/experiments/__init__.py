@@ -7,13 +7,15 @@
 - ``pick_and_place`` (sitl.experiments.pick_place): the X8 carries an object
   with its magnetic gripper on a mission, section 4.3, Figs. 16-17;
 - ``tune`` (sitl.experiments.tune): section 3.3's procedure end to end, an
-  identification flight, ``gcs tune`` on its log, flights with the result.
+  identification flight, ``gcs tune`` on its log, flights with the result;
+- ``parabola`` (sitl.experiments.parabolic, seed 003): a ground station asks the
+  FCC for the PARABOLA mode and the flight is judged on its microgravity.
 
 ``plan_for(scenario)`` checks the [experiment] table before anything flies.
 """
 from __future__ import annotations
 
-from sitl.experiments import accel_steps, moving_platform, pick_place, tune
+from sitl.experiments import accel_steps, moving_platform, parabolic, pick_place, tune
 
 
 def plan_for(scenario):
@@ -28,6 +30,8 @@ def plan_for(scenario):
         return pick_place.plan_from_table(table, scenario.world, scenario.path)
     if kind == "tune":
         return tune.plan_from_table(table, scenario.path)
+    if kind == "parabola":
+        return parabolic.plan_from_table(table, scenario.path)
     return None
 
 
@@ -35,4 +39,4 @@ def runner_for(plan):
     """``run_experiment(plan, cfg)`` of an experiment that flies itself (None: a mission flies it)."""
     return {accel_steps.AccelStepPlan: accel_steps.run_experiment,
             moving_platform.PlatformPlan: moving_platform.run_experiment,
-            tune.TunePlan: tune.run_experiment}.get(type(plan))
+            tune.TunePlan: tune.run_experiment, parabolic.ParabolaPlan: parabolic.run_experiment}.get(type(plan))

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fcc.fixedwing.parabolic import Ballistic, Model, ParabolicController, outputs
+from fcc.fixedwing.parabolic import Model, ParabolicController, outputs
 from sim_bridge.dynamics.fixedwing import FixedWing, FixedWingDef
 from vocab.aero import COEFFICIENTS
 from vocab.atmosphere import G0, air, gravity
@@ -130,8 +130,7 @@ LEVEL_SPEED = 150.0                      # m/s, level at ENTRY_ALT before the pu
 PULL_UP_DEG, PULL_UP_S = 45.0, 10.0      # the pull-up's climb angle (the A300 Zero-G: 47), over a cosine ramp
 PULL_OUT_DEG = -45.0                     # the ballistic phase ends at this flight-path angle (Zero-G: -42)
 LEVEL_S = 5.0
-INJECTION_S = 2.0                        # the push-over: the reference follows the state, then is frozen
-ENGINES_SETTLED_S = 0.5                  # ... once the throttle has been off its limits this long
+
 # The abort box (ours, Novespace-like): leaving it in the ballistic phase hands the aircraft back to
 # the normal controller, which levels it.
 ALPHA_BOX_DEG = (-10.0, 15.0)
@@ -173,12 +172,8 @@ def fly_manoeuvre(v: FixedWingDef, seconds: float = 80.0, env=None, noise: dict 
                   w=(1.5, 1.5, 1.5, 3.0)) -> Manoeuvre:
     """Level flight, the pull-up (seed 001's back-stepping, fcc/fixedwing/backstepping.py, on V and gamma),
     the ballistic phase (seed 003's law) from the pull-up's end at PULL_UP_DEG to PULL_OUT_DEG, and the
-    pull-out back to level. The ballistic phase begins with INJECTION_S of push-over in which the law
-    tracks a parabola restarted from the state at every step (only the 0 g motion is asked for: the
-    pull-up's 1.7 g cannot end at once, and the parabola fixed at the pull-up's end left a 1.8 m/s
-    speed error that idle thrust took 14 s of 0.02 g to remove), and on until the engines, at full
-    thrust for the pull-up, have spooled down: the throttle command off its limits for
-    ENGINES_SETTLED_S; then the parabola is fixed (the paper's t_in) and tracked. All on the state the controllers are given: the truth, plus white noise of
+    pull-out back to level. The ballistic phase begins with the law's push-over (ParabolicController.inject:
+    the parabola restarted from the state until the engines have spooled down, then fixed at t_in). All on the state the controllers are given: the truth, plus white noise of
     ``noise`` = {"v": m/s, "angle": rad, "rate": rad/s} standard deviations (a stand-in for an estimator's
     errors, ours), in the wind of ``env`` (an Environment: turbulence) if given -- which the controllers
     do not know: they fly on the inertial velocity with a calm-air model (an FCC knows a mean wind, not
@@ -193,7 +188,6 @@ def fly_manoeuvre(v: FixedWingDef, seconds: float = 80.0, env=None, noise: dict 
     dfl = ParabolicController(model(v), w)
     u, run, calm = [0.0] * 16, Manoeuvre(), (0.0, 0.0, 0.0)
     phase, t_pull, gamma_from, every = "level", None, 0.0, round(1.0 / (CONTROL_HZ * DT))
-    free_since = math.inf                # since when the throttle command has been off its limits
     for k in range(round(seconds / DT)):
         t = k * DT
         wind = env.wind_ned(t, body.p, body.air_data(calm)[0]) if env else calm
@@ -207,22 +201,17 @@ def fly_manoeuvre(v: FixedWingDef, seconds: float = 80.0, env=None, noise: dict 
         if phase == "level" and t >= LEVEL_S:
             phase, t_pull, gamma_from = "pull-up", t, 0.0
         elif phase == "pull-up" and gamma >= math.radians(PULL_UP_DEG) - 0.005:
-            phase, run.injection_s, free_since = "ballistic", t, t
-            dfl.start(t, vel, gravity(h), body.thrust / v.max_thrust)
+            phase, run.injection_s = "ballistic", t
+            dfl.inject(t, vel, gravity(h), body.thrust / v.max_thrust)
         elif phase == "ballistic" and (gamma <= math.radians(PULL_OUT_DEG) or _box(alpha, load, speed)):
             run.aborted = "" if gamma <= math.radians(PULL_OUT_DEG) else _box(alpha, load, speed)
             phase, t_pull, gamma_from, run.exit_s = "abort" if run.aborted else "pull-out", t, gamma, t
             bs = BacksteppingController(airframe(v), {})
             bs.thrust = body.thrust
         if phase == "ballistic":
-            if run.t_in is None:                        # the parabola starts where the push-over ends (t_in)
-                dfl.ref = Ballistic(t, vel, gravity(h))
-                if t >= run.injection_s + INJECTION_S and t - free_since >= ENGINES_SETTLED_S:
-                    run.t_in = t
             if k % every == 0:
                 cmd = dfl.update(t, every * DT, vel, euler, rates, air(h).density, gravity(h), calm, body.thrust)
-                if not 0.0 < cmd[0] < 1.0:
-                    free_since = t
+                run.t_in = dfl.t_in
                 u[v.thrust_channel] = cmd[0]
                 for s, d in zip((v.aileron, v.elevator, v.rudder), cmd[1:]):
                     u[s.channel] = s.command(d)
@@ -263,4 +252,77 @@ def manoeuvre_metrics(run: Manoeuvre) -> dict:
                vel=[run.vel[i] for i in sel], accel_g=[run.accel_g[i] for i in sel])
     out.update(metrics(part, gravity(-run.pos[sel[0]][2])))
     out["ballistic_s"] = part.t[-1]
+    return out
+
+
+# -- through the whole stack: the PARABOLA mode over MAVLink (scenario kind "parabola") --------------
+
+@dataclass(frozen=True)
+class ParabolaPlan:
+    """The scenario's [experiment] table (kind = "parabola"): how long the ground station waits in LOITER
+    after arming before asking for the mode, and for the mode to end."""
+    after_arming_s: float = 10.0
+    timeout_s: float = 120.0
+
+
+def plan_from_table(table: dict, source) -> ParabolaPlan:
+    from sim_bridge.table import Table
+    t = Table(table, "[experiment] ", source)
+    t.string("kind")
+    plan = ParabolaPlan(t.number("after_arming_s", default=10.0), t.number("timeout_s", default=120.0))
+    t.done()
+    return plan
+
+
+def run_experiment(plan: ParabolaPlan, cfg) -> dict:
+    """Arm (in the air), LOITER, DO_SET_MODE to PARABOLA (custom main 4, sub 20), wait for it to hand back
+    to LOITER; the ballistic phase (between the FCC's "0 g" and its pull-out or abort STATUSTEXT) judged
+    from ground truth: ``truth_metrics``."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from sitl.flight import TakeoffPlan, run_flight
+    from vocab import modes
+
+    def script(gcs, _plan, rec):
+        gcs.wait_heartbeat()
+        gcs.arm(60.0)
+        rec.mark("armed", gcs)
+        gcs.hold(plan.after_arming_s)
+        if gcs.command_ok(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                          *modes.PARABOLA) != mavlink.MAV_RESULT_ACCEPTED:
+            raise RuntimeError("PARABOLA refused")
+        gcs.wait(lambda: gcs.mode == modes.PARABOLA, 5.0, "PARABOLA in HEARTBEAT")
+        rec.mark("parabola", gcs)
+        gcs.wait(lambda: gcs.mode == modes.LOITER, plan.timeout_s, "the mode's end (LOITER)")
+        rec.mark("done", gcs)
+        gcs.hold(5.0)
+    summary = run_flight(cfg, TakeoffPlan(), script=script)
+    try:
+        truth = dict(np.load(f"{cfg.run_dir}/truth.npz"))
+    except OSError:
+        return summary
+    texts = [(t, text) for t, _, text in summary.get("events", ())]
+    summary["figures"] = truth_metrics(truth, texts)
+    summary["experiment"] = "parabola"
+    return summary
+
+
+def truth_metrics(truth, texts) -> dict:
+    """The ballistic phase from the FCC's 'Parabola: fixed' (t_in, the push-over done) to its pull-out or
+    abort: the residual
+    acceleration at the CG, |accel - g| / g0 from the truth log, its RMS, maximum and the longest stretch
+    below MICRO_G; how the mode ended."""
+    start = next((t for t, text in texts if text == "Parabola: fixed"), None)
+    end = next((t for t, text in texts if start is not None and t >= start and (
+        "pull-out" in text or "aborted" in text)), None)
+    out = {"aborted": next((text for _, text in texts if "aborted" in text), "")}
+    if start is None or end is None:
+        return out
+    t, accel, pos = truth["t"], truth["accel"], truth["pos"]
+    sel = (t >= start) & (t <= end)
+    g = np.array([gravity(-z) for z in pos[sel, 2]])
+    a = np.linalg.norm(accel[sel] - np.outer(g, (0.0, 0.0, 1.0)), axis=1) / G0
+    run = Run(t=list(t[sel] - start), pos=list(pos[sel]), vel=list(truth["vel"][sel]), accel_g=list(a))
+    out.update(metrics(run, float(g.mean())))
+    out.update(ballistic_s=float(end - start), accel_g_rms=float(np.sqrt(np.mean(a * a))))
     return out
