@@ -332,6 +332,7 @@ def zero_g(out: str) -> int:
         run = pb.fly_manoeuvre(v, 60.0, env=Environment(env, seed=3) if env else None, noise=sigma)
         runs[name] = run
         rows.append((name, pb.manoeuvre_metrics(run)))
+    rows.append(("SITL: PARABOLA mode, FCC estimate", _parabola_sitl(os.path.join(out, "parabola_sitl"))))
     print(f"seed 003, parabolic flight of the zero_g transport (true state, {time.perf_counter() - w0:.0f} s wall): "
           "ballistic figures from t_in (the manoeuvre: the push-over's end)")
     head = f"{'case':<34}" + "".join(f"{label:>12}" for _, label, _ in PARABOLA_COLUMNS) + "  aborted"
@@ -341,9 +342,17 @@ def zero_g(out: str) -> int:
         print(f"{name:<34}{cells}  {m.get('aborted') or '-'}")
     print("the paper (true state, no actuator limits, 15 s): position error < 0.1 m, velocity error < 1e-3 m/s; "
           "state noise: white, v 0.05 m/s, angles 0.002 rad, rates 0.002 rad/s (a stand-in for an estimator); "
-          "turbulence: MIL-F-8785C, W20 7.7 m/s, unknown to the controllers")
+          "turbulence: MIL-F-8785C, W20 7.7 m/s, unknown to the controllers; SITL: the FCC's estimate from the "
+          "simulator's sensors, calm air (missions/scenarios/parabola.toml)")
     print(f"figure: {parabola_figure(runs, out)}")
     return 0
+
+
+def _parabola_sitl(run_dir: str) -> dict:
+    """missions/scenarios/parabola.toml through the whole stack: its figures from ground truth."""
+    from sitl.scenario_run import run_scenario
+    summary = run_scenario("parabola", instance=591, run_dir=run_dir)
+    return summary.get("figures", {})
 
 
 def parabola_figure(runs: dict, out: str) -> str:
