@@ -1,0 +1,259 @@
+"""Seed 000's gain-schedule design (Rademakers et al., "Modelling and gain scheduled control of a tailless
+fighter"), for any fixed-wing vehicle file: trim points, LQR per point, the complex stability radius, the
+balls it allows and the regular grid they size, gains blended by inverse distance.
+
+The longitudinal model (the paper's Eq. 30, body axes, v = p = r = 0, wings level): x = [theta, u, w, q],
+u = [T, delta] -- the thrust (N) and the pitch control (rad: the elevator here; the paper's nozzle pitch
+angle on its thrust-vectoring fighter) --
+
+    theta' = q,  u' = X/m - g sin(theta) - q w,  w' = Z/m + g cos(theta) + q u,  q' = M / Iyy
+
+with the forces and moment of vocab/aero.py (seed 001's stability-axis coefficients, shared with the
+simulator) at a fixed altitude (the paper holds the density fixed) and the thrust along body x.
+
+- **Operating points** (Eq. 31): at scheduling point gamma = (u, w), the inputs (and, with
+  ``free_theta``, the pitch angle) minimising the residual accelerations |(u', w', q')|^2 (scipy). The
+  paper holds theta fixed too: then only two unknowns meet three equations, the point is no
+  equilibrium, and the residual -- its Table 1 -- is what a controller designed there must fight: the
+  steady-state error it reports. With theta free the points are true trims.
+- **LQR** per point (python-control ``lqr``, Eq. 26-28) on the Jacobians (central differences).
+- **Stability radius** (Eq. 9-12): r_c = 1 / ||H (sI - A_cl)^-1 E||_inf, an unstructured perturbation of
+  the closed loop measured in the states' units (E = S, H = S^-1, S = diag(STATE_SCALE): our choice; the
+  scan lost the paper's E and H -- with E = H = I the radian and m/s entries mixed and the balls shrank
+  to 1.5 cm/s), by python-control's H-infinity norm.
+- **Balls** (Sec. 3.4): gain K_i keeps the loop stable at gamma while r(gamma) = ||(A_i - B_i K_i) -
+  (A_gamma - B_gamma K_i)||_2 < r_c(gamma_i); the radius alpha along each of 8 directions in the (u, w)
+  plane is where r reaches r_c (bisection), scaled by ``scale`` = (du, dw) (m/s) to compare the axes.
+- **Grid**: squares of the smallest alpha's size (its side alpha sqrt 2, inside the ball) fill the
+  envelope; their centres are the operating points.
+- **Blending** (Eq. 33): at gamma, the gains and trim inputs of the grid's points weighted by 1 / d^p
+  (inverse distance, the ``neighbours`` nearest), exact at a point.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import control as ct
+import numpy as np
+from scipy.optimize import least_squares
+
+from vocab.aero import COEFFICIENTS, Geometry, forces_and_moments
+from vocab.atmosphere import air, gravity
+
+STEP = 1e-5
+DIRECTIONS = 8
+
+
+@dataclass(frozen=True)
+class Longitudinal:
+    """What the design needs of a vehicle: mass, Iyy, geometry, coefficients, thrust, the pitch control's
+    limit, at ``altitude`` m."""
+    name: str
+    mass: float
+    iyy: float
+    geometry: Geometry
+    aero: dict
+    max_thrust: float
+    delta_max: float
+    altitude: float
+
+    @property
+    def rho(self) -> float:
+        return air(self.altitude).density
+
+    @property
+    def g(self) -> float:
+        return gravity(self.altitude)
+
+
+def load(path, altitude: float = 1000.0) -> Longitudinal:
+    """A fixed-wing vehicle file (sim_bridge/vehicles/*.toml: [mass], [geometry], [aero], [thrust],
+    [surfaces.elevator]) as a longitudinal model; ValueError for anything else."""
+    path = Path(path)
+    try:
+        d = tomllib.loads(path.read_text())
+        m, geo = d["mass"], d["geometry"]
+        return Longitudinal(d.get("name", path.stem), float(m["mass_kg"]), float(m["iyy_kg_m2"]),
+                            Geometry(float(geo["span_m"]), float(geo["chord_m"]), float(geo["area_m2"])),
+                            {k: float(d["aero"].get(k, 0.0)) for k in COEFFICIENTS}, float(d["thrust"]["max_n"]),
+                            math.radians(float(d["surfaces"]["elevator"]["max_deg"])), float(altitude))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not a fixed-wing vehicle file with an elevator (missing {exc})") from None
+
+
+def derivative(v: Longitudinal, x, u) -> np.ndarray:
+    """Eq. 30: d/dt [theta, u, w, q] for inputs [T, delta]."""
+    theta, ub, wb, q = x
+    thrust, delta = u
+    fx, _, fz, _, my, _ = forces_and_moments(v.aero, v.geometry, (ub, 0.0, wb), (0.0, q, 0.0), (0.0, delta, 0.0),
+                                             v.rho)
+    g = v.g
+    return np.array([q, (fx + thrust) / v.mass - g * math.sin(theta) - q * wb,
+                     fz / v.mass + g * math.cos(theta) + q * ub, my / v.iyy])
+
+
+@dataclass(frozen=True)
+class Point:
+    """An operating point: gamma = (u, w), the trim state and inputs, the residual accelerations, the
+    Jacobians, the LQR gain and the stability radius."""
+    gamma: tuple
+    x: np.ndarray
+    u: np.ndarray
+    residual: np.ndarray          # (u', w', q') at the trim, m/s^2 and rad/s^2
+    a: np.ndarray
+    b: np.ndarray
+    k: np.ndarray
+    r_c: float
+
+
+def level(v: Longitudinal, speed: float):
+    """The (u, w) of wings-level, level flight at airspeed ``speed``: the nominal point for a schedule."""
+    def res(z):
+        w, t, de = z
+        return derivative(v, (math.atan2(w, speed), speed, w, 0.0), (t * v.max_thrust, de))[1:]
+    sol = least_squares(res, [0.02 * speed, 0.3, 0.0], bounds=([-speed, 0.0, -v.delta_max], [speed, 1.0, v.delta_max]),
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    return speed, float(sol.x[0])
+
+
+def trim(v: Longitudinal, gamma, theta: float | None = None):
+    """(x, u, residual) at gamma = (u, w): T and delta (and theta unless given) minimising |(u', w', q')|."""
+    ub, wb = gamma
+    def res(z):
+        th = theta if theta is not None else z[2]
+        d = derivative(v, (th, ub, wb, 0.0), (z[0] * v.max_thrust, z[1]))
+        return d[1:]
+    z0 = [0.3, 0.0] + ([] if theta is not None else [math.atan2(wb, ub)])
+    lo = [0.0, -v.delta_max] + ([] if theta is not None else [-1.0])
+    hi = [1.0, v.delta_max] + ([] if theta is not None else [1.0])
+    sol = least_squares(res, z0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    th = theta if theta is not None else sol.x[2]
+    return np.array([th, ub, wb, 0.0]), np.array([sol.x[0] * v.max_thrust, sol.x[1]]), res(sol.x)
+
+
+def jacobians(v: Longitudinal, x, u):
+    """(A, B) by central differences, the inputs scaled: T in units of max_thrust... kept in N and rad."""
+    def col(f, z, i, h):
+        zp, zm = np.array(z, float), np.array(z, float)
+        zp[i] += h
+        zm[i] -= h
+        return (f(zp) - f(zm)) / (2 * h)
+    a = np.column_stack([col(lambda z: derivative(v, z, u), x, i, STEP * max(1.0, abs(x[i]))) for i in range(4)])
+    b = np.column_stack([col(lambda z: derivative(v, x, z), u, i, STEP * max(1.0, abs(u[i]))) for i in range(2)])
+    return a, b
+
+
+STATE_SCALE = (0.05, 1.0, 1.0, 0.05)      # rad, m/s, m/s, rad/s: a state deviation of 'one unit'
+
+
+def weights(v: Longitudinal):
+    """Bryson's rule (ours: the paper's Q and R are lost): each state over STATE_SCALE, the thrust over a
+    tenth of its maximum, the pitch control over a tenth of its limit, squared."""
+    return (np.diag([1.0 / s ** 2 for s in STATE_SCALE]),
+            np.diag([1.0 / (0.1 * v.max_thrust) ** 2, 1.0 / (0.1 * v.delta_max) ** 2]))
+
+
+def design_point(v: Longitudinal, gamma, theta: float | None = None) -> Point:
+    x, u, residual = trim(v, gamma, theta)
+    a, b = jacobians(v, x, u)
+    q, r = weights(v)
+    k, _, _ = ct.lqr(a, b, q, r)
+    r_c = stability_radius(a - b @ k)
+    return Point(tuple(gamma), x, u, residual, a, b, np.asarray(k), r_c)
+
+
+S = np.diag(STATE_SCALE)
+S_INV = np.diag([1.0 / s for s in STATE_SCALE])
+
+
+def stability_radius(a_cl) -> float:
+    """r_c = 1 / ||H (sI - A_cl)^-1 E||_inf with E = S, H = S^-1 (S = diag(STATE_SCALE): a perturbation
+    measured in the states' own units, ours); 0 for an unstable loop."""
+    if np.any(np.linalg.eigvals(a_cl).real >= 0.0):
+        return 0.0
+    n = a_cl.shape[0]
+    return 1.0 / float(ct.norm(ct.ss(a_cl, S, S_INV, np.zeros((n, n))), p="inf"))
+
+
+def perturbation(v: Longitudinal, p: Point, gamma, theta: float | None = None) -> float:
+    """r(gamma) = ||S^-1 ((A_i - B_i K_i) - (A_gamma - B_gamma K_i)) S||_2 (Sec. 3.4, scaled as r_c)."""
+    x, u, _ = trim(v, gamma, theta)
+    a, b = jacobians(v, x, u)
+    return float(np.linalg.norm(S_INV @ ((p.a - p.b @ p.k) - (a - b @ p.k)) @ S, 2))
+
+
+def ball(v: Longitudinal, p: Point, scale=(1.0, 1.0), theta: float | None = None, reach: float = 50.0):
+    """alpha along each of DIRECTIONS directions (in units of ``scale``): where r(gamma) reaches r_c."""
+    out = []
+    for k in range(DIRECTIONS):
+        ang = 2 * math.pi * k / DIRECTIONS
+        d = np.array([math.cos(ang) * scale[0], math.sin(ang) * scale[1]])
+        lo, hi = 0.0, reach
+        if perturbation(v, p, np.add(p.gamma, hi * d), theta) < p.r_c:
+            out.append(hi)
+            continue
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if perturbation(v, p, np.add(p.gamma, mid * d), theta) < p.r_c else (lo, mid)
+        out.append(lo)
+    return np.array(out)
+
+
+@dataclass
+class Schedule:
+    vehicle: str
+    altitude: float
+    free_theta: bool
+    theta: float | None
+    scale: tuple
+    points: list
+    nominal_alpha: np.ndarray
+
+    def blend(self, gamma, neighbours: int = 4, power: float = 2.0):
+        """(K, u_trim, x_trim) at gamma by inverse-distance weights over the nearest ``neighbours`` (Eq. 33)."""
+        g = np.asarray(gamma, float)
+        d = np.array([np.hypot(*((g - p.gamma) / self.scale)) for p in self.points])
+        near = np.argsort(d)[:neighbours]
+        if d[near[0]] < 1e-9:
+            p = self.points[near[0]]
+            return p.k, p.u, p.x
+        w = 1.0 / d[near] ** power
+        w /= w.sum()
+        return (sum(wi * self.points[i].k for wi, i in zip(w, near)), sum(wi * self.points[i].u for wi, i in zip(w, near)),
+                sum(wi * self.points[i].x for wi, i in zip(w, near)))
+
+    def as_dict(self) -> dict:
+        return {"vehicle": self.vehicle, "altitude_m": self.altitude, "free_theta": self.free_theta,
+                "theta_rad": self.theta, "scale_mps": list(self.scale),
+                "nominal_alpha": [float(a) for a in self.nominal_alpha],
+                "points": [{"u": p.gamma[0], "w": p.gamma[1], "theta": float(p.x[0]), "thrust_n": float(p.u[0]),
+                            "delta_rad": float(p.u[1]), "residual": [float(r) for r in p.residual],
+                            "k": p.k.tolist(), "r_c": p.r_c} for p in self.points]}
+
+
+def design(v: Longitudinal, nominal, u_range, w_range, free_theta: bool = False, scale=(1.0, 1.0)) -> Schedule:
+    """The schedule over the envelope u_range x w_range (m/s) about the ``nominal`` (u, w) operating point.
+    Without ``free_theta`` every point's pitch is the nominal trim's (the paper's choice)."""
+    x0, _, _ = trim(v, nominal)
+    theta = None if free_theta else float(x0[0])
+    p0 = design_point(v, nominal, theta)
+    alpha = ball(v, p0, scale, theta)
+    side = float(alpha.min()) * math.sqrt(2.0)       # a square inside the smallest ball
+    us = _axis(u_range, side * scale[0], nominal[0])
+    ws = _axis(w_range, side * scale[1], nominal[1])
+    points = [design_point(v, (uu, ww), theta) for uu in us for ww in ws]
+    return Schedule(v.name, v.altitude, free_theta, theta, tuple(scale), points, alpha)
+
+
+def _axis(bounds, step: float, centre: float):
+    """Grid values over [lo, hi] spaced ``step``, through ``centre``."""
+    lo, hi = bounds
+    if step <= 0.0:
+        raise ValueError("the smallest ball has no size: the nominal loop is not robust to any change")
+    n_lo, n_hi = int(math.floor((centre - lo) / step)), int(math.floor((hi - centre) / step))
+    return [centre + k * step for k in range(-n_lo, n_hi + 1)]

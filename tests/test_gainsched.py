@@ -1,0 +1,54 @@
+"""Seed 000's gain-schedule design (gcs_tools/design/gainsched.py) on the A-37's vehicle file: its building
+blocks -- trim points and their residuals, LQR, the stability radius, the balls, the grid, the blending."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs_tools.design import gainsched as gs
+
+VEHICLE = "sim_bridge/vehicles/a37.toml"
+
+
+@pytest.fixture(scope="module")
+def a37():
+    v = gs.load(VEHICLE, altitude=1000.0)
+    return v, gs.level(v, 100.0)
+
+
+def test_the_level_point_is_a_true_trim_and_off_it_a_fixed_pitch_is_not(a37):
+    """Eq. 31 at the nominal point: residuals ~0 (the paper's Table 1: 1e-6..1e-8). Off it, with the pitch
+    held at the nominal's (the paper's choice), two inputs cannot null three accelerations: the residual
+    is the steady-state error the paper's controller is left with (measured: w' -1.68 m/s^2, q' 0.24
+    rad/s^2 at +5 m/s, +0.5 m/s)."""
+    v, nominal = a37
+    x, u, residual = gs.trim(v, nominal)
+    assert np.abs(residual).max() < 1e-6 and 0.0 < u[0] < v.max_thrust
+    _, _, off = gs.trim(v, (nominal[0] + 5.0, nominal[1] + 0.5), theta=float(x[0]))
+    assert np.abs(off).max() > 0.1
+
+
+def test_lqr_stabilises_the_point_and_the_ball_it_allows_has_a_size(a37):
+    v, nominal = a37
+    p = gs.design_point(v, nominal)
+    assert np.all(np.linalg.eigvals(p.a - p.b @ p.k).real < 0.0)
+    assert 0.0 < p.r_c < 10.0                                   # measured 0.24
+    alpha = gs.ball(v, p)
+    assert len(alpha) == gs.DIRECTIONS and alpha.min() > 0.01   # measured 0.075-0.95 m/s
+    assert gs.perturbation(v, p, nominal) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_the_grid_fills_the_envelope_and_blending_is_exact_at_its_points(a37):
+    v, nominal = a37
+    s = gs.design(v, nominal, (nominal[0] - 0.3, nominal[0] + 0.3), (nominal[1] - 0.15, nominal[1] + 0.05))
+    us = sorted({p.gamma[0] for p in s.points})
+    step = us[1] - us[0]
+    assert step == pytest.approx(s.nominal_alpha.min() * np.sqrt(2.0), rel=1e-6)
+    assert all(np.all(np.linalg.eigvals(p.a - p.b @ p.k).real < 0.0) for p in s.points)
+    p = s.points[len(s.points) // 2]
+    k, u, x = s.blend(p.gamma)
+    np.testing.assert_allclose(k, p.k)
+    mid = np.mean([s.points[0].gamma, s.points[1].gamma], axis=0)
+    k_mid, _, _ = s.blend(mid, neighbours=2)
+    np.testing.assert_allclose(k_mid, 0.5 * (s.points[0].k + s.points[1].k), rtol=1e-9)
+    assert s.as_dict()["points"][0]["k"] == s.points[0].k.tolist()
