@@ -30,6 +30,9 @@
                                  as ``params load`` does. A fixed-wing log takes the
                                  fixed-wing path (gcs_tools/tune/fixedwing.py): elevator
                                  -> pitch and aileron -> roll, seed 002's PID gains FWP_*
+    gcs design gainsched VEHICLE --speed V [--du U --dw W] [--free-theta] [-o FILE] [--png PNG]
+                                 seed 000's gain schedule for a fixed-wing vehicle file:
+                                 trims, LQR, stability radii, the grid, as JSON (and a figure)
 
 Every command that talks to a vehicle takes ``--connect URL`` (pymavlink
 form, default ``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends
@@ -103,6 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     _log_parser(sub)
     _sysid_parser(sub)
     _tune_parser(sub)
+    _design_parser(sub)
     return parser
 
 
@@ -659,6 +663,50 @@ TUNE_DESCRIPTION = ("Rate models from the DO_SYSID excitations (Step 1), drag an
                     "aileron -> roll "
                     "transfer functions from the roll/pitch excitations (frequency responses, CIFER-cost fits), "
                     "seed 002's PID gains FWP_PIT_* / FWP_ROL_* by Complex-RF (nominal and robust).")
+
+
+def _design_parser(sub) -> None:
+    design = sub.add_parser("design", help="control design tools").add_subparsers(dest="design_command",
+                                                                                   required=True)
+    gs = design.add_parser("gainsched", help="seed 000's gain schedule for a fixed-wing vehicle file",
+                           description="Operating points over u +- DU, w from the level trim's -DW to +DW/4 "
+                                       "(above it no trim exists), LQR per point, the complex stability radius, "
+                                       "the grid its balls size (gcs_tools/design/gainsched.py); the schedule "
+                                       "as JSON")
+    gs.add_argument("vehicle", metavar="VEHICLE", help="a fixed-wing vehicle .toml (sim_bridge/vehicles/)")
+    gs.add_argument("--speed", type=float, required=True, help="the nominal level-flight airspeed (m/s)")
+    gs.add_argument("--altitude", type=float, default=1000.0, help="the design altitude (m, default 1000)")
+    gs.add_argument("--du", type=float, default=0.3, help="the envelope's half width in u (m/s, default 0.3)")
+    gs.add_argument("--dw", type=float, default=0.15, help="the envelope's depth in w (m/s, default 0.15)")
+    gs.add_argument("--free-theta", action="store_true", help="trim the pitch at every point (true equilibria)")
+    gs.add_argument("-o", "--out", metavar="FILE", help="the schedule as JSON (default: print it)")
+    gs.add_argument("--png", metavar="PNG", help="draw the balls and the grid")
+    gs.set_defaults(run=_gainsched)
+
+
+def _gainsched(args) -> None:
+    from gcs_tools.design import gainsched as gs
+    try:
+        v = gs.load(args.vehicle, args.altitude)
+        nominal = gs.level(v, args.speed)
+        s = gs.design(v, nominal, (nominal[0] - args.du, nominal[0] + args.du),
+                      (nominal[1] - args.dw, nominal[1] + args.dw / 4), free_theta=args.free_theta)
+    except ValueError as exc:
+        raise GcsError(str(exc)) from None
+    text = json.dumps(s.as_dict(), indent=1)
+    if args.png:
+        gs.plot(s, args.png)
+    if args.out:
+        try:
+            with open(args.out, "w") as f:
+                f.write(text)
+        except OSError as exc:
+            raise GcsError(f"cannot write {args.out}: {exc}") from None
+        worst = max(abs(float(r)) for p in s.points for r in p.residual)
+        print(f"{len(s.points)} operating points, smallest ball {s.nominal_alpha.min():.3f} m/s, largest residual "
+              f"acceleration {worst:.3g}: wrote {args.out}")
+    else:
+        print(text)
 
 
 def _tune_parser(sub) -> None:

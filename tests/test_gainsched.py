@@ -52,3 +52,22 @@ def test_the_grid_fills_the_envelope_and_blending_is_exact_at_its_points(a37):
     k_mid, _, _ = s.blend(mid, neighbours=2)
     np.testing.assert_allclose(k_mid, 0.5 * (s.points[0].k + s.points[1].k), rtol=1e-9)
     assert s.as_dict()["points"][0]["k"] == s.points[0].k.tolist()
+
+
+def test_gcs_design_gainsched_writes_the_schedule_for_two_airframes(tmp_path):
+    """The tool is not tied to one vehicle: the A-37 and seed 003's transport; a missing file is one line."""
+    import json
+    import subprocess
+    import sys
+    for vehicle, speed, alt in (("a37", 100.0, 1000.0), ("zero_g", 150.0, 6000.0)):
+        out = tmp_path / f"{vehicle}.json"
+        r = subprocess.run([sys.executable, "-m", "gcs_tools.cli", "design", "gainsched",
+                            f"sim_bridge/vehicles/{vehicle}.toml", "--speed", str(speed), "--altitude", str(alt),
+                            "-o", str(out), "--png", str(tmp_path / f"{vehicle}.png")], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        doc = json.loads(out.read_text())
+        assert doc["vehicle"] == vehicle and doc["points"] and all(p["r_c"] > 0 for p in doc["points"])
+        assert (tmp_path / f"{vehicle}.png").stat().st_size > 1000
+    r = subprocess.run([sys.executable, "-m", "gcs_tools.cli", "design", "gainsched", "missing.toml", "--speed", "100"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and r.stderr.count("\n") == 1 and "missing.toml" in r.stderr

@@ -213,6 +213,7 @@ class Schedule:
     scale: tuple
     points: list
     nominal_alpha: np.ndarray
+    nominal: tuple = (0.0, 0.0)
 
     def blend(self, gamma, neighbours: int = 4, power: float = 2.0):
         """(K, u_trim, x_trim) at gamma by inverse-distance weights over the nearest ``neighbours`` (Eq. 33)."""
@@ -229,6 +230,7 @@ class Schedule:
 
     def as_dict(self) -> dict:
         return {"vehicle": self.vehicle, "altitude_m": self.altitude, "free_theta": self.free_theta,
+                "nominal": list(self.nominal),
                 "theta_rad": self.theta, "scale_mps": list(self.scale),
                 "nominal_alpha": [float(a) for a in self.nominal_alpha],
                 "points": [{"u": p.gamma[0], "w": p.gamma[1], "theta": float(p.x[0]), "thrust_n": float(p.u[0]),
@@ -247,7 +249,7 @@ def design(v: Longitudinal, nominal, u_range, w_range, free_theta: bool = False,
     us = _axis(u_range, side * scale[0], nominal[0])
     ws = _axis(w_range, side * scale[1], nominal[1])
     points = [design_point(v, (uu, ww), theta) for uu in us for ww in ws]
-    return Schedule(v.name, v.altitude, free_theta, theta, tuple(scale), points, alpha)
+    return Schedule(v.name, v.altitude, free_theta, theta, tuple(scale), points, alpha, tuple(nominal))
 
 
 def _axis(bounds, step: float, centre: float):
@@ -257,3 +259,27 @@ def _axis(bounds, step: float, centre: float):
         raise ValueError("the smallest ball has no size: the nominal loop is not robust to any change")
     n_lo, n_hi = int(math.floor((centre - lo) / step)), int(math.floor((hi - centre) / step))
     return [centre + k * step for k in range(-n_lo, n_hi + 1)]
+
+
+def plot(s: Schedule, path) -> str:
+    """The nominal point's ball (its 8 radii) and the grid's points over (u, w), the residual as colour."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 5))
+    g = np.array([p.gamma for p in s.points])
+    res = [float(np.abs(p.residual).max()) for p in s.points]
+    sc = ax.scatter(g[:, 0], g[:, 1], c=res, cmap="viridis")
+    fig.colorbar(sc, label="largest residual acceleration at the point")
+    centre = s.nominal
+    ang = np.linspace(0, 2 * math.pi, DIRECTIONS, endpoint=False)
+    r = np.append(s.nominal_alpha, s.nominal_alpha[0])
+    a = np.append(ang, ang[0])
+    ax.plot(centre[0] + r * np.cos(a) * s.scale[0], centre[1] + r * np.sin(a) * s.scale[1], "r-",
+            label="the nominal gain's ball (8 radii)")
+    ax.set(xlabel="u (m/s)", ylabel="w (m/s)", title=f"{s.vehicle}: operating points (Figs. 5-7's grid)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return str(path)
