@@ -679,6 +679,8 @@ def _design_parser(sub) -> None:
     gs.add_argument("--du", type=float, default=0.3, help="the envelope's half width in u (m/s, default 0.3)")
     gs.add_argument("--dw", type=float, default=0.15, help="the envelope's depth in w (m/s, default 0.15)")
     gs.add_argument("--free-theta", action="store_true", help="trim the pitch at every point (true equilibria)")
+    gs.add_argument("--input", choices=("elevator", "nozzle"), help="the pitch control (default: the nozzles' "
+                                                                     "pitch where the vehicle has [nozzles])")
     gs.add_argument("-o", "--out", metavar="FILE", help="the schedule as JSON (default: print it)")
     gs.add_argument("--png", metavar="PNG", help="draw the balls and the grid")
     gs.set_defaults(run=_gainsched)
@@ -687,7 +689,7 @@ def _design_parser(sub) -> None:
 def _gainsched(args) -> None:
     from gcs_tools.design import gainsched as gs
     try:
-        v = gs.load(args.vehicle, args.altitude)
+        v = gs.load(args.vehicle, args.altitude, args.input)
         nominal = gs.level(v, args.speed)
         s = gs.design(v, nominal, (nominal[0] - args.du, nominal[0] + args.du),
                       (nominal[1] - args.dw, nominal[1] + args.dw / 4), free_theta=args.free_theta)

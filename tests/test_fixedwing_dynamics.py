@@ -241,3 +241,26 @@ def test_the_brakes_stop_a_landing_roll_and_the_nose_wheel_steers():
     assert math.hypot(*braked.v[:2]) < 0.5 < math.hypot(*free.v[:2])
     assert braked.p[1] > 5.0 and math.degrees(braked.euler()[2]) > 10.0   # turned right on the ground
     assert 30.0 < braked.p[0] < 120.0                    # mu_brake 0.5 on the mains from 30 m/s
+
+
+def test_the_fighters_nozzles_move_at_their_rate_and_plus_one_pitches_the_nose_up():
+    """Seed 000's thrust vectoring: +1 on both pitch channels is a positive pitching torque (PX4's sense),
+    the angle moving at 60 deg/s to its 20 deg; the yaw channels yaw, the engines' thrust unchanged."""
+    from sim_bridge.vehicle import load_vehicle
+    v = load_vehicle("fx_tipn")
+    body = FixedWing(v, alt0=0.0)
+    body.start_level(150.0, 3000.0)
+    q0 = body.omega[1]
+    u = [0.0] * 16
+    u[v.thrust_channel] = body.thrust / v.max_thrust
+    u[4] = u[5] = 1.0
+    body.step(0.1, u, (0.0, 0.0, 0.0))
+    assert body.nozzle[:2] == pytest.approx((-math.radians(6.0),) * 2)       # 60 deg/s for 0.1 s, sign -1
+    body.step(0.1, u, (0.0, 0.0, 0.0))
+    assert body.omega[1] > q0 + 0.01                                         # nose up
+    u[4] = u[5] = 0.0
+    u[6] = u[7] = 1.0
+    r0 = body.omega[2]
+    for _ in range(3):
+        body.step(0.1, u, (0.0, 0.0, 0.0))
+    assert body.omega[2] > r0                                                # yaw right

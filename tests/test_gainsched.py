@@ -55,14 +55,16 @@ def test_the_grid_fills_the_envelope_and_blending_is_exact_at_its_points(a37):
 
 
 def test_gcs_design_gainsched_writes_the_schedule_for_two_airframes(tmp_path):
-    """The tool is not tied to one vehicle: the A-37 and seed 003's transport; a missing file is one line."""
+    """The tool is not tied to one vehicle: the A-37 (elevator), seed 000's fighter (nozzle pitch) and seed 003's
+    transport; a missing file is one line."""
     import json
     import subprocess
     import sys
-    for vehicle, speed, alt in (("a37", 100.0, 1000.0), ("zero_g", 150.0, 6000.0)):
+    for vehicle, speed, alt in (("a37", 100.0, 1000.0), ("fx_tipn", 150.0, 3000.0), ("zero_g", 150.0, 6000.0)):
         out = tmp_path / f"{vehicle}.json"
         r = subprocess.run([sys.executable, "-m", "gcs_tools.cli", "design", "gainsched",
                             f"sim_bridge/vehicles/{vehicle}.toml", "--speed", str(speed), "--altitude", str(alt),
+                            "--du", "0.05", "--dw", "0.04",
                             "-o", str(out), "--png", str(tmp_path / f"{vehicle}.png")], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         doc = json.loads(out.read_text())
@@ -71,3 +73,26 @@ def test_gcs_design_gainsched_writes_the_schedule_for_two_airframes(tmp_path):
     r = subprocess.run([sys.executable, "-m", "gcs_tools.cli", "design", "gainsched", "missing.toml", "--speed", "100"],
                        capture_output=True, text=True)
     assert r.returncode != 0 and r.stderr.count("\n") == 1 and "missing.toml" in r.stderr
+
+
+def test_the_fighter_pitches_on_its_nozzles_in_the_design_model_as_in_the_simulator():
+    """Nozzle pitch p_n at thrust T: the design model's moment x_n T sin p_n (Eq. 30) is the simulator's
+    (sim_bridge/dynamics/fixedwing.vectored); its level trim at 150 m/s, 3000 m balances with the nozzles
+    near neutral (0.4 deg) and its LQR on (T, p_n) stabilises it."""
+    import math
+
+    from sim_bridge.dynamics.fixedwing import vectored
+    from sim_bridge.vehicle import load_vehicle
+    v = gs.load("sim_bridge/vehicles/fx_tipn.toml", altitude=3000.0)
+    assert v.nozzle_x == pytest.approx(-6.5)
+    sim = load_vehicle("fx_tipn")
+    p_n, thrust = math.radians(8.0), 60000.0
+    f = vectored(sim.nozzles, thrust, (p_n, p_n, 0.0, 0.0))
+    x = (0.0, 150.0, 0.0, 0.0)
+    d_on, d_off = gs.derivative(v, x, (thrust, p_n)), gs.derivative(v, x, (thrust, 0.0))
+    assert (d_on[3] - d_off[3]) * v.iyy == pytest.approx(f[4], rel=1e-9)
+    assert f[4] < 0.0 and f[5] == pytest.approx(0.0) and f[3] == pytest.approx(0.0)
+    nominal = gs.level(v, 150.0)
+    p = gs.design_point(v, nominal)
+    assert abs(p.u[1]) < math.radians(1.0) and np.abs(p.residual).max() < 1e-6
+    assert np.all(np.linalg.eigvals(p.a - p.b @ p.k).real < 0.0) and p.r_c > 0.0

@@ -9,7 +9,10 @@ angle on its thrust-vectoring fighter) --
     theta' = q,  u' = X/m - g sin(theta) - q w,  w' = Z/m + g cos(theta) + q u,  q' = M / Iyy
 
 with the forces and moment of vocab/aero.py (seed 001's stability-axis coefficients, shared with the
-simulator) at a fixed altitude (the paper holds the density fixed) and the thrust along body x.
+simulator) at a fixed altitude (the paper holds the density fixed). The pitch control is the elevator
+(the thrust along body x), or on a vehicle with ``[nozzles]`` the nozzles' pitch angle p_n, both
+engines alike as the paper takes them: the thrust (T cos p_n, 0, -T sin p_n) at the exits x_n behind
+the CG, its moment x_n T sin p_n (the paper's Eq. 30: T sin p_n X_CG).
 
 - **Operating points** (Eq. 31): at scheduling point gamma = (u, w), the inputs (and, with
   ``free_theta``, the pitch angle) minimising the residual accelerations |(u', w', q')|^2 (scipy). The
@@ -59,6 +62,7 @@ class Longitudinal:
     max_thrust: float
     delta_max: float
     altitude: float
+    nozzle_x: float | None = None     # the nozzles' exits (body x, m): the pitch control is their angle
 
     @property
     def rho(self) -> float:
@@ -69,17 +73,23 @@ class Longitudinal:
         return gravity(self.altitude)
 
 
-def load(path, altitude: float = 1000.0) -> Longitudinal:
-    """A fixed-wing vehicle file (sim_bridge/vehicles/*.toml: [mass], [geometry], [aero], [thrust],
-    [surfaces.elevator]) as a longitudinal model; ValueError for anything else."""
+def load(path, altitude: float = 1000.0, pitch_input: str | None = None) -> Longitudinal:
+    """A fixed-wing vehicle file (sim_bridge/vehicles/*.toml: [mass], [geometry], [aero], [thrust], an
+    elevator or elevons, and maybe [nozzles]) as a longitudinal model; ``pitch_input`` "elevator" or
+    "nozzle" (default: the nozzles where there are any); ValueError for anything else."""
     path = Path(path)
     try:
         d = tomllib.loads(path.read_text())
-        m, geo = d["mass"], d["geometry"]
+        m, geo, surfaces = d["mass"], d["geometry"], d["surfaces"]
+        nozzle = (pitch_input or ("nozzle" if "nozzles" in d else "elevator")) == "nozzle"
+        if nozzle and "nozzles" not in d:
+            raise ValueError(f"{path}: no [nozzles] for a nozzle pitch input")
+        limit = d["nozzles"]["max_deg"] if nozzle else surfaces.get("elevator", surfaces.get("elevon_left"))["max_deg"]
         return Longitudinal(d.get("name", path.stem), float(m["mass_kg"]), float(m["iyy_kg_m2"]),
                             Geometry(float(geo["span_m"]), float(geo["chord_m"]), float(geo["area_m2"])),
                             {k: float(d["aero"].get(k, 0.0)) for k in COEFFICIENTS}, float(d["thrust"]["max_n"]),
-                            math.radians(float(d["surfaces"]["elevator"]["max_deg"])), float(altitude))
+                            math.radians(float(limit)), float(altitude),
+                            float(d["nozzles"]["x_m"]) if nozzle else None)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
     except (KeyError, TypeError) as exc:
@@ -90,10 +100,16 @@ def derivative(v: Longitudinal, x, u) -> np.ndarray:
     """Eq. 30: d/dt [theta, u, w, q] for inputs [T, delta]."""
     theta, ub, wb, q = x
     thrust, delta = u
-    fx, _, fz, _, my, _ = forces_and_moments(v.aero, v.geometry, (ub, 0.0, wb), (0.0, q, 0.0), (0.0, delta, 0.0),
-                                             v.rho)
+    vectoring = v.nozzle_x is not None
+    fx, _, fz, _, my, _ = forces_and_moments(v.aero, v.geometry, (ub, 0.0, wb), (0.0, q, 0.0),
+                                             (0.0, 0.0 if vectoring else delta, 0.0), v.rho)
+    if vectoring:
+        fx, fz, my = fx + thrust * math.cos(delta), fz - thrust * math.sin(delta), my + v.nozzle_x * thrust * math.sin(
+            delta)
+    else:
+        fx += thrust
     g = v.g
-    return np.array([q, (fx + thrust) / v.mass - g * math.sin(theta) - q * wb,
+    return np.array([q, fx / v.mass - g * math.sin(theta) - q * wb,
                      fz / v.mass + g * math.cos(theta) + q * ub, my / v.iyy])
 
 

@@ -28,7 +28,14 @@ Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
   of their mean deflection and an aileron of half their difference,
   delta_e = (delta_L + delta_R) / 2 and delta_a = (delta_L - delta_R) / 2
   (left trailing edge down and right up rolls right), no rudder. The
-  aerodynamics see (delta_a, delta_e, delta_r) either way.
+  aerodynamics see (delta_a, delta_e, delta_r) either way;
+- thrust vectoring (``[nozzles]``, seed 000's fighter): two engines at
+  (x_m, +-y_m, 0) FRD, each with half the thrust, their nozzles turned by a
+  pitch angle p and a yaw angle y (channels per engine, position and rate
+  limited as the servos): the engine's force (T/2) (cos p cos y, cos p sin y,
+  -sin p) at its nozzle, and its moment r x F. Both engines share the
+  throttle channel (ours: the paper's longitudinal model takes their thrusts
+  equal).
 
 Integration: one RK4 step of (v, q, omega) per call, position as in the
 multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
@@ -81,6 +88,34 @@ class ControlSurface:
 
 
 @dataclass(frozen=True)
+class Nozzles:
+    """Two vectoring nozzles: pitch and yaw servos per engine (left, right), their exits' body position."""
+    pitch: tuple[ControlSurface, ControlSurface]
+    yaw: tuple[ControlSurface, ControlSurface]
+    x: float
+    y: float
+
+    @property
+    def servos(self) -> tuple[ControlSurface, ...]:
+        return (*self.pitch, *self.yaw)
+
+
+def _nozzles(t: Table) -> Nozzles:
+    """A [nozzles] table: pitch_channels, yaw_channels ([left, right]), max_deg, rate_deg_s, x_m, y_m."""
+    limit, rate = math.radians(t.number("max_deg", maximum=60.0)), math.radians(t.number("rate_deg_s"))
+
+    def pair(key):
+        chans = t.get(key)
+        if not (isinstance(chans, list) and len(chans) == 2 and all(isinstance(c, int) and 0 <= c < HIL_CONTROLS
+                                                                    for c in chans)):
+            t.fail(key, f"expected [left, right] channels 0..{HIL_CONTROLS - 1}, got {chans!r}")
+        return tuple(ControlSurface(c, limit, rate, -1.0) for c in chans)   # +1: a positive torque (exits aft)
+    n = Nozzles(pair("pitch_channels"), pair("yaw_channels"), t.number("x_m", signed=True), t.number("y_m"))
+    t.done()
+    return n
+
+
+@dataclass(frozen=True)
 class FixedWingDef:
     name: str
     mav_type: int
@@ -100,6 +135,7 @@ class FixedWingDef:
     gear: GearDef | None = None
     elevons: tuple[ControlSurface, ControlSurface] | None = None
     start: dict | None = None                 # the start a simulation takes unless told otherwise ([start])
+    nozzles: Nozzles | None = None            # thrust vectoring ([nozzles])
     gripper = None                            # no payload gripper on this class
 
     @property
@@ -174,10 +210,12 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
         max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
         thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
         battery=override_battery(BatteryDef(), top.get("battery", {}), path),
-        gear=contact, start=_start(top), **surfaces)
+        gear=contact, start=_start(top), nozzles=_nozzles(top.table("nozzles")) if "nozzles" in data else None,
+        **surfaces)
     for t in (top, mass, geometry, aero, thrust, surface_table):
         t.done()
     channels = [vdef.thrust_channel] + [s.channel for s in vdef.servos] + (
+        [s.channel for s in vdef.nozzles.servos] if vdef.nozzles else []) + (
         [vdef.gear.brake_channel] if vdef.gear and vdef.gear.brake_channel is not None else [])
     if len(set(channels)) != len(channels):
         top.fail("surfaces", f"two actuators share a channel: {channels}")
@@ -233,6 +271,35 @@ def _clamp(u: float, lo: float, hi: float) -> float:
     return lo if not u > lo else (hi if u > hi else u)     # NaN -> lo
 
 
+def vectored(n: Nozzles, thrust: float, angles):
+    """(fx, fy, fz, l, m, n) body force and moment of two engines of thrust/2 each through nozzles turned by
+    ``angles`` = (pitch left, pitch right, yaw left, yaw right) rad, at (x, -y, 0) and (x, y, 0)."""
+    out = [0.0] * 6
+    half = 0.5 * thrust
+    for side, p, y in ((-1.0, angles[0], angles[2]), (1.0, angles[1], angles[3])):
+        cp = math.cos(p)
+        fx, fy, fz = half * cp * math.cos(y), half * cp * math.sin(y), -half * math.sin(p)
+        rx, ry = n.x, side * n.y
+        out[0] += fx
+        out[1] += fy
+        out[2] += fz
+        out[3] += ry * fz
+        out[4] += -rx * fz
+        out[5] += rx * fy - ry * fx
+    return out
+
+
+def _move(servos, deflections, dt: float, controls):
+    """The servos' deflections at the end of the step: towards the commanded ones at most at the rate limit."""
+    out = []
+    for s, now in zip(servos, deflections):
+        cmd = controls[s.channel]
+        goal = 0.0 if math.isnan(cmd) else s.sign * s.max_rad * _clamp(cmd, -1.0, 1.0)   # NaN: centred
+        step = s.rate_rad_s * dt
+        out.append(goal if abs(goal - now) <= step else now + math.copysign(step, goal - now))
+    return tuple(out)
+
+
 class FixedWing:
     """A fixed-wing aircraft of a :class:`FixedWingDef`; call :meth:`step` once per physics tick."""
 
@@ -268,6 +335,7 @@ class FixedWing:
         self.thrust = float(thrust)
         self.surfaces = tuple(map(float, surfaces))
         self.servos = self.vehicle.servo_deflections(self.surfaces)
+        self.nozzle = (0.0, 0.0, 0.0, 0.0)     # pitch left, right, yaw left, right (rad)
         self.on_ground = self.p[2] >= 0.0 or self._gear(self.p[2], self._state())[1]
         self.accel_ned = self._accel_and_rates(self._state(), self.thrust, self.surfaces, (0.0, 0.0, 0.0),
                                                self._air(), self.p[2])[:3]
@@ -289,7 +357,10 @@ class FixedWing:
         """Advance by ``dt`` with the actuator channels ``controls`` held, in the given wind."""
         veh = self.vehicle
         thr_mid, thr_end = self._spool(dt, controls)
-        sv1 = self._move_servos(dt, controls)
+        sv1 = _move(veh.servos, self.servos, dt, controls)
+        nz0 = self.nozzle
+        nz1 = _move(veh.nozzles.servos, nz0, dt, controls) if veh.nozzles else nz0
+        self._nozzle_stages = (nz0, tuple(0.5 * (a + b) for a, b in zip(nz0, nz1)), nz1)
         sf0, sf1 = self.surfaces, veh.effective(sv1)
         sf_mid = tuple(0.5 * (a + b) for a, b in zip(sf0, sf1))
         self.t += dt
@@ -301,7 +372,7 @@ class FixedWing:
                             _clamp(brake, 0.0, 1.0))
         if not self.crashed:
             self._fly(dt, (self.thrust, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
-        self.thrust, self.servos, self.surfaces = thr_end, sv1, sf1
+        self.thrust, self.servos, self.surfaces, self.nozzle = thr_end, sv1, sf1, nz1
 
     def set_thrust_factors(self, factors) -> None:
         """Scale the engines' thrust (motor_failure faults: 0 a flame-out, 0.5 half thrust)."""
@@ -332,16 +403,6 @@ class FixedWing:
         d = self.thrust - target
         return target + d * math.exp(-0.5 * dt / veh.thrust_tau), target + d * math.exp(-dt / veh.thrust_tau)
 
-    def _move_servos(self, dt: float, controls):
-        """The servos' deflections at the end of the step: towards the commanded ones at most at the rate limit."""
-        out = []
-        for s, now in zip(self.vehicle.servos, self.servos):
-            cmd = controls[s.channel]
-            goal = 0.0 if math.isnan(cmd) else s.sign * s.max_rad * _clamp(cmd, -1.0, 1.0)   # NaN: centred
-            step = s.rate_rad_s * dt
-            out.append(goal if abs(goal - now) <= step else now + math.copysign(step, goal - now))
-        return tuple(out)
-
     # -- model -----------------------------------------------------------------------
 
     def _state(self):
@@ -357,9 +418,9 @@ class FixedWing:
             return (0.0,) * 6, False
         return gear_forces(self.vehicle.gear, p_down, s[:3], s[3:7], s[7:], *self._wheels)
 
-    def _accel_and_rates(self, s, thrust, surfaces, wind, atmosphere, p_down):
+    def _accel_and_rates(self, s, thrust, surfaces, wind, atmosphere, p_down, nozzle=None):
         """Time derivative of the 10-state (v, q, omega), seed 001 Eq. 1-3 with the forces above (and the
-        wheels', the CG ``p_down`` m below the runway)."""
+        wheels', the CG ``p_down`` m below the runway); ``nozzle``: the vectoring angles (None: along x)."""
         vn, ve, vd, qw, qx, qy, qz, p, q, r = s
         rho, g = atmosphere
         fx, fy, fz, mx, my, mz = forces_and_moments(
@@ -368,7 +429,11 @@ class FixedWing:
         if self.vehicle.gear is not None and p_down > -self._gear_reach:
             wheels = self._gear(p_down, s)[0]
             fx, fy, fz, mx, my, mz = (a + b for a, b in zip((fx, fy, fz, mx, my, mz), wheels))
-        fx += thrust
+        if self.vehicle.nozzles is None or nozzle is None:
+            fx += thrust
+        else:
+            fx, fy, fz, mx, my, mz = (a + b for a, b in zip((fx, fy, fz, mx, my, mz),
+                                                            vectored(self.vehicle.nozzles, thrust, nozzle)))
         m_inv = self._m_inv
         # R(q) f_b / m + g e_down
         an = ((1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz) * m_inv
@@ -387,14 +452,17 @@ class FixedWing:
         (for the wheels) are RK4's own for dp/dt = v: p0 + c h v(previous stage)."""
         atmosphere = self._air()
         s = self._state()
-        deriv = self._accel_and_rates
+        nz = self._nozzle_stages if self.vehicle.nozzles else (None, None, None)
+
+        def deriv(state, stage, p_down):
+            return self._accel_and_rates(state, thrusts[stage], surfaces[stage], wind, atmosphere, p_down, nz[stage])
         pd0 = self.p[2]
-        k1 = deriv(s, thrusts[0], surfaces[0], wind, atmosphere, pd0)
+        k1 = deriv(s, 0, pd0)
         s2 = [a + 0.5 * h * b for a, b in zip(s, k1)]
-        k2 = deriv(s2, thrusts[1], surfaces[1], wind, atmosphere, pd0 + 0.5 * h * s[2])
+        k2 = deriv(s2, 1, pd0 + 0.5 * h * s[2])
         s3 = [a + 0.5 * h * b for a, b in zip(s, k2)]
-        k3 = deriv(s3, thrusts[1], surfaces[1], wind, atmosphere, pd0 + 0.5 * h * s2[2])
-        k4 = deriv([a + h * b for a, b in zip(s, k3)], thrusts[2], surfaces[2], wind, atmosphere, pd0 + h * s3[2])
+        k3 = deriv(s3, 1, pd0 + 0.5 * h * s2[2])
+        k4 = deriv([a + h * b for a, b in zip(s, k3)], 2, pd0 + h * s3[2])
         h6 = h / 6.0
         vn, ve, vd, qw, qx, qy, qz, p, q, r = [a + h6 * (b + 2.0 * (c + d) + e)
                                                for a, b, c, d, e in zip(s, k1, k2, k3, k4)]
@@ -404,7 +472,7 @@ class FixedWing:
         self.q = (qw * n, qx * n, qy * n, qz * n)
         self.omega = (p, q, r)
         self.v = (vn, ve, vd)
-        self.accel_ned = deriv(self._state(), thrusts[2], surfaces[2], wind, atmosphere, pd)[:3]
+        self.accel_ned = deriv(self._state(), 2, pd)[:3]
         if pd >= 0.0:
             if not self.on_ground:
                 self.touchdowns.append(Touchdown(self.t, vd))
