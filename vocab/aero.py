@@ -51,6 +51,17 @@ def air_angles(u: float, v: float, w: float) -> tuple[float, float, float]:
     return speed, math.atan2(w, u), math.asin(max(-1.0, min(1.0, v / speed)))
 
 
+def coefficient_sums(c: dict, alpha, beta, ph, qh, rh, da, de, dr):
+    """(C_D, C_Y, C_L, C_l, C_m, C_n) before C_D's floor at 0: sums and products only, so they evaluate on
+    floats or on Taylor series alike (fcc/fixedwing/parabolic.py differentiates them)."""
+    return (c["C_D0"] + c["C_Dalpha"] * alpha,
+            c["C_Ybeta"] * beta + c["C_Yp"] * ph + c["C_Yr"] * rh + c["C_Yda"] * da + c["C_Ydr"] * dr,
+            c["C_L0"] + c["C_Lalpha"] * alpha + c["C_Lq"] * qh + c["C_Lde"] * de,
+            c["C_l0"] + c["C_lbeta"] * beta + c["C_lp"] * ph + c["C_lr"] * rh + c["C_lda"] * da + c["C_ldr"] * dr,
+            c["C_m0"] + c["C_malpha"] * alpha + c["C_mq"] * qh + c["C_mde"] * de,
+            c["C_n0"] + c["C_nbeta"] * beta + c["C_np"] * ph + c["C_nr"] * rh + c["C_nda"] * da + c["C_ndr"] * dr)
+
+
 def forces_and_moments(c: dict, geo: Geometry, v_body, omega, surfaces, rho: float):
     """(fx, fy, fz) N and (l, m, n) N m in body axes for coefficients ``c`` (every COEFFICIENTS key)."""
     speed, alpha, beta = air_angles(*v_body)
@@ -59,12 +70,8 @@ def forces_and_moments(c: dict, geo: Geometry, v_body, omega, surfaces, rho: flo
     p, q, r = omega
     da, de, dr = surfaces
     ph, qh, rh = p * geo.span / (2 * speed), q * geo.chord / (2 * speed), r * geo.span / (2 * speed)
-    cd = max(0.0, c["C_D0"] + c["C_Dalpha"] * alpha)
-    cy = c["C_Ybeta"] * beta + c["C_Yp"] * ph + c["C_Yr"] * rh + c["C_Yda"] * da + c["C_Ydr"] * dr
-    cl = c["C_L0"] + c["C_Lalpha"] * alpha + c["C_Lq"] * qh + c["C_Lde"] * de
-    c_roll = c["C_l0"] + c["C_lbeta"] * beta + c["C_lp"] * ph + c["C_lr"] * rh + c["C_lda"] * da + c["C_ldr"] * dr
-    c_pitch = c["C_m0"] + c["C_malpha"] * alpha + c["C_mq"] * qh + c["C_mde"] * de
-    c_yaw = c["C_n0"] + c["C_nbeta"] * beta + c["C_np"] * ph + c["C_nr"] * rh + c["C_nda"] * da + c["C_ndr"] * dr
+    cd, cy, cl, c_roll, c_pitch, c_yaw = coefficient_sums(c, alpha, beta, ph, qh, rh, da, de, dr)
+    cd = max(0.0, cd)
     qs = 0.5 * rho * speed * speed * geo.area
     ca, sa = math.cos(alpha), math.sin(alpha)
     fsx, fsy, fsz = -qs * cd, qs * cy, -qs * cl

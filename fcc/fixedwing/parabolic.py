@@ -50,6 +50,7 @@ from fcc.control.taylor import Jet
 from fcc.fixedwing.phases import BALLISTIC
 from fcc.topics import ActuatorControls, AirData, BallisticCommand, FlightPathSetpoint, VehicleAttitude, \
     VehicleLocalPosition
+from vocab.aero import coefficient_sums
 from vocab.atmosphere import gravity
 
 ORDERS = (3, 3, 3, 2)                       # relative degrees of V, Theta, Psi, Phi
@@ -95,17 +96,11 @@ def _air(z, wind):
 
 def dynamics(m: Model, z, controls, rho: float, g: float, wind=(0.0, 0.0, 0.0)):
     """dz/dt for the extended state ``z`` and ``controls`` = (delta_p'', delta_a, delta_e, delta_r)."""
-    c = m.coefficients
     r, _, speed, alpha, beta = _air(z, wind)
     p, q, rr, dp, dp_dot = z[6:11]
     w1, da, de, dr = controls
     ph, qh, rh = p * (m.span / 2.0) / speed, q * (m.chord / 2.0) / speed, rr * (m.span / 2.0) / speed
-    cd = c["C_D0"] + c["C_Dalpha"] * alpha
-    cy = c["C_Ybeta"] * beta + c["C_Yp"] * ph + c["C_Yr"] * rh + c["C_Yda"] * da + c["C_Ydr"] * dr
-    cl = c["C_L0"] + c["C_Lalpha"] * alpha + c["C_Lq"] * qh + c["C_Lde"] * de
-    cll = c["C_l0"] + c["C_lbeta"] * beta + c["C_lp"] * ph + c["C_lr"] * rh + c["C_lda"] * da + c["C_ldr"] * dr
-    cm = c["C_m0"] + c["C_malpha"] * alpha + c["C_mq"] * qh + c["C_mde"] * de
-    cn = c["C_n0"] + c["C_nbeta"] * beta + c["C_np"] * ph + c["C_nr"] * rh + c["C_nda"] * da + c["C_ndr"] * dr
+    cd, cy, cl, cll, cm, cn = coefficient_sums(m.coefficients, alpha, beta, ph, qh, rh, da, de, dr)   # no floor: smooth
     qs = 0.5 * rho * m.area * speed * speed
     ca, sa = T.cos(alpha), T.sin(alpha)
     fsx, fsz = -qs * cd, -qs * cl
