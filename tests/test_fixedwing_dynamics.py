@@ -252,7 +252,7 @@ def test_the_fighters_nozzles_move_at_their_rate_and_plus_one_pitches_the_nose_u
     body.start_level(150.0, 3000.0)
     q0 = body.omega[1]
     u = [0.0] * 16
-    u[v.thrust_channel] = body.thrust / v.max_thrust
+    u[3] = u[8] = body.thrust / v.max_thrust
     u[4] = u[5] = 1.0
     body.step(0.1, u, (0.0, 0.0, 0.0))
     assert body.nozzle[:2] == pytest.approx((-math.radians(6.0),) * 2)       # 60 deg/s for 0.1 s, sign -1
@@ -264,3 +264,26 @@ def test_the_fighters_nozzles_move_at_their_rate_and_plus_one_pitches_the_nose_u
     for _ in range(3):
         body.step(0.1, u, (0.0, 0.0, 0.0))
     assert body.omega[2] > r0                                                # yaw right
+
+
+def test_the_fighters_engines_have_a_throttle_each_and_an_engine_out_yaws_it():
+    """Seed 000's thrust per engine ([thrust] channels): each engine spools to its half of max_n on its own
+    channel; more thrust on the left engine yaws the nose right; a motor_failure fault names one engine."""
+    from sim_bridge.vehicle import load_vehicle
+    v = load_vehicle("fx_tipn")
+    assert v.throttles == (3, 8) and v.n_motors == 2
+    body = FixedWing(v, alt0=0.0)
+    body.start_level(150.0, 3000.0)
+    u = [0.0] * 16
+    u[3], u[8] = 0.5, 0.1
+    for _ in range(600):
+        body.step(0.02, u, (0.0, 0.0, 0.0))
+    assert body.engines == pytest.approx((0.5 * 120000.0, 0.1 * 120000.0), rel=1e-3)
+    assert body.thrust == pytest.approx(72000.0, rel=1e-3)
+    body = FixedWing(v, alt0=0.0)
+    body.start_level(150.0, 3000.0)
+    u[3] = u[8] = body.thrust / v.max_thrust
+    body.set_thrust_factors((1.0, 0.0))                                      # the right engine out
+    for _ in range(25):
+        body.step(0.02, u, (0.0, 0.0, 0.0))
+    assert body.engines[1] < 0.7 * body.engines[0] and body.omega[2] > 0.002     # yawing right

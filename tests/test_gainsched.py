@@ -87,7 +87,7 @@ def test_the_fighter_pitches_on_its_nozzles_in_the_design_model_as_in_the_simula
     assert v.nozzle_x == pytest.approx(-6.5)
     sim = load_vehicle("fx_tipn")
     p_n, thrust = math.radians(8.0), 60000.0
-    f = vectored(sim.nozzles, thrust, (p_n, p_n, 0.0, 0.0))
+    f = vectored(sim.nozzles, (thrust / 2, thrust / 2), (p_n, p_n, 0.0, 0.0))
     x = (0.0, 150.0, 0.0, 0.0)
     d_on, d_off = gs.derivative(v, x, (thrust, p_n)), gs.derivative(v, x, (thrust, 0.0))
     assert (d_on[3] - d_off[3]) * v.iyy == pytest.approx(f[4], rel=1e-9)

@@ -33,9 +33,11 @@ Actuators, on the HIL_ACTUATOR_CONTROLS channels the vehicle file names:
   (x_m, +-y_m, 0) FRD, each with half the thrust, their nozzles turned by a
   pitch angle p and a yaw angle y (channels per engine, position and rate
   limited as the servos): the engine's force (T/2) (cos p cos y, cos p sin y,
-  -sin p) at its nozzle, and its moment r x F. Both engines share the
-  throttle channel (ours: the paper's longitudinal model takes their thrusts
-  equal).
+  -sin p) at its nozzle, and its moment r x F. The engines share the
+  throttle channel (``[thrust] channel``), or each has its own
+  (``[thrust] channels = [left, right]``: thrust magnitude per engine, as
+  seed 000's Eq. 12 has it), each with half of ``max_n`` and the same lag;
+  a motor_failure fault then names one engine.
 
 Integration: one RK4 step of (v, q, omega) per call, position as in the
 multirotor (p += h v0 + h^2/6 (k1 + k2 + k3)), quaternion renormalised.
@@ -127,7 +129,7 @@ class FixedWingDef:
     aero: dict
     max_thrust: float
     thrust_tau: float
-    thrust_channel: int
+    thrust_channel: int                       # the (first) engine's
     aileron: ControlSurface | None            # None on an elevon wing
     elevator: ControlSurface | None
     rudder: ControlSurface | None
@@ -136,6 +138,7 @@ class FixedWingDef:
     elevons: tuple[ControlSurface, ControlSurface] | None = None
     start: dict | None = None                 # the start a simulation takes unless told otherwise ([start])
     nozzles: Nozzles | None = None            # thrust vectoring ([nozzles])
+    engine_channels: tuple[int, ...] = ()     # one throttle per engine ([thrust] channels); () one for all
     gripper = None                            # no payload gripper on this class
 
     @property
@@ -163,9 +166,14 @@ class FixedWingDef:
         return (self.elevons[0] if self.elevons else self.elevator).max_rad
 
     @property
+    def throttles(self) -> tuple[int, ...]:
+        """The throttle channels, one per separately throttled engine."""
+        return self.engine_channels or (self.thrust_channel,)
+
+    @property
     def n_motors(self) -> int:
-        """Engines, as a motor_failure fault counts them (their thrust is one channel)."""
-        return 1
+        """Engines, as a motor_failure fault counts them: one per throttle channel."""
+        return len(self.throttles)
 
     def rotor_power_coefficient(self, air_density: float) -> float:
         return 0.0
@@ -208,18 +216,32 @@ def parse_fixedwing(data: dict, path) -> FixedWingDef:
         span=geometry.number("span_m"), chord=geometry.number("chord_m"), area=geometry.number("area_m2"),
         aero={k: aero.number(k, signed=True, default=0.0) for k in COEFFICIENTS},
         max_thrust=thrust.number("max_n"), thrust_tau=thrust.number("tau_s"),
-        thrust_channel=thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1),
+        **_throttles(thrust, "nozzles" in data),
         battery=override_battery(BatteryDef(), top.get("battery", {}), path),
         gear=contact, start=_start(top), nozzles=_nozzles(top.table("nozzles")) if "nozzles" in data else None,
         **surfaces)
     for t in (top, mass, geometry, aero, thrust, surface_table):
         t.done()
-    channels = [vdef.thrust_channel] + [s.channel for s in vdef.servos] + (
+    channels = list(vdef.throttles) + [s.channel for s in vdef.servos] + (
         [s.channel for s in vdef.nozzles.servos] if vdef.nozzles else []) + (
         [vdef.gear.brake_channel] if vdef.gear and vdef.gear.brake_channel is not None else [])
     if len(set(channels)) != len(channels):
         top.fail("surfaces", f"two actuators share a channel: {channels}")
     return vdef
+
+
+def _throttles(thrust: Table, vectoring: bool) -> dict:
+    """``channel`` (one throttle) or, on a vehicle with [nozzles] (its two engines' positions),
+    ``channels`` = [left, right]."""
+    if not thrust.has("channels"):
+        return {"thrust_channel": thrust.integer("channel", minimum=0, maximum=HIL_CONTROLS - 1)}
+    chans = thrust.get("channels")
+    if not vectoring or thrust.has("channel"):
+        thrust.fail("channels", "one throttle per engine needs [nozzles] (the engines) and no 'channel'")
+    if not (isinstance(chans, list) and len(chans) == 2 and all(
+            isinstance(c, int) and not isinstance(c, bool) and 0 <= c < HIL_CONTROLS for c in chans)):
+        thrust.fail("channels", f"expected [left, right] channels 0..{HIL_CONTROLS - 1}, got {chans!r}")
+    return {"thrust_channel": chans[0], "engine_channels": tuple(chans)}
 
 
 def _start(top: Table) -> dict | None:
@@ -256,7 +278,7 @@ def level_trim(vdef: FixedWingDef, speed: float, alt: float):
     def residual(x):
         alpha, de, thrust = x
         q = quat_from_euler(0.0, alpha, 0.0)
-        d = body._accel_and_rates((speed, 0.0, 0.0, *q, 0.0, 0.0, 0.0), thrust, (0.0, de, 0.0), (0.0, 0.0, 0.0),
+        d = body._accel_and_rates((speed, 0.0, 0.0, *q, 0.0, 0.0, 0.0), (thrust,), (0.0, de, 0.0), (0.0, 0.0, 0.0),
                                   body._air(), -math.inf)
         return d[0], d[2], d[8]
 
@@ -271,14 +293,14 @@ def _clamp(u: float, lo: float, hi: float) -> float:
     return lo if not u > lo else (hi if u > hi else u)     # NaN -> lo
 
 
-def vectored(n: Nozzles, thrust: float, angles):
-    """(fx, fy, fz, l, m, n) body force and moment of two engines of thrust/2 each through nozzles turned by
-    ``angles`` = (pitch left, pitch right, yaw left, yaw right) rad, at (x, -y, 0) and (x, y, 0)."""
+def vectored(n: Nozzles, thrusts, angles):
+    """(fx, fy, fz, l, m, n) body force and moment of the two engines' ``thrusts`` (left, right; N) through
+    nozzles turned by ``angles`` = (pitch left, pitch right, yaw left, yaw right) rad, at (x, -y, 0) and
+    (x, y, 0)."""
     out = [0.0] * 6
-    half = 0.5 * thrust
-    for side, p, y in ((-1.0, angles[0], angles[2]), (1.0, angles[1], angles[3])):
+    for side, t, p, y in ((-1.0, thrusts[0], angles[0], angles[2]), (1.0, thrusts[1], angles[1], angles[3])):
         cp = math.cos(p)
-        fx, fy, fz = half * cp * math.cos(y), half * cp * math.sin(y), -half * math.sin(p)
+        fx, fy, fz = t * cp * math.cos(y), t * cp * math.sin(y), -t * math.sin(p)
         rx, ry = n.x, side * n.y
         out[0] += fx
         out[1] += fy
@@ -312,7 +334,7 @@ class FixedWing:
         self._geometry = Geometry(vdef.span, vdef.chord, vdef.area)
         self.touchdowns: list[Touchdown] = []
         self.t = 0.0
-        self._engine = 1.0
+        self._factors = (1.0,) * vdef.n_motors      # motor_failure faults' thrust factors, per engine
         self._wheels = (0.0, 0.0)     # (steering rad, brake 0..1), held over a step
         self.crashed = False
         gear = vdef.gear
@@ -332,12 +354,12 @@ class FixedWing:
         position = self.rest_position() if position is None else position
         self.p, self.v = tuple(map(float, position)), tuple(map(float, velocity))
         self.omega = tuple(map(float, omega))
-        self.thrust = float(thrust)
+        self.thrust = thrust
         self.surfaces = tuple(map(float, surfaces))
         self.servos = self.vehicle.servo_deflections(self.surfaces)
         self.nozzle = (0.0, 0.0, 0.0, 0.0)     # pitch left, right, yaw left, right (rad)
         self.on_ground = self.p[2] >= 0.0 or self._gear(self.p[2], self._state())[1]
-        self.accel_ned = self._accel_and_rates(self._state(), self.thrust, self.surfaces, (0.0, 0.0, 0.0),
+        self.accel_ned = self._accel_and_rates(self._state(), self.engines, self.surfaces, (0.0, 0.0, 0.0),
                                                self._air(), self.p[2])[:3]
 
     def start_level(self, speed: float, alt: float, heading: float = 0.0) -> tuple[float, float]:
@@ -371,12 +393,23 @@ class FixedWing:
             self._wheels = (gear.steer_max * _clamp(steer, -1.0, 1.0) if steer == steer else 0.0,
                             _clamp(brake, 0.0, 1.0))
         if not self.crashed:
-            self._fly(dt, (self.thrust, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
-        self.thrust, self.servos, self.surfaces, self.nozzle = thr_end, sv1, sf1, nz1
+            self._fly(dt, (self.engines, thr_mid, thr_end), (sf0, sf_mid, sf1), wind_ned)
+        self.engines, self.servos, self.surfaces, self.nozzle = thr_end, sv1, sf1, nz1
+
+    @property
+    def thrust(self) -> float:
+        """The engines' total thrust (N)."""
+        return sum(self.engines)
+
+    @thrust.setter
+    def thrust(self, total: float) -> None:
+        """Set every engine to its share of ``total`` N."""
+        n = self.vehicle.n_motors
+        self.engines = (float(total) / n,) * n
 
     def set_thrust_factors(self, factors) -> None:
-        """Scale the engines' thrust (motor_failure faults: 0 a flame-out, 0.5 half thrust)."""
-        self._engine = float(factors[0])
+        """Scale each engine's thrust (motor_failure faults: 0 a flame-out, 0.5 half thrust)."""
+        self._factors = tuple(float(f) for f in factors)
 
     def rotor_thrusts(self):
         return ()
@@ -397,11 +430,16 @@ class FixedWing:
     # -- actuators -------------------------------------------------------------------
 
     def _spool(self, dt: float, controls):
-        """Thrust at dt/2 and dt: the exact first-order lag towards F_max u_thr (held)."""
+        """Each engine's thrust at dt/2 and dt: the exact first-order lag towards its share of F_max u_thr (held)."""
         veh = self.vehicle
-        target = self._engine * veh.max_thrust * _clamp(controls[veh.thrust_channel], 0.0, 1.0)
-        d = self.thrust - target
-        return target + d * math.exp(-0.5 * dt / veh.thrust_tau), target + d * math.exp(-dt / veh.thrust_tau)
+        share = veh.max_thrust / veh.n_motors
+        half, full = math.exp(-0.5 * dt / veh.thrust_tau), math.exp(-dt / veh.thrust_tau)
+        mid, end = [], []
+        for now, factor, ch in zip(self.engines, self._factors, veh.throttles):
+            target = factor * share * _clamp(controls[ch], 0.0, 1.0)
+            mid.append(target + (now - target) * half)
+            end.append(target + (now - target) * full)
+        return tuple(mid), tuple(end)
 
     # -- model -----------------------------------------------------------------------
 
@@ -418,9 +456,10 @@ class FixedWing:
             return (0.0,) * 6, False
         return gear_forces(self.vehicle.gear, p_down, s[:3], s[3:7], s[7:], *self._wheels)
 
-    def _accel_and_rates(self, s, thrust, surfaces, wind, atmosphere, p_down, nozzle=None):
+    def _accel_and_rates(self, s, engines, surfaces, wind, atmosphere, p_down, nozzle=None):
         """Time derivative of the 10-state (v, q, omega), seed 001 Eq. 1-3 with the forces above (and the
-        wheels', the CG ``p_down`` m below the runway); ``nozzle``: the vectoring angles (None: along x)."""
+        wheels', the CG ``p_down`` m below the runway); ``engines``: their thrusts (N); ``nozzle``: the
+        vectoring angles (None: along x)."""
         vn, ve, vd, qw, qx, qy, qz, p, q, r = s
         rho, g = atmosphere
         fx, fy, fz, mx, my, mz = forces_and_moments(
@@ -430,10 +469,11 @@ class FixedWing:
             wheels = self._gear(p_down, s)[0]
             fx, fy, fz, mx, my, mz = (a + b for a, b in zip((fx, fy, fz, mx, my, mz), wheels))
         if self.vehicle.nozzles is None or nozzle is None:
-            fx += thrust
+            fx += sum(engines)
         else:
+            pair = engines if len(engines) == 2 else (0.5 * engines[0],) * 2      # one throttle: half each
             fx, fy, fz, mx, my, mz = (a + b for a, b in zip((fx, fy, fz, mx, my, mz),
-                                                            vectored(self.vehicle.nozzles, thrust, nozzle)))
+                                                            vectored(self.vehicle.nozzles, pair, nozzle)))
         m_inv = self._m_inv
         # R(q) f_b / m + g e_down
         an = ((1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz) * m_inv
