@@ -326,7 +326,7 @@ class Commander:
         if self.mode == modes.TAKEOFF and target is not None and target.reached:
             self.bus.emit(SEV_INFO, "Takeoff complete")
             self._set_mode(modes.LOITER)
-        if self.mode == modes.PARABOLA and target is not None and target.reached:
+        if self.mode in (modes.PARABOLA, modes.TRACK) and target is not None and target.reached:
             self._set_mode(modes.LOITER)
         if landed and (self._fallback_flies() or target is not None and target.landing):
             if self._landed_since is None:

@@ -670,7 +670,8 @@ def _design_parser(sub) -> None:
                                                                                    required=True)
     gs = design.add_parser("gainsched", help="seed 000's gain schedule for a fixed-wing vehicle file",
                            description="Operating points over u +- DU, w from the level trim's -DW to +DW/4 "
-                                       "(above it no trim exists), LQR per point, the complex stability radius, "
+                                       "(to the level trim's w with --free-theta: above it no true trim exists), "
+                                       "LQR per point, the complex stability radius, "
                                        "the grid its balls size (gcs_tools/design/gainsched.py); the schedule "
                                        "as JSON")
     gs.add_argument("vehicle", metavar="VEHICLE", help="a fixed-wing vehicle .toml (sim_bridge/vehicles/)")
@@ -692,7 +693,8 @@ def _gainsched(args) -> None:
         v = gs.load(args.vehicle, args.altitude, args.input)
         nominal = gs.level(v, args.speed)
         s = gs.design(v, nominal, (nominal[0] - args.du, nominal[0] + args.du),
-                      (nominal[1] - args.dw, nominal[1] + args.dw / 4), free_theta=args.free_theta)
+                      (nominal[1] - args.dw, nominal[1] + (0.0 if args.free_theta else args.dw / 4)),
+                      free_theta=args.free_theta)
     except ValueError as exc:
         raise GcsError(str(exc)) from None
     text = json.dumps(s.as_dict(), indent=1)

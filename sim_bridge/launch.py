@@ -85,7 +85,7 @@ class AirHold:
     def __init__(self, body, delay: float):
         self.delay = delay
         self.v, self.q, self.thrust = body.v, body.q, body.thrust
-        self.surfaces, self.servos = body.surfaces, body.servos
+        self.surfaces, self.servos, self.nozzle = body.surfaces, body.servos, body.nozzle
         self.p0, self.t0 = body.p, body.t
         self.phase = HELD
         self.armed_at = None
@@ -98,7 +98,7 @@ class AirHold:
         dt = body.t - self.t0
         body.p = tuple(p + v * dt for p, v in zip(self.p0, self.v))
         body.v, body.q, body.omega = self.v, self.q, (0.0, 0.0, 0.0)
-        body.thrust, body.surfaces, body.servos = self.thrust, self.surfaces, self.servos
+        body.thrust, body.surfaces, body.servos, body.nozzle = self.thrust, self.surfaces, self.servos, self.nozzle
         body.accel_ned = (0.0, 0.0, 0.0)
         if self.armed_at is not None and body.t >= self.armed_at + self.delay:
             self.phase = FREE

@@ -250,12 +250,14 @@ def test_the_fighters_nozzles_move_at_their_rate_and_plus_one_pitches_the_nose_u
     v = load_vehicle("fx_tipn")
     body = FixedWing(v, alt0=0.0)
     body.start_level(150.0, 3000.0)
+    trim = body.nozzle[0]                                                    # trimmed on the nozzles
+    assert body.nozzle == (trim, trim, 0.0, 0.0) and 0.0 < trim < math.radians(1.0) and body.surfaces[1] == 0.0
     q0 = body.omega[1]
     u = [0.0] * 16
     u[3] = u[8] = body.thrust / v.max_thrust
     u[4] = u[5] = 1.0
     body.step(0.1, u, (0.0, 0.0, 0.0))
-    assert body.nozzle[:2] == pytest.approx((-math.radians(6.0),) * 2)       # 60 deg/s for 0.1 s, sign -1
+    assert body.nozzle[:2] == pytest.approx((trim - math.radians(6.0),) * 2)  # 60 deg/s for 0.1 s, sign -1
     body.step(0.1, u, (0.0, 0.0, 0.0))
     assert body.omega[1] > q0 + 0.01                                         # nose up
     u[4] = u[5] = 0.0

@@ -2,10 +2,13 @@
 blocks -- trim points and their residuals, LQR, the stability radius, the balls, the grid, the blending."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from gcs_tools.design import gainsched as gs
+from vocab import gain_schedule
 
 VEHICLE = "sim_bridge/vehicles/a37.toml"
 
@@ -46,12 +49,32 @@ def test_the_grid_fills_the_envelope_and_blending_is_exact_at_its_points(a37):
     assert step == pytest.approx(s.nominal_alpha.min() * np.sqrt(2.0), rel=1e-6)
     assert all(np.all(np.linalg.eigvals(p.a - p.b @ p.k).real < 0.0) for p in s.points)
     p = s.points[len(s.points) // 2]
-    k, u, x = s.blend(p.gamma)
+    k, u, x = s.table.blend(p.gamma)
     np.testing.assert_allclose(k, p.k)
-    mid = np.mean([s.points[0].gamma, s.points[1].gamma], axis=0)
-    k_mid, _, _ = s.blend(mid, neighbours=2)
-    np.testing.assert_allclose(k_mid, 0.5 * (s.points[0].k + s.points[1].k), rtol=1e-9)
-    assert s.as_dict()["points"][0]["k"] == s.points[0].k.tolist()
+    np.testing.assert_allclose(u, p.u)
+    t = s.table
+    centre = (0.5 * (t.u[0] + t.u[1]), 0.5 * (t.w[0] + t.w[1]))          # a cell's centre: its corners alike
+    k_mid, _, _ = t.blend(centre)
+    np.testing.assert_allclose(k_mid, t.k[:2, :2].mean(axis=(0, 1)), rtol=1e-9)
+    k_out, _, _ = t.blend((t.u[0] - 5.0, t.w[0] - 5.0))                  # outside: the nearest corner's
+    np.testing.assert_allclose(k_out, t.k[0, 0])
+    (k_x, k_i), _, _ = t.blend(p.gamma, integral=True)
+    assert k_x.shape == (2, 4) and k_i.shape == (2, 2)
+    a_aug = np.block([[p.a - p.b @ k_x, -p.b @ k_i], [np.eye(4)[list(gs.INTEGRATED)], np.zeros((2, 2))]])
+    assert np.all(np.linalg.eigvals(a_aug).real < 0.0)                   # the integral loop is stable too
+    doc = s.as_dict()
+    assert doc["points"][0]["k"] == s.points[0].k.tolist()
+    again = gain_schedule.from_dict(json.loads(json.dumps(doc)))
+    np.testing.assert_allclose(again.blend(centre)[0], k_mid)
+
+
+def test_a_malformed_schedule_file_is_one_clear_error(tmp_path):
+    bad = tmp_path / "bad.json"
+    for text, words in (("{", "bad.json"), ('{"format": "other"}', "format"),
+                        (json.dumps({"format": gain_schedule.FORMAT, "u": [1.0]}), "missing")):
+        bad.write_text(text)
+        with pytest.raises(ValueError, match=words):
+            gain_schedule.load(bad)
 
 
 def test_gcs_design_gainsched_writes_the_schedule_for_two_airframes(tmp_path):

@@ -17,6 +17,7 @@ SUB_MISSION = 4
 SUB_RTL = 5
 SUB_LAND = 6
 SUB_PARABOLA = 20              # ours (PX4 has no such AUTO sub-mode): seed 003's parabolic flight
+SUB_TRACK = 21                 # ours: seed 000's gain-scheduled tracking manoeuvre
 
 NAMES = {
     (MAIN_MANUAL, SUB_NONE): "MANUAL",
@@ -28,6 +29,7 @@ NAMES = {
     (MAIN_AUTO, SUB_LAND): "LAND",
     (MAIN_OFFBOARD, SUB_NONE): "OFFBOARD",
     (MAIN_AUTO, SUB_PARABOLA): "PARABOLA",
+    (MAIN_AUTO, SUB_TRACK): "TRACK",
 }
 
 TAKEOFF = (MAIN_AUTO, SUB_TAKEOFF)
@@ -37,6 +39,7 @@ RTL = (MAIN_AUTO, SUB_RTL)
 MISSION = (MAIN_AUTO, SUB_MISSION)
 OFFBOARD = (MAIN_OFFBOARD, SUB_NONE)
 PARABOLA = (MAIN_AUTO, SUB_PARABOLA)      # custom_mode = 4 << 16 | 20 << 24 = 0x14040000
+TRACK = (MAIN_AUTO, SUB_TRACK)            # custom_mode = 0x15040000
 
 
 def encode(main: int, sub: int) -> int:

@@ -80,7 +80,7 @@ def load_airframe(name: str) -> Airframe:
     if vehicle_class == "multirotor":
         rotors = _rotors(doc.get("rotors"), fail)
     else:
-        aircraft = parse_aircraft(doc.get("aircraft"), fail)
+        aircraft = parse_aircraft(doc.get("aircraft"), fail, os.path.dirname(os.path.abspath(path)))
     params = doc.get("params", {})
     if not isinstance(params, dict):
         fail("[params] must be a table of NAME = number")

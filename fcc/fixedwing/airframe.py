@@ -22,18 +22,29 @@ elevator and rudder are then virtual: channel None, an elevon's limit, and the s
 +1 a positive torque by the model's own C_lda and C_mde; fcc/fixedwing/mixer.py mixes them into
 the elevons (delta_L = delta_e + delta_a, delta_R = delta_e - delta_a, trailing edge down: the
 simulator's convention, sim_bridge/dynamics/fixedwing.py).
+
+Thrust vectoring (seed 000's fighter): ``[aircraft.nozzles]`` ``pitch = [left, right]``, ``yaw = [left,
+right]`` channels, ``max_deg`` and ``sign`` (+1 on a channel a positive torque for sign -1, as the
+simulator's nozzles: a nozzle's angle p gives the force -T sin p at the exit, aft of the CG); a
+throttle per engine is ``throttle = [left, right]``. Such an airframe pitches and yaws on its
+nozzles; its elevons roll (fcc/fixedwing/mixer.py). Its controller ``gainsched`` (seed 000's gain
+schedule, fcc/fixedwing/gain_scheduled.py) loads ``schedule`` (the paper's: the pitch held at the
+nominal trim's) and ``schedule_trims`` (true trims), files of vocab/gain_schedule.py's format
+beside the airframe file, written by ``gcs design gainsched``.
 """
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 from fcc.fixedwing.backstepping import Airframe as Model
+from vocab import gain_schedule
 from vocab.aero import COEFFICIENTS, Geometry
 
 SURFACES = ("aileron", "elevator", "rudder")
 ELEVONS = ("elevon_left", "elevon_right")
-CONTROLLERS = ("backstepping", "pid")
+CONTROLLERS = ("backstepping", "pid", "gainsched")
 CHANNELS = 16
 
 
@@ -56,12 +67,19 @@ class Aircraft:
     brake_channel: int | None
     elevons: tuple[Surface, Surface] | None = None
     controller: str = "backstepping"
+    nozzles: tuple | None = None        # ((pitch left, right), (yaw left, right)) Surfaces: thrust vectoring
+    throttle_channels: tuple = ()       # one per engine; () the one throttle_channel
+    schedules: tuple = ()               # (the paper's, true trims) GainSchedules, for "gainsched"
+
+    @property
+    def throttles(self) -> tuple[int, ...]:
+        return self.throttle_channels or (self.throttle_channel,)
 
     @property
     def channels(self) -> list[int]:
         """Every output channel in use."""
-        servos = self.elevons or self.surfaces
-        return [c for c in (self.throttle_channel, self.brake_channel, *(s.channel for s in servos)) if c is not None]
+        servos = [*(self.elevons or self.surfaces), *(s for pair in self.nozzles or () for s in pair)]
+        return [c for c in (*self.throttles, self.brake_channel, *(s.channel for s in servos)) if c is not None]
 
     @property
     def n_outputs(self) -> int:
@@ -72,8 +90,9 @@ def _num(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def parse_aircraft(doc, fail) -> Aircraft:
-    """An Aircraft from the ``[aircraft]`` table; ``fail(msg)`` raises the loader's error."""
+def parse_aircraft(doc, fail, folder: str = ".") -> Aircraft:
+    """An Aircraft from the ``[aircraft]`` table; ``fail(msg)`` raises the loader's error; ``folder``: where
+    the airframe file is (its schedules are beside it)."""
     if not isinstance(doc, dict):
         fail("a fixed-wing airframe needs an [aircraft] table")
 
@@ -103,16 +122,51 @@ def parse_aircraft(doc, fail) -> Aircraft:
         surfaces = _virtual(elevons[0].max_rad, coefficients)
     else:
         surfaces = tuple(_surface(channels, name, fail) for name in SURFACES)
-    throttle = _channel(channels.get("throttle"), "aircraft.channels.throttle", fail)
+    throttles = channels.get("throttle")
+    throttles = tuple(_channel(c, "aircraft.channels.throttle", fail)
+                      for c in (throttles if isinstance(throttles, list) and len(throttles) == 2 else [throttles]))
     brake = None if "brake" not in channels else _channel(channels.get("brake"), "aircraft.channels.brake", fail)
-    aircraft = Aircraft(None, surfaces, throttle, brake, elevons, controller)
+    nozzles = _nozzles(doc["nozzles"], fail) if "nozzles" in doc else None
+    extra = {"nozzles": nozzles, "throttle_channels": throttles if len(throttles) == 2 else (),
+             "schedules": _schedules(doc, folder, fail) if controller == "gainsched" else ()}
+    if controller == "gainsched" and nozzles is None:
+        fail("aircraft.controller: 'gainsched' flies the pitch on the nozzles: the airframe needs [aircraft.nozzles]")
+    aircraft = Aircraft(None, surfaces, throttles[0], brake, elevons, controller, **extra)
     used = aircraft.channels
     if len(set(used)) != len(used):
         fail(f"aircraft.channels: two actuators share a channel: {used}")
     model = Model(coefficients, Geometry(number("span_m"), number("chord_m"), number("area_m2")), number("mass_kg"),
                   tuple(float(v) for v in inertia), number("max_thrust_n"), number("thrust_tau_s"),
                   tuple(s.max_rad for s in surfaces))
-    return Aircraft(model, surfaces, throttle, brake, elevons, controller)
+    return Aircraft(model, surfaces, throttles[0], brake, elevons, controller, **extra)
+
+
+def _nozzles(t, fail) -> tuple:
+    """((pitch left, right), (yaw left, right)) Surfaces from [aircraft.nozzles]."""
+    if not isinstance(t, dict) or not _num(t.get("max_deg")) or not 0 < t["max_deg"] <= 60 or t.get("sign") not in (1, -1):
+        fail("aircraft.nozzles: expected pitch = [l, r], yaw = [l, r], max_deg in (0, 60] and sign +1 or -1")
+    limit, sign = math.radians(t["max_deg"]), float(t["sign"])
+
+    def pair(key):
+        chans = t.get(key)
+        if not (isinstance(chans, list) and len(chans) == 2):
+            fail(f"aircraft.nozzles.{key}: expected [left, right] channels, got {chans!r}")
+        return tuple(Surface(_channel(c, f"aircraft.nozzles.{key}", fail), limit, sign) for c in chans)
+    return pair("pitch"), pair("yaw")
+
+
+def _schedules(doc, folder: str, fail) -> tuple:
+    """The gain schedules the airframe names (``schedule``, ``schedule_trims``), loaded and checked."""
+    out = []
+    for key in ("schedule", "schedule_trims"):
+        name = doc.get(key)
+        if not isinstance(name, str):
+            fail(f"aircraft.{key}: the gain-schedule file ('gcs design gainsched -o FILE') is needed, got {name!r}")
+        try:
+            out.append(gain_schedule.load(os.path.join(folder, name)))
+        except ValueError as exc:
+            fail(f"aircraft.{key}: {exc}")
+    return tuple(out)
 
 
 def _virtual(max_rad: float, c: dict) -> tuple[Surface, Surface, Surface]:

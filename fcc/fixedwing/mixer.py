@@ -10,6 +10,11 @@ delta_e = s_e e_max pitch, and each elevon takes its share, delta_L = delta_e + 
 delta_R = delta_e - delta_a (fcc/fixedwing/airframe.py), as its channel's command
 delta / (sign max), clamped to -1..1 -- so a full pitch and roll command together saturate one
 elevon, as on the real wing. The yaw command has nowhere to go.
+
+Thrust vectoring (seed 000's fighter, an airframe with nozzles): the pitch command goes to both
+nozzles' pitch channels and the yaw command to both yaw channels (the paper's longitudinal input
+is the common nozzle pitch angle); the elevons take the roll command alone. Each engine's
+throttle channel takes the thrust command.
 """
 from __future__ import annotations
 
@@ -38,19 +43,30 @@ class FixedWingMixer:
         else:
             a = self.aircraft
             out = [0.0] * a.n_outputs
-            if a.elevons:
-                self._elevons(out, ctl)
+            if a.nozzles:
+                self._vectoring(out, ctl)
+            elif a.elevons:
+                self._elevons(out, ctl, ctl.pitch)
             else:
                 ail, ele, rud = (s.channel for s in a.surfaces)
                 out[ail], out[ele], out[rud] = ctl.roll, ctl.pitch, ctl.yaw
-            out[a.throttle_channel] = ctl.thrust
+            for channel in a.throttles:
+                out[channel] = ctl.thrust
             if a.brake_channel is not None:
                 out[a.brake_channel] = ctl.brake
             self.outputs = out
         self.bus.publish(ActuatorOutputs(t_us=now_us, motors=self.outputs))
 
-    def _elevons(self, out: list, ctl) -> None:
+    def _vectoring(self, out: list, ctl) -> None:
+        pitch, yaw = self.aircraft.nozzles
+        for s in pitch:
+            out[s.channel] = ctl.pitch
+        for s in yaw:
+            out[s.channel] = ctl.yaw
+        self._elevons(out, ctl, 0.0)
+
+    def _elevons(self, out: list, ctl, pitch: float) -> None:
         ail, ele, _ = self.aircraft.surfaces
-        da, de = ail.sign * ail.max_rad * ctl.roll, ele.sign * ele.max_rad * ctl.pitch
+        da, de = ail.sign * ail.max_rad * ctl.roll, ele.sign * ele.max_rad * pitch
         for elevon, deflection in zip(self.aircraft.elevons, (de + da, de - da)):
             out[elevon.channel] = max(-1.0, min(1.0, deflection / (elevon.sign * elevon.max_rad)))

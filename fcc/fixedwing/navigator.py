@@ -21,7 +21,9 @@ As PX4's fixed-wing navigator and ArduPlane fly them:
   one, home at FWN_RTL_ALT above it (climbing first if lower) and a loiter over home;
 - LAND: the landing sequence if the mission has one, otherwise straight in to home;
 - PARABOLA (ours, FWZ_ENABLE): a parabolic flight from here on this course (fcc/fixedwing/parabola.py),
-  then ``reached`` (the commander switches to LOITER).
+  then ``reached`` (the commander switches to LOITER);
+- TRACK (ours, FWG_ENABLE): seed 000's manoeuvre on this course (fcc/fixedwing/track.py), then
+  ``reached``.
 
 Published each step: the FlightPathSetpoint, NavTarget (the point flown to, ``reached``, and the
 take-off and landing flags the commander acts on), TrajectorySetpoint (its height and the
@@ -40,6 +42,7 @@ from fcc.fixedwing.parabola import Parabola
 from fcc.fixedwing.mission import FixedWingMission, land_start
 from fcc.fixedwing.phases import FLY, IDLE
 from fcc.fixedwing.runway import Command, Landing, Takeoff, fly_path
+from fcc.fixedwing.track import Track
 from fcc.navigation.mission import local_point, mission_status, new_request
 from fcc.topics import (AirData, FlightPathSetpoint, HealthStatus, Mission, MissionSetCurrent, NavRequest, NavTarget,
                         SensorImu, TrajectorySetpoint, VehicleAttitude, VehicleLocalPosition, VehicleStatus)
@@ -159,6 +162,9 @@ class FixedWingNavigator:
         if mode == modes.PARABOLA:
             pos = self.bus.get(VehicleLocalPosition)
             return Parabola(here, math.atan2(pos.vy, pos.vx), self.trim, self._now_us * 1e-6, self.p)
+        if mode == modes.TRACK:
+            pos = self.bus.get(VehicleLocalPosition)
+            return Track(math.atan2(pos.vy, pos.vx), self.trim, self._now_us * 1e-6, self.p)
         if mode == modes.TAKEOFF:
             return _Single(self._takeoff(here[:2], yaw, home[2], status.home_z - status.takeoff_alt, self.trim))
         if mode == modes.MISSION:

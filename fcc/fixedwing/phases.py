@@ -9,7 +9,9 @@
   its belly, sliding to a stop);
 - LAUNCH: in the hand before a hand launch -- motor off, wings level (fcc/fixedwing/launch.py);
 - BALLISTIC: a parabolic flight's microgravity phase -- seed 003's feedback linearisation
-  (fcc/fixedwing/parabolic.py) on the surfaces and throttle (fcc/fixedwing/parabola.py).
+  (fcc/fixedwing/parabolic.py) on the surfaces and throttle (fcc/fixedwing/parabola.py);
+- TRACK: seed 000's manoeuvre -- its gain-scheduled LQR on a reference of (u, w) in time
+  (fcc/fixedwing/track.py, fcc/fixedwing/gain_scheduled.py).
 """
-IDLE, ROLL, FLY, FLARE, ROLLOUT, LAUNCH, BALLISTIC = 0, 1, 2, 3, 4, 5, 6
+IDLE, ROLL, FLY, FLARE, ROLLOUT, LAUNCH, BALLISTIC, TRACK = 0, 1, 2, 3, 4, 5, 6, 7
 ON_RUNWAY = (IDLE, ROLL, ROLLOUT)

@@ -19,7 +19,12 @@ the CG, its moment x_n T sin p_n (the paper's Eq. 30: T sin p_n X_CG).
   paper holds theta fixed too: then only two unknowns meet three equations, the point is no
   equilibrium, and the residual -- its Table 1 -- is what a controller designed there must fight: the
   steady-state error it reports. With theta free the points are true trims.
-- **LQR** per point (python-control ``lqr``, Eq. 26-28) on the Jacobians (central differences).
+- **LQR** per point (python-control ``lqr``, Eq. 26-28) on the Jacobians (central differences); and
+  (ours, to remove the steady-state error) the LQR of the state augmented with the integrals of the
+  theta and u errors, each integral weighted as a STATE_SCALE error held INTEGRAL_S. Not u and w, the
+  scheduling variables: on the fighter at 150 m/s the integral of w is all but uncontrollable (a
+  closed-loop pole at -0.004/s whatever the weights) -- w is the angle of attack, and a true trim's
+  pitch moves 1.25 rad per m/s of it; at a true trim fixing theta and u fixes w too.
 - **Stability radius** (Eq. 9-12): r_c = 1 / ||H (sI - A_cl)^-1 E||_inf, an unstructured perturbation of
   the closed loop measured in the states' units (E = S, H = S^-1, S = diag(STATE_SCALE): our choice; the
   scan lost the paper's E and H -- with E = H = I the radian and m/s entries mixed and the balls shrank
@@ -29,8 +34,11 @@ the CG, its moment x_n T sin p_n (the paper's Eq. 30: T sin p_n X_CG).
   plane is where r reaches r_c (bisection), scaled by ``scale`` = (du, dw) (m/s) to compare the axes.
 - **Grid**: squares of the smallest alpha's size (its side alpha sqrt 2, inside the ball) fill the
   envelope; their centres are the operating points.
-- **Blending** (Eq. 33): at gamma, the gains and trim inputs of the grid's points weighted by 1 / d^p
-  (inverse distance, the ``neighbours`` nearest), exact at a point.
+- **Blending** (Eq. 33): at gamma, the gains and trim inputs of the grid's points by inverse distance
+  (vocab/gain_schedule.py: over the cell's four corners), exact at a point.
+
+The schedule is written in vocab/gain_schedule.py's format, the file the FCC's gain-scheduled
+controller loads (fcc/fixedwing/gain_scheduled.py).
 """
 from __future__ import annotations
 
@@ -45,6 +53,7 @@ from scipy.optimize import least_squares
 
 from vocab.aero import COEFFICIENTS, Geometry, forces_and_moments
 from vocab.atmosphere import air, gravity
+from vocab.gain_schedule import GainSchedule
 
 STEP = 1e-5
 DIRECTIONS = 8
@@ -125,6 +134,8 @@ class Point:
     b: np.ndarray
     k: np.ndarray
     r_c: float
+    k_x: np.ndarray               # the law with integral action: u = U - K_x (x - x_des) - K_I xi
+    k_i: np.ndarray
 
 
 def level(v: Longitudinal, speed: float):
@@ -165,6 +176,8 @@ def jacobians(v: Longitudinal, x, u):
 
 
 STATE_SCALE = (0.05, 1.0, 1.0, 0.05)      # rad, m/s, m/s, rad/s: a state deviation of 'one unit'
+INTEGRAL_S = 2.0                          # the integral states' unit: one STATE_SCALE of error held this long
+INTEGRATED = (0, 1)                       # theta and u
 
 
 def weights(v: Longitudinal):
@@ -180,7 +193,21 @@ def design_point(v: Longitudinal, gamma, theta: float | None = None) -> Point:
     q, r = weights(v)
     k, _, _ = ct.lqr(a, b, q, r)
     r_c = stability_radius(a - b @ k)
-    return Point(tuple(gamma), x, u, residual, a, b, np.asarray(k), r_c)
+    k_x, k_i = integral_gains(a, b, q, r)
+    return Point(tuple(gamma), x, u, residual, a, b, np.asarray(k), r_c, k_x, k_i)
+
+
+def integral_gains(a, b, q, r):
+    """(K_x, K_I): LQR of [x; xi], xi' = (theta - theta_des, u - u_des) (ours: the paper has no integral action)."""
+    c = np.zeros((2, 4))
+    c[0, INTEGRATED[0]] = c[1, INTEGRATED[1]] = 1.0
+    a_aug = np.block([[a, np.zeros((4, 2))], [c, np.zeros((2, 2))]])
+    b_aug = np.vstack([b, np.zeros((2, 2))])
+    q_i = np.diag([1.0 / (STATE_SCALE[i] * INTEGRAL_S) ** 2 for i in INTEGRATED])
+    q_aug = np.block([[q, np.zeros((4, 2))], [np.zeros((2, 4)), q_i]])
+    k, _, _ = ct.lqr(a_aug, b_aug, q_aug, r)
+    k = np.asarray(k)
+    return k[:, :4], k[:, 4:]
 
 
 S = np.diag(STATE_SCALE)
@@ -222,36 +249,22 @@ def ball(v: Longitudinal, p: Point, scale=(1.0, 1.0), theta: float | None = None
 
 @dataclass
 class Schedule:
-    vehicle: str
-    altitude: float
-    free_theta: bool
-    theta: float | None
-    scale: tuple
+    """A design: the schedule (vocab.gain_schedule, what the FCC loads), its points as designed, and the
+    nominal point's ball (its radius in each of the 8 directions)."""
+    table: GainSchedule
     points: list
     nominal_alpha: np.ndarray
-    nominal: tuple = (0.0, 0.0)
-
-    def blend(self, gamma, neighbours: int = 4, power: float = 2.0):
-        """(K, u_trim, x_trim) at gamma by inverse-distance weights over the nearest ``neighbours`` (Eq. 33)."""
-        g = np.asarray(gamma, float)
-        d = np.array([np.hypot(*((g - p.gamma) / self.scale)) for p in self.points])
-        near = np.argsort(d)[:neighbours]
-        if d[near[0]] < 1e-9:
-            p = self.points[near[0]]
-            return p.k, p.u, p.x
-        w = 1.0 / d[near] ** power
-        w /= w.sum()
-        return (sum(wi * self.points[i].k for wi, i in zip(w, near)), sum(wi * self.points[i].u for wi, i in zip(w, near)),
-                sum(wi * self.points[i].x for wi, i in zip(w, near)))
 
     def as_dict(self) -> dict:
-        return {"vehicle": self.vehicle, "altitude_m": self.altitude, "free_theta": self.free_theta,
-                "nominal": list(self.nominal),
-                "theta_rad": self.theta, "scale_mps": list(self.scale),
-                "nominal_alpha": [float(a) for a in self.nominal_alpha],
-                "points": [{"u": p.gamma[0], "w": p.gamma[1], "theta": float(p.x[0]), "thrust_n": float(p.u[0]),
-                            "delta_rad": float(p.u[1]), "residual": [float(r) for r in p.residual],
-                            "k": p.k.tolist(), "r_c": p.r_c} for p in self.points]}
+        return {**self.table.as_dict(), "nominal_alpha": [float(a) for a in self.nominal_alpha]}
+
+
+def _table(v: Longitudinal, points: list, us, ws, free_theta: bool, nominal, scale) -> GainSchedule:
+    def grid(fn):
+        return np.array([fn(p) for p in points], float).reshape((len(us), len(ws)) + np.shape(fn(points[0])))
+    return GainSchedule(v.name, v.altitude, free_theta, tuple(nominal), tuple(scale), tuple(us), tuple(ws),
+                        grid(lambda p: p.x), grid(lambda p: p.u), grid(lambda p: p.k), grid(lambda p: p.k_x),
+                        grid(lambda p: p.k_i), grid(lambda p: p.residual), grid(lambda p: p.r_c))
 
 
 def design(v: Longitudinal, nominal, u_range, w_range, free_theta: bool = False, scale=(1.0, 1.0)) -> Schedule:
@@ -264,8 +277,17 @@ def design(v: Longitudinal, nominal, u_range, w_range, free_theta: bool = False,
     side = float(alpha.min()) * math.sqrt(2.0)       # a square inside the smallest ball
     us = _axis(u_range, side * scale[0], nominal[0])
     ws = _axis(w_range, side * scale[1], nominal[1])
-    points = [design_point(v, (uu, ww), theta) for uu in us for ww in ws]
-    return Schedule(v.name, v.altitude, free_theta, theta, tuple(scale), points, alpha, tuple(nominal))
+    points = [_design_at(v, (uu, ww), theta) for uu in us for ww in ws]
+    return Schedule(_table(v, points, us, ws, free_theta, nominal, scale), points, alpha)
+
+
+def _design_at(v: Longitudinal, gamma, theta) -> Point:
+    try:
+        return design_point(v, gamma, theta)
+    except ValueError as exc:        # numpy's LinAlgError too: a loop on its stability boundary
+        _, _, residual = trim(v, gamma, theta)
+        raise ValueError(f"operating point u {gamma[0]:.4f}, w {gamma[1]:.4f} m/s (residual accelerations "
+                         f"{np.abs(residual).max():.3g}): {exc}") from None
 
 
 def _axis(bounds, step: float, centre: float):
@@ -287,13 +309,13 @@ def plot(s: Schedule, path) -> str:
     res = [float(np.abs(p.residual).max()) for p in s.points]
     sc = ax.scatter(g[:, 0], g[:, 1], c=res, cmap="viridis")
     fig.colorbar(sc, label="largest residual acceleration at the point")
-    centre = s.nominal
+    centre, scale = s.table.nominal, s.table.scale
     ang = np.linspace(0, 2 * math.pi, DIRECTIONS, endpoint=False)
     r = np.append(s.nominal_alpha, s.nominal_alpha[0])
     a = np.append(ang, ang[0])
-    ax.plot(centre[0] + r * np.cos(a) * s.scale[0], centre[1] + r * np.sin(a) * s.scale[1], "r-",
+    ax.plot(centre[0] + r * np.cos(a) * scale[0], centre[1] + r * np.sin(a) * scale[1], "r-",
             label="the nominal gain's ball (8 radii)")
-    ax.set(xlabel="u (m/s)", ylabel="w (m/s)", title=f"{s.vehicle}: operating points (Figs. 5-7's grid)")
+    ax.set(xlabel="u (m/s)", ylabel="w (m/s)", title=f"{s.table.vehicle}: operating points (Figs. 5-7's grid)")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=90)

@@ -269,22 +269,26 @@ def load_fixedwing(path: str | Path) -> FixedWingDef:
     return parse_fixedwing(data, path)
 
 
-def level_trim(vdef: FixedWingDef, speed: float, alt: float):
-    """(alpha rad, elevator rad, thrust N) at which the full model flies wings level, straight and level at
-    ``speed`` m/s and ``alt`` m AMSL in calm air: its own equilibrium, by scipy's root finder (the FCC
-    has the seed's small-angle trim, fcc/fixedwing/trim.py). ValueError where there is none."""
+def level_trim(vdef: FixedWingDef, speed: float, alt: float, on_nozzles: bool | None = None):
+    """(alpha rad, pitch control rad, thrust N) at which the full model flies wings level, straight and
+    level at ``speed`` m/s and ``alt`` m AMSL in calm air: its own equilibrium, by scipy's root finder
+    (the FCC has the seed's small-angle trim, fcc/fixedwing/trim.py). The pitch control is the
+    elevator, or ``on_nozzles`` (default: on a vehicle with [nozzles]) both nozzles' pitch angle with
+    the surfaces neutral -- seed 000's longitudinal inputs. ValueError where there is none."""
     body = FixedWing(vdef, alt0=alt)
+    nozzles = vdef.nozzles is not None if on_nozzles is None else on_nozzles
+    limit = vdef.nozzles.pitch[0].max_rad if nozzles else vdef.elevator_limit
 
     def residual(x):
         alpha, de, thrust = x
         q = quat_from_euler(0.0, alpha, 0.0)
-        d = body._accel_and_rates((speed, 0.0, 0.0, *q, 0.0, 0.0, 0.0), (thrust,), (0.0, de, 0.0), (0.0, 0.0, 0.0),
-                                  body._air(), -math.inf)
+        d = body._accel_and_rates((speed, 0.0, 0.0, *q, 0.0, 0.0, 0.0), (thrust,), (0.0, 0.0 if nozzles else de, 0.0),
+                                  (0.0, 0.0, 0.0), body._air(), -math.inf, (de, de, 0.0, 0.0) if nozzles else None)
         return d[0], d[2], d[8]
 
-    x, _, ok, msg = fsolve(residual, (0.02, -0.02, 0.2 * vdef.max_thrust), full_output=True)
+    x, _, ok, msg = fsolve(residual, (0.02, -0.02 if not nozzles else 0.0, 0.2 * vdef.max_thrust), full_output=True)
     alpha, de, thrust = (float(v) for v in x)
-    if ok != 1 or not 0.0 <= thrust <= vdef.max_thrust or abs(de) > vdef.elevator_limit:
+    if ok != 1 or not 0.0 <= thrust <= vdef.max_thrust or abs(de) > limit:
         raise ValueError(f"{vdef.name}: no level trim at {speed:g} m/s, {alt:g} m ({msg.strip()})")
     return alpha, de, thrust
 
@@ -325,9 +329,12 @@ def _move(servos, deflections, dt: float, controls):
 class FixedWing:
     """A fixed-wing aircraft of a :class:`FixedWingDef`; call :meth:`step` once per physics tick."""
 
-    def __init__(self, vdef: FixedWingDef, alt0: float = 0.0):
+    def __init__(self, vdef: FixedWingDef, alt0: float = 0.0, atmosphere=None):
+        """``atmosphere``: (density kg/m^3, gravity m/s^2) held whatever the height -- seed 000's model's
+        assumption, for its experiment (sitl/experiments/gain_scheduled.py); None: the seed's rho(h), g(h)."""
         self.vehicle = vdef
         self.alt0 = float(alt0)
+        self._atmosphere = atmosphere
         ixx, iyy, izz, ixz = vdef.inertia
         self._det = ixx * izz - ixz * ixz
         self._m_inv = 1.0 / vdef.mass
@@ -347,8 +354,9 @@ class FixedWing:
         return (0.0, 0.0, -rest_height(gear, self.vehicle.mass, gravity(self.alt0)) if gear else 0.0)
 
     def reset(self, position=None, velocity=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
-              omega=(0.0, 0.0, 0.0), thrust: float = 0.0, surfaces=(0.0, 0.0, 0.0)) -> None:
-        """Set the state: ``thrust`` in N, ``surfaces`` (aileron, elevator, rudder) deflections in rad."""
+              omega=(0.0, 0.0, 0.0), thrust: float = 0.0, surfaces=(0.0, 0.0, 0.0), nozzle=(0.0,) * 4) -> None:
+        """Set the state: ``thrust`` in N, ``surfaces`` (aileron, elevator, rudder) deflections in rad,
+        ``nozzle`` the nozzles' (pitch left, right, yaw left, right) angles in rad."""
         n = math.sqrt(sum(c * c for c in q))
         self.q = tuple(c / n for c in q)
         position = self.rest_position() if position is None else position
@@ -357,21 +365,25 @@ class FixedWing:
         self.thrust = thrust
         self.surfaces = tuple(map(float, surfaces))
         self.servos = self.vehicle.servo_deflections(self.surfaces)
-        self.nozzle = (0.0, 0.0, 0.0, 0.0)     # pitch left, right, yaw left, right (rad)
+        self.nozzle = tuple(map(float, nozzle))
         self.on_ground = self.p[2] >= 0.0 or self._gear(self.p[2], self._state())[1]
         self.accel_ned = self._accel_and_rates(self._state(), self.engines, self.surfaces, (0.0, 0.0, 0.0),
-                                               self._air(), self.p[2])[:3]
+                                               self._air(), self.p[2], self.nozzle)[:3]
 
     def start_level(self, speed: float, alt: float, heading: float = 0.0) -> tuple[float, float]:
         """Put the aircraft at ``alt`` m AMSL (over ground at ``alt0``), flying level at ``speed`` m/s on
-        ``heading`` rad at its trim (:func:`level_trim`), thrust spooled and elevator set; returns the
-        (elevator command -1..1, throttle 0..1) that holds it there."""
+        ``heading`` rad at its trim (:func:`level_trim`), thrust spooled and the pitch control set (the
+        elevator, or a thrust-vectoring vehicle's nozzles); returns the (pitch command -1..1, throttle 0..1)
+        that holds it there."""
         alpha, de, thrust = level_trim(self.vehicle, speed, alt)
+        veh = self.vehicle
+        nozzles = veh.nozzles is not None
         self.reset(position=(0.0, 0.0, self.alt0 - alt), velocity=(speed * math.cos(heading), speed * math.sin(heading),
                                                                    0.0),
-                   q=quat_from_euler(0.0, alpha, heading), thrust=thrust, surfaces=(0.0, de, 0.0))
-        veh = self.vehicle
-        return (veh.elevons[0] if veh.elevons else veh.elevator).command(de), thrust / veh.max_thrust
+                   q=quat_from_euler(0.0, alpha, heading), thrust=thrust, surfaces=(0.0, 0.0 if nozzles else de, 0.0),
+                   nozzle=(de, de, 0.0, 0.0) if nozzles else (0.0,) * 4)
+        servo = veh.nozzles.pitch[0] if nozzles else veh.elevons[0] if veh.elevons else veh.elevator
+        return servo.command(de), thrust / veh.max_thrust
 
     # -- public per-tick interface -------------------------------------------------
 
@@ -417,7 +429,7 @@ class FixedWing:
     def specific_force_body(self):
         """What an ideal accelerometer reads: R^T (a - g), m/s^2 FRD."""
         an, ae, ad = self.accel_ned
-        return ned_to_body(self.q, an, ae, ad - gravity(self.alt0 - self.p[2]))
+        return ned_to_body(self.q, an, ae, ad - self._air()[1])
 
     def euler(self):
         return quat_to_euler(self.q)
@@ -447,6 +459,8 @@ class FixedWing:
         return (*self.v, *self.q, *self.omega)
 
     def _air(self):
+        if self._atmosphere is not None:
+            return self._atmosphere
         h = self.alt0 - self.p[2]
         return air(h).density, gravity(h)
 

@@ -57,7 +57,7 @@ def jacobian(vdef: FixedWingDef, speed: float, alt: float):
     """(A, B, trim) of the model flying north, level, at ``speed`` m/s and ``alt`` m AMSL (alpha the
     trim's, so the body velocity is (V cos alpha, 0, V sin alpha)); B's
     columns are the aileron, elevator and rudder deflections."""
-    alpha, de, thrust = level_trim(vdef, speed, alt)
+    alpha, de, thrust = level_trim(vdef, speed, alt, on_nozzles=False)
     body = FixedWing(vdef, alt0=alt)
     atmosphere = body._air()
     u0 = np.array([0.0, de, 0.0])
@@ -66,7 +66,7 @@ def jacobian(vdef: FixedWingDef, speed: float, alt: float):
         roll, pitch = x[3], x[4]
         p, q, r = x[6:]
         att = quat_from_euler(*x[3:6])
-        d = body._accel_and_rates((*body_to_ned(att, *x[:3]), *att, p, q, r), thrust, tuple(u),
+        d = body._accel_and_rates((*body_to_ned(att, *x[:3]), *att, p, q, r), (thrust,), tuple(u),
                                   (0.0, 0.0, 0.0), atmosphere, -math.inf)
         ax, ay, az = ned_to_body(att, *d[:3])
         vu, vv, vw = x[:3]

@@ -1,0 +1,80 @@
+"""Seed 000 on the FCC: the fighter's airframe and schedules, the thrust-vectoring mixer, and the gain-scheduled
+LQR flying the paper's manoeuvre on the true state (sitl/experiments/gain_scheduled.py): the paper's
+steady-state error, what predicts it, and the law that removes it."""
+from __future__ import annotations
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from fcc.airframes import AirframeError, load_airframe
+from fcc.fixedwing.mixer import FixedWingMixer
+from fcc.topics import ActuatorControls, Bus, VehicleStatus
+from sitl.experiments import gain_scheduled as exp
+
+
+def test_the_fighters_airframe_names_its_outputs_and_loads_both_schedules():
+    a = load_airframe("fx_tipn").aircraft
+    assert a.controller == "gainsched" and a.throttles == (3, 8)
+    assert [s.channel for s in a.nozzles[0]] == [4, 5] and [s.channel for s in a.nozzles[1]] == [6, 7]
+    paper, trims = a.schedules
+    assert not paper.free_theta and trims.free_theta
+    assert np.ptp(paper.x[..., 0]) == 0.0 and np.ptp(trims.x[..., 0]) > math.radians(1.0)  # pitch held / free
+    assert np.abs(trims.residual).max() < 1e-9 < np.abs(paper.residual).max()
+
+
+def test_a_missing_or_malformed_schedule_is_an_airframe_error(tmp_path):
+    src = load_airframe.__globals__["FOLDER"]
+    text = open(f"{src}/fx_tipn.toml").read()
+    shutil.copy(f"{src}/fx_tipn.schedule.json", tmp_path / "fx_tipn.schedule.json")
+    (tmp_path / "bad.json").write_text('{"format": "pysitl-gain-schedule/1", "u": [1.0]}')
+    for replacement, words in (("missing.json", "missing.json"), ("bad.json", "not a gain schedule")):
+        path = tmp_path / "fighter.toml"
+        path.write_text(text.replace('schedule_trims = "fx_tipn.trims.schedule.json"',
+                                     f'schedule_trims = "{replacement}"'))
+        with pytest.raises(AirframeError, match=words):
+            load_airframe(str(path))
+
+
+def test_the_vectoring_mixer_pitches_and_yaws_on_the_nozzles_and_rolls_on_the_elevons():
+    a = load_airframe("fx_tipn").aircraft
+    bus = Bus()
+    mixer = FixedWingMixer(bus, a)
+    bus.publish(VehicleStatus(armed=True))
+    bus.publish(ActuatorControls(roll=0.2, pitch=0.5, yaw=-0.3, thrust=0.4, brake=0.0))
+    mixer.update(0)
+    out = mixer.outputs
+    assert out[3] == out[8] == 0.4
+    assert out[4] == out[5] == 0.5 and out[6] == out[7] == -0.3
+    assert out[0] == pytest.approx(-out[1]) and out[0] != 0.0           # elevons: roll only, no pitch
+
+
+@pytest.fixture(scope="module")
+def flights():
+    """The paper's law (trims read at the reference) with a long final hold, and the law of true trims with
+    integral action; both in the design's fixed atmosphere."""
+    return {law: exp.fly(law, overrides=over) for law, over in (("paper, U at ref", {"FWG_END_S": 120.0}),
+                                                                ("trims+int", {}))}
+
+
+def test_the_papers_law_leaves_the_steady_state_error_its_residual_accelerations_predict(flights):
+    """Seed 000's result: the grid points are no equilibria, so a steady-state error remains -- here equal to
+    -(A - B K)^-1 d, d the schedule's residual accelerations at the final point (measured: theta and w within
+    1 %, u 1.0 against 0.7 mm/s)."""
+    law = "paper, U at ref"
+    m = exp.metrics(flights[law], exp.parameters(law, {"FWG_END_S": 120.0}))
+    predicted = exp.predicted_error(law)
+    measured = np.array([m[f"e_{s}_steady"] for s in exp.STATES])
+    assert np.abs(predicted[2]) > 1e-3                                   # a real error: 3 mm/s in w
+    np.testing.assert_allclose(measured[[0, 2]], predicted[[0, 2]], rtol=0.1)
+    assert measured[1] == pytest.approx(predicted[1], abs=5e-4)
+
+
+def test_true_trims_and_integral_action_remove_it(flights):
+    m = exp.metrics(flights["trims+int"])
+    predicted = np.abs(exp.predicted_error("paper, U at ref"))
+    for i, s in enumerate(exp.STATES[:3]):
+        assert abs(m[f"e_{s}_steady"]) < 0.25 * predicted[i], s
+    assert m["e_u_max"] < 0.05 and m["e_theta_max"] < math.radians(0.5)   # tracked through the steps too
