@@ -22,7 +22,8 @@ Format (every key optional except as noted; unknown keys are errors)::
                  deck), [world.camera] (its marker detections), [[world.objects]] (things
                  for the vehicle's gripper); ``python -m sim_bridge --world`` gets it as JSON
     [experiment] one of seed 004's experiments instead of (or with) a mission:
-                 kind = "accel_steps" | "moving_platform" | "pick_and_place" | "tune" | "parabola", and that
+                 kind = "accel_steps" | "moving_platform" | "pick_and_place" | "tune" | "parabola" | "track",
+                 and that
                  experiment's fields (sitl/experiments: checked there, before flying)
     [expect]     pass criteria for whoever runs the scenario; free-form, but these keys have
                  a meaning and are type-checked:
@@ -57,6 +58,9 @@ Format (every key optional except as noted; unknown keys are errors)::
                    micro_g_min_s               parabola: the longest stretch below 0.01 g at the
                                                CG in the ballistic phase (s, truth)
                    accel_g_rms_max             parabola: the RMS residual acceleration there (g)
+                   track_theta_steady_max      track: |steady-state pitch error| at the end (rad, truth)
+                   track_u_steady_max          track: |steady-state u error| (m/s)
+                   track_w_steady_max          track: |steady-state w error| (m/s)
 
 ``load_scenario(path)`` checks everything it can without flying: the
 vehicle loads, env/sensors/battery/world are accepted by their models (objects
@@ -94,7 +98,7 @@ OUTCOMES = ("mission_complete", "rtl", "land_in_place", "critical_failure")
 SYS_STATUS_BITS = ("AHRS", "LOGGING", "GEOFENCE", "PREARM_CHECK", "SENSOR_BATTERY", "XY_POSITION_CONTROL",
                    "Z_ALTITUDE_CONTROL", "ATTITUDE_STABILIZATION", "YAW_POSITION", "MOTOR_OUTPUTS",
                    "ANGULAR_RATE_CONTROL")
-EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place", "tune", "parabola")
+EXPERIMENTS = ("accel_steps", "moving_platform", "pick_and_place", "tune", "parabola", "track")
 # [expect] keys judged against an experiment's figures (sitl/scenario_run.py): key -> (figure, bound)
 FIGURE_LIMITS = {"fl_ss_error_max": ("fl_ss_error_max", "max"),
                  "touchdown_from_marker_max_m": ("touchdown_from_marker_m", "max"),
@@ -103,7 +107,8 @@ FIGURE_LIMITS = {"fl_ss_error_max": ("fl_ss_error_max", "max"),
                  "drag_error_max_pct": ("drag_error_max_pct", "max"), "c_thr_error_max_pct": ("c_thr_error_pct", "max"),
                  "hover_rms_max_m": ("tuned_hover_rms_horizontal_m", "max"),
                  "cross_track_max_m": ("tuned_max_cross_track_m", "max"), "ss_ratio_min": ("ss_ratio", "min"),
-                 "micro_g_min_s": ("micro_g_s", "min"), "accel_g_rms_max": ("accel_g_rms", "max")}
+                 "micro_g_min_s": ("micro_g_s", "min"), "accel_g_rms_max": ("accel_g_rms", "max"),
+                 **{f"track_{s}_steady_max": (f"e_{s}_steady_abs", "max") for s in ("theta", "u", "w")}}
 _EXPECT_READ = {
     "outcome": lambda t: t.string("outcome", choices=OUTCOMES),
     "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),

@@ -78,3 +78,36 @@ def test_true_trims_and_integral_action_remove_it(flights):
     for i, s in enumerate(exp.STATES[:3]):
         assert abs(m[f"e_{s}_steady"]) < 0.25 * predicted[i], s
     assert m["e_u_max"] < 0.05 and m["e_theta_max"] < math.radians(0.5)   # tracked through the steps too
+
+
+def test_a_ground_station_flies_the_track_mode_on_the_fcc(tmp_path):
+    """Through MAVLink (missions/scenarios/fighter_track_trims.toml): DO_SET_MODE to TRACK (custom main 4,
+    sub 21) is accepted and shows in HEARTBEAT; the FCC flies the manoeuvre on its estimate and hands back
+    to LOITER. Against ground truth the errors are the estimate's (measured: pitch 0.016 rad -- the attitude
+    filter's bias in the climb -- u 0.39 and w 1.0 m/s, the air data's), not the law's: on the truth the same
+    law leaves 1e-5 (test_true_trims_and_integral_action_remove_it)."""
+    from conftest import inst
+    from sitl.scenario_run import run_scenario
+    s = run_scenario("fighter_track_trims", instance=inst(72), run_dir=str(tmp_path / "run"))
+    texts = [text for _, _, text in s["events"]]
+    order = [texts.index(x) for x in ("Mode TRACK", "Track: manoeuvre started", "Mode LOITER")]
+    assert order == sorted(order), texts
+    f = s["figures"]
+    assert s["passed"] and f["law"] == "trims+int", f
+    assert f["e_theta_steady_abs"] < 0.03 and f["e_u_steady_abs"] < 0.8 and f["e_w_steady_abs"] < 2.0, f
+    log = dict(np.load(tmp_path / "run" / "fcc_log.npz"))
+    assert (log["VehicleStatus.sub_mode"] == 21).any()
+    assert np.ptp(log["ActuatorControls.pitch"]) > 0.0 and np.ptp(log["ActuatorControls.yaw"]) > 0.0   # nozzles
+
+
+def test_the_track_mode_is_refused_where_the_airframe_does_not_offer_it():
+    from fcc.app import param_groups
+    from fcc.commander import Commander
+    from fcc.fixedwing import vehicle
+    from fcc.params import ParamStore
+    from vocab import modes
+    from vocab.params import collect
+    for name, offered in (("a37", False), ("fx_tipn", True)):
+        p = ParamStore(collect(param_groups("fixedwing")), load_airframe(name).params)
+        ok, why = Commander(Bus(), p, **vehicle.commander_options(p)).set_mode(*modes.TRACK)
+        assert ok == offered and (offered or "not available" in why), (name, why)

@@ -143,7 +143,7 @@ def parse_aircraft(doc, fail, folder: str = ".") -> Aircraft:
 
 def _nozzles(t, fail) -> tuple:
     """((pitch left, right), (yaw left, right)) Surfaces from [aircraft.nozzles]."""
-    if not isinstance(t, dict) or not _num(t.get("max_deg")) or not 0 < t["max_deg"] <= 60 or t.get("sign") not in (1, -1):
+    if not (isinstance(t, dict) and _num(t.get("max_deg")) and 0 < t["max_deg"] <= 60 and t.get("sign") in (1, -1)):
         fail("aircraft.nozzles: expected pitch = [l, r], yaw = [l, r], max_deg in (0, 60] and sign +1 or -1")
     limit, sign = math.radians(t["max_deg"]), float(t["sign"])
 

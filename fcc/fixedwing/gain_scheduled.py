@@ -67,6 +67,8 @@ PARAMS = (
     Param("FWG_YAW_R", 3.0, 0.0, 20.0, "Gain schedule, lateral: nozzle yaw command per rad/s of yaw rate"),
 )
 FLYING = (FLY, TRACK)
+SEV_INFO = 6
+TRACK_STARTED = "Track: manoeuvre started"        # the reference's t = 0 (a ground station reads it)
 
 
 class GainScheduledLaw:
@@ -125,6 +127,8 @@ class GainScheduledControlModule:
         if phase != self._phase:
             self._phase, self.law = phase, None
             self._track_t0 = now_us * 1e-6 if phase == TRACK else None
+            if phase == TRACK:
+                self.bus.emit(SEV_INFO, TRACK_STARTED)
         if phase not in FLYING:
             self.bus.publish(ActuatorControls(t_us=now_us, roll=0.0, pitch=0.0, yaw=0.0, thrust=0.0, brake=0.0))
             return

@@ -46,7 +46,8 @@ def reference(t: float, nominal, p) -> tuple[float, float, float, float]:
         half = 0.5 * p["FWG_HOLD_S"]
         blend = 0.5 * (1.0 - math.cos(math.pi * t / half)) if t < half else 1.0
         rate = 0.5 * math.pi / half * math.sin(math.pi * t / half) if t < half else 0.0
-        return nominal[0] + p["FWG_U0"] * blend, nominal[1] + p["FWG_W0"] * blend, p["FWG_U0"] * rate, p["FWG_W0"] * rate
+        return (nominal[0] + p["FWG_U0"] * blend, nominal[1] + p["FWG_W0"] * blend,
+                p["FWG_U0"] * rate, p["FWG_W0"] * rate)
     ramp = min(t - p["FWG_HOLD_S"], p["FWG_ACC_S"])
     rates = (p["FWG_AU"], p["FWG_AW"]) if ramp < p["FWG_ACC_S"] else (0.0, 0.0)
     return u0 + p["FWG_AU"] * ramp, w0 + p["FWG_AW"] * ramp, *rates

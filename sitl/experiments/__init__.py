@@ -9,13 +9,15 @@
 - ``tune`` (sitl.experiments.tune): section 3.3's procedure end to end, an
   identification flight, ``gcs tune`` on its log, flights with the result;
 - ``parabola`` (sitl.experiments.parabolic, seed 003): a ground station asks the
-  FCC for the PARABOLA mode and the flight is judged on its microgravity.
+  FCC for the PARABOLA mode and the flight is judged on its microgravity;
+- ``track`` (sitl.experiments.gain_scheduled, seed 000): a ground station asks the
+  fighter's FCC for the TRACK mode, judged on its errors against the reference.
 
 ``plan_for(scenario)`` checks the [experiment] table before anything flies.
 """
 from __future__ import annotations
 
-from sitl.experiments import accel_steps, moving_platform, parabolic, pick_place, tune
+from sitl.experiments import accel_steps, gain_scheduled, moving_platform, parabolic, pick_place, tune
 
 
 def plan_for(scenario):
@@ -32,6 +34,8 @@ def plan_for(scenario):
         return tune.plan_from_table(table, scenario.path)
     if kind == "parabola":
         return parabolic.plan_from_table(table, scenario.path)
+    if kind == "track":
+        return gain_scheduled.plan_from_table(table, scenario.path)
     return None
 
 
@@ -39,4 +43,5 @@ def runner_for(plan):
     """``run_experiment(plan, cfg)`` of an experiment that flies itself (None: a mission flies it)."""
     return {accel_steps.AccelStepPlan: accel_steps.run_experiment,
             moving_platform.PlatformPlan: moving_platform.run_experiment,
-            tune.TunePlan: tune.run_experiment, parabolic.ParabolaPlan: parabolic.run_experiment}.get(type(plan))
+            tune.TunePlan: tune.run_experiment, parabolic.ParabolaPlan: parabolic.run_experiment,
+            gain_scheduled.TrackPlan: gain_scheduled.run_experiment}.get(type(plan))

@@ -29,7 +29,7 @@ import numpy as np
 
 from fcc.airframes import load_airframe
 from fcc.fixedwing import gain_scheduled, track
-from fcc.fixedwing.gain_scheduled import GainScheduledControlModule
+from fcc.fixedwing.gain_scheduled import GainScheduledControlModule, GainScheduledLaw
 from fcc.fixedwing.mixer import FixedWingMixer
 from fcc.fixedwing.phases import TRACK
 from gcs_tools.design import gainsched as design
@@ -122,6 +122,7 @@ def metrics(run: Run, p=None) -> dict:
     out = {"law": run.law}
     for i, name in enumerate(STATES):
         out[f"e_{name}_steady"] = float(e[steady, i].mean())
+        out[f"e_{name}_steady_abs"] = abs(out[f"e_{name}_steady"])
         out[f"e_{name}_max"] = float(np.abs(e[t >= p["FWG_HOLD_S"], i]).max())
         out[f"e_{name}_entry"] = float(np.abs(e[t < p["FWG_HOLD_S"], i]).max())
     out["climb_m"] = float(run.alt[-1] - run.alt[0])
@@ -139,3 +140,86 @@ def predicted_error(law: str, p=None) -> np.ndarray:
     pt = design.design_point(v, (u, w), None if schedule.free_theta else float(schedule.x[0, 0, 0]))
     d = np.concatenate([[0.0], pt.residual])
     return -np.linalg.solve(pt.a - pt.b @ pt.k, d)
+
+
+# -- through the whole stack: the TRACK mode over MAVLink (scenario kind "track") -------------------
+
+@dataclass(frozen=True)
+class TrackPlan:
+    """The scenario's [experiment] table (kind = "track"): how long the ground station waits in LOITER after
+    arming before asking for TRACK, and for the mode to end."""
+    after_arming_s: float = 20.0
+    timeout_s: float = 300.0
+
+
+def plan_from_table(table: dict, source) -> TrackPlan:
+    from sim_bridge.table import Table
+    t = Table(table, "[experiment] ", source)
+    t.string("kind")
+    plan = TrackPlan(t.number("after_arming_s", default=20.0), t.number("timeout_s", default=300.0))
+    t.done()
+    return plan
+
+
+def run_experiment(plan: TrackPlan, cfg) -> dict:
+    """Arm (in the air), LOITER, DO_SET_MODE to TRACK (custom main 4, sub 21), wait for it to hand back to
+    LOITER; the manoeuvre judged from ground truth against the FCC's reference (``truth_metrics``)."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from sitl.flight import TakeoffPlan, run_flight
+    from vocab import modes
+
+    def script(gcs, _plan, rec):
+        gcs.wait_heartbeat()
+        gcs.arm(60.0)
+        gcs.hold(plan.after_arming_s)
+        if gcs.command_ok(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                          *modes.TRACK) != mavlink.MAV_RESULT_ACCEPTED:
+            raise RuntimeError("TRACK refused")
+        gcs.wait(lambda: gcs.mode == modes.TRACK, 5.0, "TRACK in HEARTBEAT")
+        gcs.wait(lambda: gcs.mode == modes.LOITER, plan.timeout_s, "the mode's end (LOITER)")
+        gcs.hold(2.0)
+    summary = run_flight(cfg, TakeoffPlan(), script=script)
+    try:
+        truth = dict(np.load(f"{cfg.run_dir}/truth.npz"))
+    except OSError:
+        return summary
+    texts = [(t, text) for t, _, text in summary.get("events", ())]
+    summary["figures"] = truth_metrics(truth, texts, _fcc_params(cfg.fcc_args))
+    summary["experiment"] = "track"
+    return summary
+
+
+def _fcc_params(args: list) -> dict:
+    """The FWG_* values the FCC was given (``--param NAME=VALUE``) over the defaults."""
+    given = dict(a.split("=", 1) for flag, a in zip(args, args[1:]) if flag == "--param")
+    p = parameters("paper, U at ref")
+    return p | {k: float(v) for k, v in given.items() if k in p}
+
+
+def truth_metrics(truth, texts, p: dict) -> dict:
+    """The figures of :func:`metrics` from the truth log: the state (theta, u, w of the air-relative velocity
+    in body axes; q as theta's rate) against the reference from the FCC's 'Track: manoeuvre started'."""
+    start = next((t for t, text in texts if text == gain_scheduled.TRACK_STARTED), None)
+    if start is None:
+        return {}
+    t = truth["t"]
+    sel = (t >= start) & (t <= start + track.duration(p))
+    schedule = load_airframe("fx_tipn").aircraft.schedules[int(p["FWG_TRIMS"])]
+    law = GainScheduledLaw(schedule, False, 1.0, 1.0, True)        # for its x_des only
+    run = Run(law=_law_name(p))
+    theta = truth["euler"][sel, 1]
+    rate = np.gradient(theta, t[sel])
+    for ti, th, qr, q, v, w in zip(t[sel], theta, rate, truth["quat"][sel], truth["vel"][sel], truth["wind"][sel]):
+        u_b, _, w_b = ned_to_body(tuple(q), *(v - w))
+        u_d, w_d, _, _ = track.reference(ti - start, schedule.nominal, p)
+        run.t.append(ti - start)
+        run.x.append((th, u_b, w_b, qr))
+        run.x_des.append(tuple(float(c) for c in law.desired(u_d, w_d)))
+        run.alt.append(-truth["pos"][np.searchsorted(t, ti), 2])
+    return metrics(run, p)
+
+
+def _law_name(p: dict) -> str:
+    key = (p["FWG_TRIMS"], p["FWG_INT"], p["FWG_U_SCHED"])
+    return next((name for name, v in LAWS.items() if v == key), "FWG_TRIMS {:g}, FWG_INT {:g}, FWG_U_SCHED {:g}".format(*key))
