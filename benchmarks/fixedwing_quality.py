@@ -12,6 +12,15 @@ whose C_mq and C_lp are off by +-10 % (the FCC not told), then in 3 m/s of wind 
 then in a rising crosswind, and prints the mission errors per case (ground truth) and draws the
 paths over the map with the waypoints' acceptance circles (``--no-missions``: the design only).
 
+``--vehicle fx_tipn`` (seed 000) runs the gain-schedule design tool (gcs_tools/design/gainsched.py) on two
+airframes, the A-37 (elevator) and the fighter (nozzle pitch), with the pitch held and free, and prints
+each schedule's figures and the paper's Table 1 (the manoeuvre's operating points and their residual
+accelerations); then flies the paper's manoeuvre in one process on the true state
+(sitl/experiments/gain_scheduled.py) under the four laws -- the paper's as written, the paper's with
+the trims read at the reference, true trims, true trims with integral action -- in the design's fixed
+atmosphere and in the real one, and through the whole stack (missions/scenarios/fighter_track*.toml),
+prints the errors side by side with the steady-state error the residuals predict, and draws them.
+
 ``--vehicle zero_g`` (seed 003) flies the parabolic flight in one process on the true state
 (sitl/experiments/parabolic.py): the ballistic phase alone from the paper's entry, then the whole
 manoeuvre (level, pull-up, push-over, ballistic, pull-out) in calm air, with state noise, in
@@ -386,19 +395,122 @@ def parabola_figure(runs: dict, out: str) -> str:
     return path
 
 
+DESIGNS = (("a37", 100.0, 1000.0, 0.3, 0.15), ("fx_tipn", 150.0, 3000.0, 0.1, 0.05))  # vehicle, V, h, du, dw
+TRACK_COLUMNS = (("e_theta_steady", "th ss rad", "{:>11.2e}"), ("e_u_steady", "u ss m/s", "{:>11.2e}"),
+                 ("e_w_steady", "w ss m/s", "{:>11.2e}"), ("e_theta_max", "th max", "{:>9.4f}"),
+                 ("e_u_max", "u max", "{:>8.3f}"), ("e_w_max", "w max", "{:>8.3f}"), ("climb_m", "climb m", "{:>8.0f}"))
+
+
+def fx_tipn(out: str) -> int:
+    """Seed 000: the design tool on two airframes, the laws on the manoeuvre, SITL, the figures."""
+    from gcs_tools.design import gainsched as gs
+    from sitl.experiments import gain_scheduled as exp
+    os.makedirs(out, exist_ok=True)
+    print("seed 000, the gain-schedule design (gcs design gainsched) on two airframes:")
+    print(f"{'vehicle':<9}{'pitch':>7}{'input':>9}{'points':>8}{'r_c':>8}{'ball min':>10}{'ball max':>10}"
+          f"{'du max':>11}{'dw max':>11}{'dq max':>11}{'wall s':>8}   (residual accelerations u', w', q')")
+    for name, speed, alt, du, dw in DESIGNS:
+        v = gs.load(f"sim_bridge/vehicles/{name}.toml", alt)
+        nominal = gs.level(v, speed)
+        for free in (False, True):
+            w0 = time.perf_counter()
+            d = gs.design(v, nominal, (nominal[0] - du, nominal[0] + du),
+                          (nominal[1] - dw, nominal[1] + (0.0 if free else dw / 4)), free_theta=free)
+            res = np.abs(d.table.residual).reshape(-1, 3).max(axis=0)
+            centre = min(d.points, key=lambda p: math.dist(p.gamma, nominal))
+            print(f"{name:<9}{'free' if free else 'held':>7}{'nozzle' if v.nozzle_x is not None else 'elevator':>9}"
+                  f"{len(d.points):>8}{centre.r_c:>8.3f}{d.nominal_alpha.min():>10.4f}{d.nominal_alpha.max():>10.4f}"
+                  f"{res[0]:>11.2e}{res[1]:>11.2e}{res[2]:>11.2e}{time.perf_counter() - w0:>8.1f}")
+            if name == "fx_tipn":
+                kind = "free" if free else "held"
+                print(f"  figure: {gs.plot(d, os.path.join(out, f'fx_tipn_grid_{kind}.png'))}")
+    _table1(exp)
+    rows, runs = [], {}
+    for law in exp.LAWS:
+        for fixed in (True, False):
+            run = exp.fly(law, fixed_air=fixed)
+            runs[(law, fixed)] = run
+            rows.append((f"{law}, {'fixed air' if fixed else 'atmosphere'}", exp.metrics(run)))
+    for scenario in ("fighter_track", "fighter_track_trims"):
+        from sitl.scenario_run import run_scenario
+        s = run_scenario(scenario, instance=591, run_dir=os.path.join(out, scenario))
+        rows.append((f"SITL {scenario} ({s.get('figures', {}).get('law', '?')})", s.get("figures", {})))
+    print("\nthe manoeuvre (hold, forward and downward acceleration steps, hold; fcc/fixedwing/track.py), errors "
+          "x - x_des from the step on, steady state = the last 10 s:")
+    print(f"{'case':<44}" + "".join(f"{label:>{len(fmt.format(0.0))}}" for _, label, fmt in TRACK_COLUMNS))
+    for name, m in rows:
+        print(f"{name:<44}" + "".join(fmt.format(m[k]) if k in m else f"{'-':>{len(fmt.format(0.0))}}"
+                                      for k, _, fmt in TRACK_COLUMNS))
+    pred = exp.predicted_error("paper, U at ref")
+    print(f"{'predicted by the residuals, -(A-BK)^-1 d':<44}{pred[0]:>11.2e}{pred[1]:>11.2e}{pred[2]:>11.2e}")
+    print("fixed air: density and gravity held at 3000 m's, as the design model (and the paper) hold them; "
+          "atmosphere: the seed's rho(h), which the schedule does not know; SITL: on the FCC's estimate")
+    print(f"figure: {track_figure(runs, out)}")
+    return 0
+
+
+def _table1(exp) -> None:
+    """The paper's Table 1 for our fighter: the manoeuvre's first and last points on the paper's schedule,
+    their states and the residual accelerations left there."""
+    from fcc.airframes import load_airframe
+    from fcc.fixedwing import track
+    p = exp.parameters("paper")
+    sched = load_airframe("fx_tipn").aircraft.schedules[0]
+    print("\nTable 1 (ours): the manoeuvre's operating points on the paper's schedule (pitch held) and the "
+          "accelerations left there")
+    print(f"{'point':<10}{'theta rad':>11}{'u m/s':>10}{'w m/s':>9}{'du m/s2':>11}{'dw m/s2':>11}"
+          f"{'dq rad/s2':>12}")
+    for name, t in (("initial", p["FWG_HOLD_S"]), ("final", track.duration(p))):
+        u, w, _, _ = track.reference(t, sched.nominal, p)
+        wts = sched.weights((u, w))
+        res = sum(wt * sched.residual[i, j] for (i, j), wt in wts)
+        theta = sum(wt * sched.x[i, j, 0] for (i, j), wt in wts)
+        print(f"{name:<10}{theta:>11.4f}{u:>10.3f}{w:>9.4f}{res[0]:>11.2e}{res[1]:>11.2e}{res[2]:>12.2e}")
+
+
+def track_figure(runs: dict, out: str) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sitl.experiments import gain_scheduled as exp
+    fig, axes = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
+    for (law, fixed), run in runs.items():
+        if not fixed:
+            continue
+        t, e = np.array(run.t), exp.errors(run)
+        for i, ax in enumerate(axes[:3]):
+            ax.plot(t, e[:, i], label=law)
+        axes[3].plot(t, np.array(run.x)[:, 2], label=law)
+    run = runs[("paper", True)]
+    axes[3].plot(run.t, np.array(run.x_des)[:, 2], "k:", label="w_des")
+    for ax, label in zip(axes, ("e theta rad", "e u m/s", "e w m/s", "w m/s")):
+        ax.set_ylabel(label)
+        ax.grid(True)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("seed 000: the manoeuvre on the true state, fixed air (Figs. 8-9's form)")
+    axes[-1].set_xlabel("t (s)")
+    path = os.path.join(out, "fx_tipn_track.png")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/fixedwing_quality")
     ap.add_argument("--seconds", type=float, default=200.0)
-    ap.add_argument("--vehicle", choices=("a37", "flying_wing", "zero_g"), default="a37",
+    ap.add_argument("--vehicle", choices=("a37", "flying_wing", "zero_g", "fx_tipn"), default="a37",
                     help="a37: seed 001's experiment; flying_wing: seed 002's model, gains and mission; "
-                         "zero_g: seed 003's parabolic flight")
+                         "zero_g: seed 003's parabolic flight; fx_tipn: seed 000's gain schedule")
     ap.add_argument("--no-missions", action="store_true", help="flying_wing: the design only, no SITL flights")
     args = ap.parse_args()
     if args.vehicle == "flying_wing":
         return flying_wing(args.out, missions=not args.no_missions)
     if args.vehicle == "zero_g":
         return zero_g(args.out)
+    if args.vehicle == "fx_tipn":
+        return fx_tipn(args.out)
     vdef = load_vehicle("a37")
     rows, runs, sim_s, wall_s = [], {"calm": [], "gust": []}, 0.0, 0.0
     for air in ("calm", "gust"):
