@@ -6,6 +6,11 @@ HIL_GPS's worth (:meth:`Sensors.hil_gps`, when due). cfg keys (all optional)::
 
     noise        True      False: every output is the exact truth, biases 0
     noise_scale  1.0       multiplies every noise, bias and drift sigma
+    imu_bias_scale 1.0     multiplies the IMU's biases alone (turn-on and Gauss-Markov, accel and
+                           gyro): 1 the MEMS grade of a small drone (PX4's Gazebo Iris values); an
+                           aircraft's tactical-grade IMU is ~0.1 -- in straight flight the accel
+                           bias and the tilt are one unobservable error (tilt ~ b / g), so the grade
+                           sets how well any filter knows the pitch of an airliner in a climb
     gps_rate_hz  10        mag_rate_hz 100        baro_rate_hz 50
     gps_delay_s  0.1       GPS reports the truth of t - delay (ring buffer of truth)
     gps_noise_m  0.05      GPS horizontal white position noise (m; vertical stays 0.15 m)
@@ -86,7 +91,7 @@ PITOT_NOISE_PA = 0.5                   # Pa, chosen (an MS4525-class sensor's no
 _CFG_DEFAULTS = {"noise": True, "noise_scale": 1.0, "gps_rate_hz": 10.0, "gps_delay_s": 0.1,
                  "mag_rate_hz": 100.0, "baro_rate_hz": 50.0,
                  "gps_wander_m": 0.10, "gps_wander_tau_s": 1800.0,   # RTK-grade slow error, chosen
-                 "gps_noise_m": GPS_H_NOISE}
+                 "gps_noise_m": GPS_H_NOISE, "imu_bias_scale": 1.0}
 
 
 @dataclass(slots=True)
@@ -211,8 +216,9 @@ def _cfg(cfg: dict | None) -> dict:
     for key in ("gps_rate_hz", "mag_rate_hz", "baro_rate_hz", "gps_wander_tau_s"):
         if not float(cfg[key]) > 0:
             raise ValueError(f"sensors: {key} must be > 0, got {cfg[key]!r}")
-    if min(float(cfg[k]) for k in ("noise_scale", "gps_delay_s", "gps_wander_m", "gps_noise_m")) < 0:
-        raise ValueError("sensors: noise_scale, gps_delay_s, gps_wander_m and gps_noise_m must be >= 0")
+    keys = ("noise_scale", "gps_delay_s", "gps_wander_m", "gps_noise_m", "imu_bias_scale")
+    if min(float(cfg[k]) for k in keys) < 0:
+        raise ValueError(f"sensors: {', '.join(keys)} must be >= 0")
     return cfg
 
 
@@ -230,11 +236,12 @@ class Sensors:
         dt = 1.0 / imu_rate_hz
         self._acc_sigma = s * ACC_NOISE_DENSITY / math.sqrt(dt)
         self._gyro_sigma = s * GYRO_NOISE_DENSITY / math.sqrt(dt)
-        self._acc_bias = _GaussMarkov([s * ACC_BIAS_WALK * math.sqrt(ACC_BIAS_TAU / 2)] * 3,
+        sb = s * float(cfg["imu_bias_scale"])
+        self._acc_bias = _GaussMarkov([sb * ACC_BIAS_WALK * math.sqrt(ACC_BIAS_TAU / 2)] * 3,
                                       ACC_BIAS_TAU, dt, rng["imu"])
-        self._gyro_bias = _GaussMarkov([s * GYRO_BIAS_WALK * math.sqrt(GYRO_BIAS_TAU / 2)] * 3,
+        self._gyro_bias = _GaussMarkov([sb * GYRO_BIAS_WALK * math.sqrt(GYRO_BIAS_TAU / 2)] * 3,
                                        GYRO_BIAS_TAU, dt, rng["imu"])
-        self.turn_on_bias = tuple(rng["imu"].gauss(0.0, s * sigma) if s else 0.0
+        self.turn_on_bias = tuple(rng["imu"].gauss(0.0, sb * sigma) if s else 0.0
                                   for sigma in (ACC_TURN_ON,) * 3 + (GYRO_TURN_ON,) * 3)
         self._mag_sched = _Schedule(float(cfg["mag_rate_hz"]))
         self._baro_sched = _Schedule(float(cfg["baro_rate_hz"]))

@@ -83,9 +83,9 @@ def test_true_trims_and_integral_action_remove_it(flights):
 def test_a_ground_station_flies_the_track_mode_on_the_fcc(tmp_path):
     """Through MAVLink (missions/scenarios/fighter_track_trims.toml): DO_SET_MODE to TRACK (custom main 4,
     sub 21) is accepted and shows in HEARTBEAT; the FCC flies the manoeuvre on its estimate and hands back
-    to LOITER. Against ground truth the errors are the estimate's (measured: pitch 0.016 rad -- the attitude
-    filter's bias in the climb -- u 0.39 and w 1.0 m/s, the air data's), not the law's: on the truth the same
-    law leaves 1e-5 (test_true_trims_and_integral_action_remove_it)."""
+    to LOITER. Against ground truth (measured: pitch 0.0015 rad, u 0.04 m/s, w 0.8 m/s) the w error is the
+    atmosphere's: the law climbs ~180 m, and the schedule knows one density (on the true state in that
+    atmosphere, 0.29 m/s after 226 m; in the design's fixed density the law leaves 1e-5)."""
     from conftest import inst
     from sitl.scenario_run import run_scenario
     s = run_scenario("fighter_track_trims", instance=inst(72), run_dir=str(tmp_path / "run"))
@@ -94,7 +94,7 @@ def test_a_ground_station_flies_the_track_mode_on_the_fcc(tmp_path):
     assert order == sorted(order), texts
     f = s["figures"]
     assert s["passed"] and f["law"] == "trims+int", f
-    assert f["e_theta_steady_abs"] < 0.03 and f["e_u_steady_abs"] < 0.8 and f["e_w_steady_abs"] < 2.0, f
+    assert f["e_theta_steady_abs"] < 0.005 and f["e_u_steady_abs"] < 0.15 and f["e_w_steady_abs"] < 1.6, f
     log = dict(np.load(tmp_path / "run" / "fcc_log.npz"))
     assert (log["VehicleStatus.sub_mode"] == 21).any()
     assert np.ptp(log["ActuatorControls.pitch"]) > 0.0 and np.ptp(log["ActuatorControls.yaw"]) > 0.0   # nozzles

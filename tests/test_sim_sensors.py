@@ -64,6 +64,19 @@ def test_same_seed_same_noise_different_seed_different():
            [gb.hil_gps(k * 4000, (1.0, 2.0, -3.0), (0.0, 0.0, 0.0)) for k in range(100)]
 
 
+def test_an_aircraft_grade_imu_scales_the_biases_alone():
+    """imu_bias_scale: the turn-on and Gauss-Markov biases of accelerometer and gyro scale; the white noise, the
+    other sensors and the random streams stay as they are."""
+    mems, tactical = Sensors({}, seed=3), Sensors({"imu_bias_scale": 0.1}, seed=3)
+    assert tactical.turn_on_bias == pytest.approx(tuple(0.1 * b for b in mems.turn_on_bias))
+    a, b = samples(mems, 500), samples(tactical, 500)
+    bias = [x.xacc - y.xacc for x, y in zip(a, b)]              # the same noise draws: only the bias differs
+    assert white_sigma(bias) < 0.02 * white_sigma([x.xacc for x in a])      # only the bias walk's steps
+    assert abs(bias[-1]) > 0.0 and [x.pressure_alt for x in a] == [y.pressure_alt for y in b]
+    with pytest.raises(ValueError, match="imu_bias_scale"):
+        Sensors({"imu_bias_scale": -1.0})
+
+
 def test_noise_off_is_exact():
     sensors = Sensors({"noise": False})
     q = quat_from_euler(0.3, -0.2, 2.0)

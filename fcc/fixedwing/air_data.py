@@ -6,9 +6,9 @@
 - the angles of attack and sideslip the accelerometer implies ("synthetic" air data, ours):
   the lift and side force are what the specific force across the body says, so with the
   FCC's coefficients C_L = -m f_z / (qbar S) = C_L0 + C_Lalpha alpha + C_Lde de and
-  C_Y = m f_y / (qbar S) = C_Ybeta beta (de the last elevator command; the thrust's and drag's
-  share of f_z, of order alpha^2, left out), low-passed with FWA_ANG_TAU against the
-  accelerometer's noise;
+  C_Y = m f_y / (qbar S) = C_Ybeta beta (de the last elevator command -- none on a thrust-vectoring
+  airframe, whose pitch command moves the nozzles; the thrust's and drag's share of f_z, of order
+  alpha^2, left out), low-passed with FWA_ANG_TAU against the accelerometer's noise;
 - the wind: the air-relative velocity is (u, u tan beta, u tan alpha) in body axes (u the
   pitot's), turned into NED; the ground velocity less it is one sample of the wind, low-passed
   with FWA_WIND_TAU. Only the horizontal wind is kept (ours; PX4's wind estimator assumes the
@@ -63,7 +63,8 @@ class AirDataModule:
             return
         model, elevator = self.aircraft.model, self.aircraft.surfaces[1]
         c, qs = model.coefficients, qbar * model.geometry.area
-        de = elevator.sign * elevator.max_rad * (ctl.pitch if ctl is not None else 0.0)
+        pitch = ctl.pitch if ctl is not None and not self.aircraft.nozzles else 0.0
+        de = elevator.sign * elevator.max_rad * pitch
         alpha = (-model.mass * imu.az / qs - c["C_L0"] - c["C_Lde"] * de) / c["C_Lalpha"]
         beta = model.mass * imu.ay / (qs * c["C_Ybeta"]) if c["C_Ybeta"] else 0.0
         k = 1.0 - math.exp(-dt / self.ang_tau) if self.ang_tau > 0.0 else 1.0

@@ -2,9 +2,9 @@
 thrust and nozzle pitch, for an airframe with ``controller = "gainsched"`` (fcc/fixedwing/airframe.py).
 
 Longitudinal, on the schedule the airframe names (vocab/gain_schedule.py, ``gcs design gainsched``):
-x = (theta, u, w, q) -- the pitch, the body-axes forward and downward airspeeds (the estimate's
-airspeed, angle of attack and sideslip: u = V cos(alpha) cos(beta), w = V sin(alpha) cos(beta)) and
-the pitch rate -- is fed back about the desired state x_des = (theta_d, u_d, w_d, 0) with the gains
+x = (theta, u, w, q) -- the pitch, the body-axes forward and downward airspeeds (the air data's:
+u the pitot's, which reads the airspeed along the body x axis, and w = u tan(alpha), fcc/fixedwing/
+air_data.py) and the pitch rate -- is fed back about the desired state x_des = (theta_d, u_d, w_d, 0) with the gains
 and trim inputs blended at the measured gamma = (u, w) (Eq. 33-34):
 
     (T, p_n) = U_gamma - K_gamma (x - x_des)
@@ -146,8 +146,7 @@ class GainScheduledControlModule:
 
     def _longitudinal(self, now_us: int, att, air):
         """(x, x_des) now."""
-        cb = math.cos(air.beta)
-        x = (att.pitch, air.tas * math.cos(air.alpha) * cb, air.tas * math.sin(air.alpha) * cb, att.q)
+        x = (att.pitch, air.tas, air.tas * math.tan(air.alpha), att.q)
         nominal = self.law.schedule.nominal
         if self._track_t0 is None:
             u_d, w_d = nominal

@@ -63,17 +63,20 @@ def parameters(law: str, overrides=None) -> dict:
     return p | {"FWG_TRIMS": trims, "FWG_INT": integral, "FWG_U_SCHED": u_sched} | dict(overrides or {})
 
 
-def _truth(bus: Bus, now_us: int, body: FixedWing) -> None:
+def _truth(bus: Bus, now_us: int, body: FixedWing) -> tuple:
+    """The true state on the bus as the estimator and air data would publish it (AirData.tas the pitot's:
+    the airspeed along body x); returns x = (theta, u, w, q)."""
     roll, pitch, yaw = body.euler()
     p, q, r = body.omega
     vn, ve, vd = body.v
     u, v, w = ned_to_body(body.q, vn, ve, vd)
-    tas = math.sqrt(u * u + v * v + w * w)
+    speed = math.sqrt(u * u + v * v + w * w)
     bus.publish(VehicleAttitude(t_us=now_us, qw=body.q[0], qx=body.q[1], qy=body.q[2], qz=body.q[3], roll=roll,
                                 pitch=pitch, yaw=yaw, p=p, q=q, r=r, converged=True))
     bus.publish(VehicleLocalPosition(t_us=now_us, x=body.p[0], y=body.p[1], z=body.p[2], vx=vn, vy=ve, vz=vd))
-    bus.publish(AirData(t_us=now_us, ias=tas, tas=tas, alpha=math.atan2(w, u), beta=math.asin(v / tas),
+    bus.publish(AirData(t_us=now_us, ias=u, tas=u, alpha=math.atan2(w, u), beta=math.asin(v / speed),
                         rho=body._air()[0], valid=True, flying=True))
+    return pitch, u, w, q
 
 
 def fly(law: str, seconds: float | None = None, overrides=None, fixed_air: bool = True) -> Run:
@@ -92,14 +95,11 @@ def fly(law: str, seconds: float | None = None, overrides=None, fixed_air: bool 
     seconds = track.duration(p) if seconds is None else seconds
     for k in range(round(seconds / DT)):
         now_us = k * round(DT * 1e6)
-        _truth(bus, now_us, body)
+        x = _truth(bus, now_us, body)
         ctl.update(now_us)
         mixer.update(now_us)
-        att = bus.get(VehicleAttitude)
-        a = bus.get(AirData)
-        cb = math.cos(a.beta)
         run.t.append(now_us * 1e-6)
-        run.x.append((att.pitch, a.tas * math.cos(a.alpha) * cb, a.tas * math.sin(a.alpha) * cb, att.q))
+        run.x.append(x)
         x_des = ctl.law.desired(*track.reference(now_us * 1e-6 - ctl._track_t0, ctl.law.schedule.nominal, p)[:2])
         run.x_des.append(tuple(float(v) for v in x_des))
         run.alt.append(-body.p[2])
