@@ -300,23 +300,28 @@ def _axis(bounds, step: float, centre: float):
 
 
 def plot(s: Schedule, path) -> str:
-    """The nominal point's ball (its 8 radii) and the grid's points over (u, w), the residual as colour."""
+    """The paper's Figs. 5-7 from the design: the grid's points over (u, w) coloured by their residual
+    acceleration (left) and by their complex stability radius r_c (right, Fig. 6), with the nominal
+    point's ball -- its 8 radii (Fig. 5) -- whose smallest sized the grid (Fig. 7)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5), sharey=True)
     g = np.array([p.gamma for p in s.points])
-    res = [float(np.abs(p.residual).max()) for p in s.points]
-    sc = ax.scatter(g[:, 0], g[:, 1], c=res, cmap="viridis")
-    fig.colorbar(sc, label="largest residual acceleration at the point")
     centre, scale = s.table.nominal, s.table.scale
     ang = np.linspace(0, 2 * math.pi, DIRECTIONS, endpoint=False)
     r = np.append(s.nominal_alpha, s.nominal_alpha[0])
     a = np.append(ang, ang[0])
-    ax.plot(centre[0] + r * np.cos(a) * scale[0], centre[1] + r * np.sin(a) * scale[1], "r-",
-            label="the nominal gain's ball (8 radii)")
-    ax.set(xlabel="u (m/s)", ylabel="w (m/s)", title=f"{s.table.vehicle}: operating points (Figs. 5-7's grid)")
-    ax.legend()
+    for ax, values, label in ((axes[0], [float(np.abs(p.residual).max()) for p in s.points],
+                               "largest residual acceleration at the point"),
+                              (axes[1], [p.r_c for p in s.points], "complex stability radius r_c (Fig. 6)")):
+        sc = ax.scatter(g[:, 0], g[:, 1], c=values, cmap="viridis", s=12)
+        fig.colorbar(sc, ax=ax, label=label)
+        ax.plot(centre[0] + r * np.cos(a) * scale[0], centre[1] + r * np.sin(a) * scale[1], "r-",
+                label="the nominal gain's ball (8 radii, Fig. 5)")
+        ax.set(xlabel="u (m/s)")
+    axes[0].set(ylabel="w (m/s)", title=f"{s.table.vehicle}: operating points (Fig. 7's grid)")
+    axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
