@@ -113,7 +113,7 @@ def test_leaving_the_box_aborts_to_level_flight():
 def test_a_ground_station_flies_the_parabola_mode_on_the_fcc(tmp_path):
     """Through MAVLink (missions/scenarios/parabola.toml): DO_SET_MODE to PARABOLA (custom main 4, sub 20) is
     accepted and shows in HEARTBEAT, the FCC pulls up, floats, pulls out and hands back to LOITER. On its
-    estimated state the 0 g is rougher than on the truth: measured 4.8 s below 0.01 g, 0.029 g RMS."""
+    estimated state the 0 g is rougher than on the truth: measured 12.1 s below 0.01 g, 0.007 g RMS."""
     from conftest import inst
     from sitl.scenario_run import run_scenario
     s = run_scenario("parabola", instance=inst(68), run_dir=str(tmp_path / "run"))
@@ -123,7 +123,7 @@ def test_a_ground_station_flies_the_parabola_mode_on_the_fcc(tmp_path):
     assert order == sorted(order), texts
     f = s["figures"]
     assert s["passed"] and f["aborted"] == "" and f["ballistic_s"] > 12.0, f
-    assert f["micro_g_s"] >= 3.0 and f["accel_g_rms"] < 0.05
+    assert f["micro_g_s"] >= 8.0 and f["accel_g_rms"] < 0.02
     log = dict(np.load(tmp_path / "run" / "fcc_log.npz"))
     assert (log["VehicleStatus.sub_mode"] == 20).any()          # logged
     assert log["BallisticCommand.fixed"].any()
