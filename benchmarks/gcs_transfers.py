@@ -27,6 +27,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
 from sitl.px4_peer import BENCH_INSTANCE, gcs_port, px4_peer  # noqa: E402
+from vocab import ports  # noqa: E402
 
 ATTITUDE_ID = 30
 
@@ -110,12 +111,12 @@ def ours(args) -> dict:
     cfg = SitlConfig(instance=args.instance, speed=args.speed, run_dir=tempfile.mkdtemp(prefix="gcs-bench-"),
                      processes=args.processes)
     with SitlProcesses(cfg):
-        return measure(14540 + args.instance, 14550 + args.instance)
+        return measure(ports.api(args.instance), ports.gcs(args.instance))
 
 
 def px4(build: str, instance: int) -> dict:
     with px4_peer(build, "sih", instance, speed=1):
-        return measure(14540 + instance, gcs_port(instance))
+        return measure(ports.api(instance), gcs_port(instance))
 
 
 def main() -> int:

@@ -28,6 +28,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as C  # noqa: E402
 
 from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
+from vocab import ports  # noqa: E402
 
 
 def _burn() -> None:
@@ -79,7 +80,7 @@ def _upload(conn, target, n: int = 500) -> float | None:
 
 
 def measure(instance: int, seconds: float) -> dict:
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{14550 + instance}", source_system=250)
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs(instance)}", source_system=250)
     try:
         hb = conn.wait_heartbeat(timeout=60)
         target = (hb.get_srcSystem(), hb.get_srcComponent())

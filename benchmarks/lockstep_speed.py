@@ -34,6 +34,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from fcc.airframes import load_airframe  # noqa: E402
 from sitl.flight import HoverPlan, TakeoffPlan, fly_takeoff, run_flight  # noqa: E402
 from sitl.processes import SitlConfig  # noqa: E402
+from vocab import ports  # noqa: E402
 
 PERIOD_US = 4000
 
@@ -141,7 +142,7 @@ def px4_sih_speed(build: str, seconds: float) -> float:
 
     from sitl.px4_peer import BENCH_INSTANCE, px4_peer
     with px4_peer(build, "sih", BENCH_INSTANCE, speed=100):
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{14540 + BENCH_INSTANCE}", source_system=250)
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.api(BENCH_INSTANCE)}", source_system=250)
         try:
             hb = conn.wait_heartbeat(timeout=60)
             target = (hb.get_srcSystem(), hb.get_srcComponent())

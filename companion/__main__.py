@@ -3,7 +3,7 @@
 It is an ordinary MAVLink client of the FCC on the API port (where MAVSDK
 or a PX4 companion would connect), on the simulated clock (GCS lockstep,
 gcs_tools.simgcs), plus a UDP socket on which the simulator's camera
-delivers LANDING_TARGET detections (vocab.ports.SIM_VISION + instance).
+delivers LANDING_TARGET detections (vocab.ports.sim_vision(instance)).
 It takes off, enters OFFBOARD, lands on the marker by Eq. 32
 (companion.landing), disarms, writes its log (``--log``, .npz) and prints
 one JSON line with the outcome.
@@ -39,7 +39,7 @@ class Camera:
 
     def __init__(self, instance: int):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", ports.SIM_VISION + instance))
+        self.sock.bind(("127.0.0.1", ports.sim_vision(instance)))
         self.sock.setblocking(False)
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True

@@ -2,7 +2,8 @@
 
 Connects to a simulator speaking the PX4 simulator MAVLink API on TCP
 4560 + instance (ours, or any other), and serves ground stations on UDP
-(14550 / 14540 + instance).
+(vocab/ports.py: 15550 + instance, 14540 + instance, and 14550 with
+--gcs-shared-port); with --zenoh it joins the fleet's Zenoh bus.
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import signal
 import sys
 
 from fcc.app import FlightControlComputer, all_param_groups
+from vocab import fleet
 from vocab.params import collect, metadata
 
 
@@ -37,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="test hook: TASK raises on every run from sim time T s on (repeatable)")
     ap.add_argument("--task-slow", action="append", default=[], metavar="TASK=US",
                     help="test hook: every run of TASK takes US microseconds longer (repeatable)")
+    ap.add_argument("--gcs-shared-port", type=int, default=0, metavar="PORT",
+                    help="also send the ground-station link to this UDP port, the fleet's (14550 as PX4; 0: none)")
+    fleet.add_arguments(ap, with_enable=True)
     ap.add_argument("--param-metadata", action="store_true",
                     help="print the parameter table as JSON metadata (vocab/fcc_parameters.json) and exit")
     return ap
@@ -77,7 +82,8 @@ def build(args) -> FlightControlComputer:
                                 gcs_sync_hz=args.gcs_sync_hz, overrides=_pairs(args.param, "--param"),
                                 task_faults=_pairs(args.task_fault, "--task-fault", "@"),
                                 task_slow=_pairs(args.task_slow, "--task-slow"), log_info=_info(args.log_info),
-                                tlog=args.tlog)
+                                tlog=args.tlog, gcs_shared_port=args.gcs_shared_port,
+                                zenoh=fleet.options(args) if args.zenoh else None)
     if args.task_times:
         fcc.scheduler.record_run_times()
     return fcc

@@ -27,6 +27,7 @@ from fcc.airframes import load_airframe  # noqa: E402
 from fcc.commander import Commander  # noqa: E402
 from fcc.estimation import estimator  # noqa: E402
 from fcc.fixedwing import vehicle as fixedwing  # noqa: E402
+from fcc.links import fleet as fleet_link  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
 from fcc.mission import protocol as mission_protocol  # noqa: E402
@@ -43,6 +44,7 @@ from fcc.services.log_transfer import LogTransferService  # noqa: E402
 from fcc.services.offboard import OffboardService  # noqa: E402
 from fcc.services.params import CAPABILITY_BITS as PARAM_CAPABILITIES  # noqa: E402
 from fcc.services.params import ParamService  # noqa: E402
+from fcc.services import router as router_service  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
 from fcc.services.telemetry import Telemetry  # noqa: E402
 from fcc.task_faults import Reaction, TaskFaultMonitor, inject  # noqa: E402
@@ -57,7 +59,7 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
 
 CLASSES = {"multirotor": multirotor, "fixedwing": fixedwing}     # the airframe's class -> its modules
 SHARED_PARAMS = (model.PARAMS, scheduler.PARAMS, commander.PARAMS, health.PARAMS, logger.PARAMS, offboard.PARAMS,
-                 mission_protocol.PARAMS, *estimator.PARAM_GROUPS)
+                 mission_protocol.PARAMS, router_service.PARAMS, fleet_link.PARAMS, *estimator.PARAM_GROUPS)
 PARAM_GROUPS = SHARED_PARAMS + multirotor.PARAM_GROUPS       # the default airframe's (quad_x) table
 
 
@@ -88,10 +90,13 @@ def _version() -> str:
 class FlightControlComputer:
     def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
                  gcs_sync_hz: float = 0.0, overrides: dict | None = None, task_faults: dict | None = None,
-                 task_slow: dict | None = None, log_info: dict | None = None, tlog: str | None = None):
+                 task_slow: dict | None = None, log_info: dict | None = None, tlog: str | None = None,
+                 gcs_shared_port: int = 0, zenoh=None):
         """``task_faults`` {task: sim s} / ``task_slow`` {task: us}: test hooks,
         fcc.task_faults.inject; ``log_info``: more keys for the ULog's info block (the launcher's
-        simulator seed); ``tlog``: record the ground-station links there (vocab/tlog.py)."""
+        simulator seed); ``tlog``: record the ground-station links there (vocab/tlog.py);
+        ``gcs_shared_port``: the fleet's ground-station port (fcc/links/gcs.py); ``zenoh``: a
+        vocab.fleet.ZenohOptions to join the fleet's Zenoh bus with (fcc/links/fleet.py)."""
         self.airframe = load_airframe(airframe)
         self.vehicle_class = CLASSES[self.airframe.vehicle_class]
         self.state_dir = state_dir
@@ -102,7 +107,10 @@ class FlightControlComputer:
         self.injected = (dict(task_faults or {}), dict(task_slow or {}))
         self.link = SimLink(None, instance, mav_type=self.airframe.mav_type)
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.endpoints = default_endpoints(instance, mav, self.clock, gcs_on_sim_clock=gcs_sync_hz > 0)
+        self.endpoints = default_endpoints(instance, mav, self.clock, gcs_on_sim_clock=gcs_sync_hz > 0,
+                                           gcs_shared_port=gcs_shared_port)
+        self.zenoh = zenoh
+        self.fleet = None
         if gcs_sync_hz > 0:
             self.endpoints[1].sync_period_us = int(1e6 / gcs_sync_hz)
         self.tlog = TlogWriter(tlog) if tlog else None
@@ -127,6 +135,7 @@ class FlightControlComputer:
                                  path=os.path.join(self.state_dir, "params.json"))
         for name, value in self.overrides.items():
             self.params.set(name, value, persist=False)
+        self._join_fleet(int(self.params["MAV_SYS_ID"]))
         self.bus = Bus()
         self.link.bus = self.bus
         self._build_modules()
@@ -156,8 +165,19 @@ class FlightControlComputer:
         self.logger.configure(p)
         self.modules = (self.estimator, self.health, self.commander, *self.class_modules.values(), self.logger)
 
+    def _join_fleet(self, sysid: int) -> None:
+        """MAV_SYS_ID names the vehicle on every link: MAVLink's source system and, with Zenoh,
+        its keys (a changed MAV_SYS_ID takes effect at the reboot, as on PX4)."""
+        self.endpoints[0].mav.srcSystem = sysid
+        if self.zenoh is not None and (self.fleet is None or self.fleet.sysid != sysid):
+            if self.fleet is not None:
+                self.fleet.close()
+            self.fleet = fleet_link.FleetLink(self.zenoh, sysid)
+
     def _build_gcs(self) -> None:
-        self.router = Router(self.endpoints, self.bus)
+        self.router = Router(self.endpoints, self.bus, sysid=int(self.params["MAV_SYS_ID"]))
+        if self.fleet is not None:
+            self.fleet.bind(self.bus, self.router)
         self.telemetry = Telemetry(self.bus, self.airframe.mav_type, self.clock, load=lambda: self.scheduler.load,
                                    comm_errors=self.comm_errors)
         streams = self.telemetry.streams()
@@ -193,6 +213,7 @@ class FlightControlComputer:
             *self.vehicle_class.tasks(self.class_modules),      # priorities 1-89: fcc/<class>/vehicle.py
             Task("gcs", self.router.update, 50, 5530, 90, r.LAND),
             Task("streams", self.router.send_streams, 250, 300, 91, r.LAND),
+            *([Task("fleet", self.fleet.update, self.params["FLEET_RATE_HZ"], 2000, 93, r.WARN)] if self.fleet else []),
             *([Task("logger", self.logger.update, log_hz, 1370, 95, r.WARN)] if log_hz > 0 else []),
             Task("gc", _collect_garbage, 1, 1220, 99, r.WARN),
         ]
@@ -273,6 +294,8 @@ class FlightControlComputer:
         self.link.close()
         for ep in self.endpoints:
             ep.close()
+        if self.fleet is not None:
+            self.fleet.close()
         if self.tlog is not None:
             self.tlog.close()
         if log_path:

@@ -107,6 +107,7 @@ def _parser() -> argparse.ArgumentParser:
     _sysid_parser(sub)
     _tune_parser(sub)
     _design_parser(sub)
+    _fleet_parser(sub)
     return parser
 
 
@@ -663,6 +664,55 @@ TUNE_DESCRIPTION = ("Rate models from the DO_SYSID excitations (Step 1), drag an
                     "aileron -> roll "
                     "transfer functions from the roll/pitch excitations (frequency responses, CIFER-cost fits), "
                     "seed 002's PID gains FWP_PIT_* / FWP_ROL_* by Complex-RF (nominal and robust).")
+
+
+def _fleet_parser(sub) -> None:
+    from vocab import fleet
+    text = ("every vehicle on the fleet's Zenoh bus (vocab/fleet.py): a live table, a --once --json snapshot, "
+            "or a fleet command each vehicle answers")
+    parser = sub.add_parser("fleet", help="the fleet on Zenoh: table, snapshot, commands", description=text)
+    fleet.add_arguments(parser, with_enable=False)
+    parser.add_argument("--once", action="store_true", help="print one snapshot and exit")
+    parser.add_argument("--json", action="store_true", help="the snapshot as JSON")
+    parser.add_argument("--expect", type=int, default=0, metavar="N",
+                        help="wait for N vehicles (every topic of each); exit 1 if fewer came")
+    parser.add_argument("--wait", type=float, default=2.0, metavar="S",
+                        help="how long to listen before a snapshot, or for --expect vehicles (default 2 s)")
+    parser.add_argument("--send", choices=sorted(fleet.COMMANDS), metavar="COMMAND",
+                        help=f"send this fleet command and print each vehicle's ack: {', '.join(fleet.COMMANDS)}")
+    parser.add_argument("--sysid", type=int, help="the command's one vehicle (default: every vehicle)")
+    parser.set_defaults(run=_fleet)
+
+
+def _fleet(args) -> int:
+    from gcs_tools import fleet as fleet_view
+    from vocab import fleet
+    view = fleet_view.FleetView(fleet.options(args))
+    try:
+        if args.send:
+            return _fleet_command(view, args)
+        complete = view.wait(args.expect, args.wait) if args.expect else view.wait(1 << 30, args.wait)
+        while not args.once:
+            print("\x1b[2J\x1b[H" + fleet_view.table(view.snapshot()), flush=True)
+            time.sleep(1.0)
+        vehicles = view.snapshot()
+        print(json.dumps(vehicles, indent=1) if args.json else fleet_view.table(vehicles))
+        return 0 if complete or not args.expect else 1
+    finally:
+        view.close()
+
+
+def _fleet_command(view, args) -> int:
+    if args.expect:
+        view.wait(args.expect, args.wait)
+    answers = view.command(args.send, args.sysid, timeout_s=max(args.wait, 1.0))
+    if args.json:
+        print(json.dumps(answers, indent=1))
+    for a in [] if args.json else answers:
+        print(f"vehicle {a.get('sysid', '?')}: {args.send} -> {a.get('result_name', a.get('error'))}"
+              + (f" ({a['reason']})" if a.get("reason") else ""))
+    accepted = sum(a.get("result") == 0 for a in answers)
+    return 0 if accepted == len(answers) and len(answers) >= max(args.expect, 1) else 1
 
 
 def _design_parser(sub) -> None:

@@ -41,8 +41,8 @@ SOURCE_SYSTEM, SOURCE_COMPONENT = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
 def default_url(instance: int = 0) -> str:
-    """Listen where instance ``instance`` of the SITL sends (14550 + instance)."""
-    return f"udpin:127.0.0.1:{ports.GCS + instance}"
+    """Listen where instance ``instance`` of the SITL sends (vocab/ports.py: 15550 + instance)."""
+    return f"udpin:127.0.0.1:{ports.gcs(instance)}"
 
 
 def _names(types) -> set:

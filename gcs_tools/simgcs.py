@@ -1,7 +1,7 @@
 """A scripted ground station that lives on the simulated clock.
 
 ``sitl fly`` and the tests drive the FCC with it. It listens where MAVSDK
-would (UDP 14540 + instance) and holds the FCC in *GCS lockstep* (see
+would (UDP ports.api(instance)) and holds the FCC in *GCS lockstep* (see
 fcc/links/gcs.py): the FCC stops at each TIMESYNC request until we answer,
 so everything we send in reaction to what we saw at sim time T is applied
 at T. Scripts read as plain sequential code::
@@ -36,8 +36,9 @@ class GcsTimeout(RuntimeError):
 
 
 class SimClockGcs:
-    def __init__(self, instance: int = 0, sysid: int = 255, compid: int = 190):
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.API + instance}",
+    def __init__(self, instance: int = 0, sysid: int = 255, compid: int = 190, vehicle: int = 1):
+        self.vehicle = vehicle                    # the FCC's MAV_SYS_ID, the target of every request
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.api(instance)}",
                                                source_system=sysid, source_component=compid)
         self.mav = self.conn.mav
         self.sim_ns = 0
@@ -81,10 +82,11 @@ class SimClockGcs:
     def setpoint(self, mask: int, pos=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0), yaw: float = 0.0) -> None:
         """An offboard SET_POSITION_TARGET_LOCAL_NED (local NED) stamped with the sim time."""
         self.send(mavlink.MAVLink_set_position_target_local_ned_message(
-            int(self.sim_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *pos, 0.0, 0.0, 0.0, *acc, yaw, 0.0))
+            int(self.sim_s * 1000), self.vehicle, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *pos, 0.0, 0.0, 0.0, *acc, yaw, 0.0))
 
-    def command(self, command: int, *params: float, target=(1, 1)) -> None:
+    def command(self, command: int, *params: float, target=None) -> None:
         p = list(params) + [0.0] * (7 - len(params))
+        target = target or (self.vehicle, 1)
         self.mav.command_long_send(target[0], target[1], command, 0, *p)
 
     def command_ack(self, command: int, timeout_s: float = 3.0) -> int:
@@ -153,14 +155,14 @@ class SimClockGcs:
         MAV_MISSION_RESULT of the final MISSION_ACK."""
         self.mission_acks.clear()
         self.parked(lambda: True, "mission upload")
-        self.mav.mission_count_send(1, 1, len(items), 0)
+        self.mav.mission_count_send(self.vehicle, 1, len(items), 0)
         while True:
             self.parked(lambda: self.mission_requests or self.mission_acks, "mission request")
             if self.mission_acks:
                 return self.mission_acks[-1].type
             seq = self.mission_requests.pop(0)
             if 0 <= seq < len(items):
-                self.send(items[seq].to_msg(1, 1))
+                self.send(items[seq].to_msg(self.vehicle, 1))
 
     def hold(self, seconds: float) -> None:
         """Let ``seconds`` of sim time pass."""

@@ -31,7 +31,7 @@ gcs_link faults are refused there: the launcher owns that link.
 
 Vision (only with a world that has a platform, sim_bridge/world.py): each
 camera detection goes out as LANDING_TARGET (msg 149) in a UDP datagram to
-127.0.0.1:4760 + instance (vocab.ports.SIM_VISION), fire-and-forget (nobody need
+127.0.0.1:5760 + instance (vocab.ports.SIM_VISION), fire-and-forget (nobody need
 listen), before that step's HIL_SENSOR. It comes from the vision computer
 (sysid 1, compid 191 MAV_COMP_ID_ONBOARD_COMPUTER, its own sequence):
 time_usec = sim time, target_num 0, frame MAV_FRAME_LOCAL_OFFSET_NED (NED axes, origin
@@ -85,7 +85,7 @@ class SimServer:
                  host: str = "127.0.0.1", truth_log: str | None = None,
                  truth_rate_hz: float = 50.0, max_sim_s: float = math.inf):
         self.sim = sim
-        self.port = ports.SIM_TCP + instance
+        self.port = ports.sim(instance)
         self.host = host
         self.speed = speed
         self.max_sim_s = max_sim_s
@@ -99,11 +99,11 @@ class SimServer:
                                                                 "sim_seed": sim.seed}) if truth_log else None
         self.steps = 0
         self.pause = time.sleep      # the pacing wait (sitl.one_process serves ground stations in it)
-        self.control_port = ports.SIM_CONTROL + instance
+        self.control_port = ports.sim_control(instance)
         self.control = None
         self._poll_every = max(1, round(sim.rate_hz * CONTROL_POLL_S))
         self._next_poll = math.inf
-        self.vision_addr = (VISION_HOST, ports.SIM_VISION + instance)
+        self.vision_addr = (VISION_HOST, ports.sim_vision(instance))
         self.vision = None
         if sim.world is not None and sim.world.camera is not None:
             self.vision = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

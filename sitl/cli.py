@@ -1,14 +1,16 @@
 """``sitl``: the launcher.
 
-    sitl run  [--speed 1|N|max] [--vehicle quad_x|x8|a37] [--instance N]
-        start sim_bridge + fcc in lockstep and leave them up for ground stations
+    sitl run  [--speed 1|N|max] [--vehicle quad_x|x8|a37] [--instance N] [--count N]
+        start sim_bridge + fcc in lockstep and leave them up for ground stations;
+        --count N: a fleet of N (system IDs 1..N, instances N.., sitl/fleet.py)
     sitl fault KIND [key=value ...] [--instance N]
         inject a fault into a running simulator now, e.g.
         `sitl fault motor_failure motor=1 thrust_factor=0.5`, `sitl fault sensor_stop target=gps`
-    sitl fly  [MISSION_FILE] [--takeoff-alt 10] [--hover 20] [--json]
+    sitl fly  [MISSION_FILE ...] [--count N] [--takeoff-alt 10] [--hover 20] [--json]
         start both free-running, fly the mission (upload, arm, start, follow to
         the end) or a take-off/hover/land, scripted on the sim clock; stop both,
-        print a summary (non-zero exit when the flight failed)
+        print a summary (non-zero exit when the flight failed); with --count N
+        (or several files) a fleet flies them at once, file k on vehicle k
 """
 from __future__ import annotations
 
@@ -21,12 +23,13 @@ import sys
 from gcs_tools import cli as gcs_cli
 from gcs_tools import missionfile
 from gcs_tools.errors import GcsError
+from sitl import fleet as sitl_fleet
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
-from sitl.processes import SitlConfig, SitlProcesses
+from sitl.processes import SitlConfig
 from sitl.scenario_run import run_scenario
 from sitl.experiments.report import format_experiment
 from sitl.summary import format_summary
-from vocab import ports
+from vocab import fleet, ports
 from vocab.pacing import parse_speed
 
 
@@ -55,6 +58,12 @@ def _common(ap: argparse.ArgumentParser) -> None:
                          "2: two processes over TCP (the PX4 simulator API, as PX4 pairs with a simulator)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="FCC parameter override for this run, e.g. ACC_CTRL=1 (repeatable)")
+    ap.add_argument("--count", type=int, default=1, help="a fleet of N vehicles (sitl/fleet.py)")
+    ap.add_argument("--gcs-shared-port", type=int, default=ports.GCS_SHARED, metavar="PORT",
+                    help="every vehicle also sends its ground-station link here (default 14550, as PX4; 0: none)")
+    ap.add_argument("--zenoh", action=argparse.BooleanOptionalAction, default=None,
+                    help="publish each vehicle's state on Zenoh (vocab/fleet.py; default: on for run and fleets)")
+    fleet.add_arguments(ap, with_enable=False)
 
 
 def _config(args, command: str) -> SitlConfig:
@@ -63,10 +72,19 @@ def _config(args, command: str) -> SitlConfig:
         env["gust"] = args.gust
     if args.turbulence:
         env["turbulence"] = {"w20": args.turbulence}
+    on_zenoh = args.zenoh if args.zenoh is not None else (command == "run" or args.count > 1)
     return SitlConfig(vehicle=args.vehicle, instance=args.instance, seed=args.seed, env=env,
                       sensors={"noise": not args.no_noise}, pin=not args.no_pin, processes=args.processes,
                       fcc_args=[a for p in args.param for a in ("--param", p)],
-                      run_dir=args.run_dir or f"runs/{command}-{args.instance}")
+                      run_dir=args.run_dir or f"runs/{command}-{args.instance}",
+                      gcs_shared_port=args.gcs_shared_port, zenoh=fleet.options(args) if on_zenoh else None)
+
+
+def _fleet(args, command: str) -> list[SitlConfig]:
+    try:
+        return sitl_fleet.configs(_config(args, command), args.count)
+    except ValueError as exc:
+        raise SystemExit(f"sitl {command}: {exc}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--speed", type=parse_speed, default=1.0, help="real-time factor, or 'max'")
     fly = sub.add_parser("fly", help="fly a mission file, or a scripted take-off, hover and landing")
     _common(fly)
-    fly.add_argument("mission", nargs="?", help="mission file (.waypoints or .plan); omit to hover")
+    fly.add_argument("mission", nargs="*", help="mission file(s) (.waypoints or .plan); omit to hover")
     fly.add_argument("--scenario", help="scenario file or name in missions/scenarios (faults, battery, expectations)")
     fly.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off altitude above home (m)")
     fly.add_argument("--hover", type=float, default=20.0, help="hover time (s, sim)")
@@ -113,52 +131,64 @@ def cmd_fault(args) -> int:
     spec = {"kind": args.kind, **dict(_field(f) for f in args.fields)}
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.settimeout(3.0)
-        sock.sendto(json.dumps({"fault": spec}).encode(), ("127.0.0.1", ports.SIM_CONTROL + args.instance))
+        sock.sendto(json.dumps({"fault": spec}).encode(), ("127.0.0.1", ports.sim_control(args.instance)))
         try:
             reply = json.loads(sock.recv(65536))
         except (socket.timeout, ConnectionRefusedError):
-            print(f"sitl fault: no simulator answered on udp:{ports.SIM_CONTROL + args.instance}", file=sys.stderr)
+            print(f"sitl fault: no simulator answered on udp:{ports.sim_control(args.instance)}", file=sys.stderr)
             return 1
     print(json.dumps(reply))
     return 0 if reply.get("ok") else 1
 
 
 def cmd_run(args) -> int:
-    cfg = _config(args, "run")
-    cfg.speed = args.speed
+    cfgs = _fleet(args, "run")
+    for cfg in cfgs:
+        cfg.speed = args.speed
     try:
-        with SitlProcesses(cfg) as procs:
-            _announce(args, cfg)
-            procs.wait()
+        with sitl_fleet.Fleet(cfgs) as vehicles:
+            _announce(args, cfgs)
+            vehicles.wait()
     except KeyboardInterrupt:
         pass
     return 0
 
 
-def _announce(args, cfg) -> None:
-    i = args.instance
+def _announce(args, cfgs) -> None:
     speed = "max" if args.speed <= 0 else f"{args.speed:g}x"
-    print(f"SITL up: {args.vehicle}, lockstep at {speed} real time, logs in {cfg.run_dir}\n"
-          f"  ground stations (QGC, MAVProxy): FCC sends to udp:127.0.0.1:{14550 + i}\n"
-          f"  API clients (MAVSDK udpin://0.0.0.0:{14540 + i}): FCC sends to udp:127.0.0.1:{14540 + i}\n"
-          f"  simulator: tcp:127.0.0.1:{4560 + i}\n"
-          f"Ctrl-C to stop.", flush=True)
+    shared = cfgs[0].gcs_shared_port
+    print(f"SITL up: {len(cfgs)} x {args.vehicle}, lockstep at {speed} real time, logs in {args.run_dir or 'runs/'}"
+          + (f"\n  every vehicle's ground-station link (QGC, MAVProxy, MAVSDK): udp:127.0.0.1:{shared}" if shared else "")
+          + (f"\n  Zenoh: {cfgs[0].zenoh.prefix}/<sysid>/<topic> (gcs fleet)" if cfgs[0].zenoh else ""), flush=True)
+    for c in cfgs:
+        i = c.instance
+        print(f"  vehicle {c.sysid} (instance {i}): its own ground-station port udp:{ports.gcs(i)}, "
+              f"API (MAVSDK udpin://0.0.0.0:{ports.api(i)}), simulator tcp:{ports.sim(i)}", flush=True)
+    print("Ctrl-C to stop.", flush=True)
 
 
 def cmd_fly(args) -> int:
     if args.scenario:
-        return _fly_scenario(args)
-    if args.mission:
-        try:
-            mission = missionfile.read(args.mission)
-        except (OSError, ValueError) as exc:
-            print(f"sitl fly: {exc}", file=sys.stderr)
+        if args.count > 1 or len(args.mission) > 1:
+            print("sitl fly: a scenario flies one vehicle (a campaign runs many: sitl campaign)", file=sys.stderr)
             return 2
-        summary = run_flight(_config(args, "fly"), MissionPlan(args.mission, mission.items), script=fly_mission)
+        return _fly_scenario(args)
+    args.count = max(args.count, len(args.mission))
+    try:
+        plans = [MissionPlan(path, missionfile.read(path).items) for path in args.mission]
+    except (OSError, ValueError) as exc:
+        print(f"sitl fly: {exc}", file=sys.stderr)
+        return 2
+    flights = [(run_flight, cfg, plans[k % len(plans)], fly_mission) if plans else
+               (run_flight, cfg, HoverPlan(takeoff_alt=args.takeoff_alt, hover_s=args.hover))
+               for k, cfg in enumerate(_fleet(args, "fly"))]
+    summaries = sitl_fleet.fly_all(flights)
+    if args.json:
+        print(json.dumps(summaries[0] if len(summaries) == 1 else summaries, indent=1))
     else:
-        summary = run_flight(_config(args, "fly"), HoverPlan(takeoff_alt=args.takeoff_alt, hover_s=args.hover))
-    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
-    return 0 if summary.get("ok") else 1
+        for k, summary in enumerate(summaries, 1):
+            print((f"vehicle {k}: " if len(summaries) > 1 else "") + format_summary(summary))
+    return 0 if all(s.get("ok") for s in summaries) else 1
 
 
 def _terminate(signum, frame):

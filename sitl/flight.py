@@ -121,7 +121,7 @@ def run_flight(cfg: SitlConfig, plan, script=fly_hover, link_down=None) -> dict:
     cfg.gcs_on_sim_clock = True
     cfg.speed = 0.0
     rec = FlightRecord()
-    gcs = SimClockGcs(cfg.instance)
+    gcs = SimClockGcs(cfg.instance, vehicle=cfg.sysid)
     if link_down is not None:
         gcs.link_down = link_down
     procs = SitlProcesses(cfg)

@@ -44,6 +44,10 @@ class SitlConfig:
     profile: bool = False      # run both under cProfile, .prof files in run_dir
     fcc_args: list = field(default_factory=list)
     sim_args: list = field(default_factory=list)      # extra python -m sim_bridge flags (battery, faults)
+    sysid: int = 1              # the FCC's MAV_SYS_ID
+    gcs_shared_port: int = 0    # the fleet's ground-station port the FCC also sends to (14550; 0: none)
+    zenoh: object = None        # a vocab.fleet.ZenohOptions: the FCC joins the fleet's Zenoh bus
+    cpu: int | None = None      # the core to pin to (None: _pin_cpu's choice)
 
 
 def _die_with_parent() -> None:
@@ -84,7 +88,7 @@ class SitlProcesses:
 
     def start(self) -> None:
         cfg = self.cfg
-        cpu = _pin_cpu() if cfg.pin else None
+        cpu = (_pin_cpu() if cfg.cpu is None else cfg.cpu) if cfg.pin else None
         sim_args = ["--vehicle", cfg.vehicle, "--instance", str(cfg.instance),
                    "--speed", "max" if cfg.speed <= 0 else str(cfg.speed), "--seed", str(cfg.seed),
                    "--env", json.dumps(cfg.env), "--sensors", json.dumps(cfg.sensors),
@@ -93,7 +97,9 @@ class SitlProcesses:
                    "--state-dir", os.path.join(cfg.run_dir, "state"), "--report", self.fcc_report,
                    "--log", self.fcc_log, "--tlog", self.tlog,
                    "--log-info", f"sim_seed={cfg.seed}", "--log-info", f"sim_vehicle={cfg.vehicle}",
-                   *cfg.fcc_args]
+                   *(["--param", f"MAV_SYS_ID={cfg.sysid}"] if cfg.sysid != 1 else []),
+                   "--gcs-shared-port", str(cfg.gcs_shared_port),
+                   *(cfg.zenoh.as_args() if cfg.zenoh is not None else []), *cfg.fcc_args]
         if cfg.gcs_on_sim_clock:
             fcc_args += ["--gcs-sync-hz", str(cfg.gcs_sync_hz)]
         if cfg.processes == 1:

@@ -11,8 +11,8 @@ px4-rc.mavlink gives that ``mavlink start`` no ``-o``): 50 Hz ATTITUDE and
 positions from system 10 land on the port of our instance 0, where a test
 of ours listens for its own vehicle. So the peer runs from an overlay of
 the build (``_overlay``): its ``bin`` and a copy of its ``etc`` whose GCS
-link sends to ``gcs_port(instance)`` = 15550 + instance instead, a port no
-instance of ours uses (tests use instances below 100 plus 1100 per worker).
+link sends to ``gcs_port(instance)`` instead: that instance's own
+ground-station port (vocab/ports.py's ``gcs``), as one of ours would.
 """
 from __future__ import annotations
 
@@ -22,6 +22,8 @@ import subprocess
 import tempfile
 import time
 from contextlib import contextmanager
+
+from vocab import ports
 
 # PX4's rcS sends offboard traffic to 14540 + instance only for instances 0-9;
 # the benchmarks use 8, the interop test 9 (no test of ours uses either)
@@ -35,7 +37,7 @@ GCS_LINK = "mavlink start -x -u $udp_gcs_port_local -r 4000000 -f"
 
 def gcs_port(instance: int) -> int:
     """Where the peer's GCS link sends (PX4 itself: 14550 for every instance)."""
-    return 15550 + instance
+    return ports.gcs(instance)
 
 
 def _overlay(build: str, instance: int) -> str:

@@ -17,6 +17,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("MAVLINK20", "1")
 
 from sitl.processes import SitlConfig, SitlProcesses  # noqa: E402
+from vocab import ports  # noqa: E402
 
 
 # --- hypothesis (tests/test_properties_*.py) ---------------------------------------------
@@ -31,13 +32,12 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 # --- parallel workers (pytest-xdist) --------------------------------------------------
-# Instance N owns TCP 4560+N, UDP 4660+N, 4760+N (simulator), 14580+N, 18570+N (FCC)
-# and 14540+N, 14550+N (its clients). Tests pick distinct N below 100; worker k adds
-# INSTANCE_STRIDE * k. 1100, not 1000: 18570 - 14540 = 4030 would make worker 4's API
-# ports land on worker 0's FCC ports. tests/test_instances.py checks that no two
-# workers (up to MAX_WORKERS) share a port and that all stay below Linux's ephemeral
-# range (32768), where clients' own source ports come from.
-INSTANCE_STRIDE = 1100
+# Every port of every instance 0..999 is distinct (vocab/ports.py). Tests pick distinct
+# N below 100; worker k adds INSTANCE_STRIDE * k, so 8 workers stay below 800 and
+# never share a port (tests/test_instances.py checks it). The launcher's ad-hoc runs
+# (500-599) and the campaigns' slots (900+) share numbers with workers 5-7 and 9: run
+# those beside at most 5 workers.
+INSTANCE_STRIDE = 100
 MAX_WORKERS = 8
 
 
@@ -88,8 +88,8 @@ def sitl_factory(tmp_path):
         procs.stop()
 
 
-def mavlink_client(instance: int, port_base: int = 14540, sysid: int = 245):
-    """A pymavlink connection listening where the FCC sends (udpin)."""
+def mavlink_client(instance: int, port=ports.api, sysid: int = 245):
+    """A pymavlink connection listening where the FCC sends (udpin): ``port(instance)``, the API link's by default."""
     from pymavlink import mavutil
-    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port_base + instance}", source_system=sysid,
+    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port(instance)}", source_system=sysid,
                                       source_component=190)

@@ -14,12 +14,13 @@ import socket
 import time
 
 from conftest import inst, mavlink_client
+from vocab import ports
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 INSTANCE = inst(25)
-FCC_GCS_PORT = 18570 + INSTANCE
+FCC_GCS_PORT = ports.local_gcs(INSTANCE)
 
 
 def _wait(conn, kind, cond, timeout_s=20.0):

@@ -144,7 +144,7 @@ def test_mavproxy_lists_and_downloads_a_flights_ulog_byte_for_byte_at_speed_1(si
     from vocab import ports
     n = inst(57)
     procs = sitl_factory(n, speed=1.0)
-    mp = MavProxy(ports.GCS + n, tmp_path)
+    mp = MavProxy(ports.gcs(n), tmp_path)
     try:
         mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
         since = mp.send("arm throttle")

@@ -1,7 +1,7 @@
 """The ``gcs`` command line against the real two-process SITL (conftest ``sitl_factory``).
 
 Commands run in-process through ``gcs_tools.cli.main(argv)`` on the SITL's
-ground-station port (14550 + instance, wall clock, as QGC sees it); the
+ground-station port (vocab/ports.py's gcs(instance), wall clock, as QGC sees it); the
 console script itself is run once as a subprocess. Instances 60-63 (SITL)
 and 69 (nothing listening), each through conftest.inst.
 """
@@ -133,7 +133,7 @@ def test_monitor_prints_count_lines(sitl_factory, capsys):
     assert rc == 0 and len(lines) == 3
     assert all(line.split()[1] == "disarmed" for line in lines)
     assert "GPS 3D" in lines[-1] and " alt " in lines[-1] and "gs " in lines[-1]
-    towards_fcc = f"udpout:127.0.0.1:{ports.LOCAL_GCS + n}"      # the vehicle learns our address from a PING
+    towards_fcc = f"udpout:127.0.0.1:{ports.local_gcs(n)}"      # the vehicle learns our address from a PING
     assert main(["monitor", "--count", "1", "--connect", towards_fcc, "--timeout", "10"]) == 0
     assert "disarmed" in capsys.readouterr().out
 
@@ -148,7 +148,7 @@ def test_console_script_user_errors_are_one_line(tmp_path):
     run = subprocess.run([GCS, "--instance", nobody, "--timeout", "0.5", "clear"], capture_output=True, text=True,
                          timeout=60)
     one_line_error(run.returncode, run.stderr,
-                   f"no vehicle heartbeat on udpin:127.0.0.1:{ports.GCS + int(nobody)} within 0.5 s")
+                   f"no vehicle heartbeat on udpin:127.0.0.1:{ports.gcs(int(nobody))} within 0.5 s")
     run = subprocess.run([GCS, "download", str(tmp_path / "out.kml"), "--instance", nobody, "--timeout", "0.5"],
                          capture_output=True, text=True, timeout=60)
     one_line_error(run.returncode, run.stderr, "out.kml: unknown mission file type")

@@ -11,9 +11,9 @@ import pytest
 from pymavlink.dialects.v20 import common as C
 
 from conftest import inst, mavlink_client
+from vocab import ports
 from test_mission_protocol import GOOD, upload
 
-GCS_PORT = 14550
 
 
 def _fcc_ms(conn) -> int:
@@ -26,7 +26,7 @@ def _fcc_ms(conn) -> int:
 def gcs_at_speed_1(sitl_factory):
     n = inst(90)
     sitl_factory(n, speed=1.0)
-    conn = mavlink_client(n, GCS_PORT, sysid=250)
+    conn = mavlink_client(n, ports.gcs, sysid=250)
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=60), "no heartbeat"
     yield conn
     conn.close()

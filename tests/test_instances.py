@@ -9,20 +9,28 @@ from conftest import INSTANCE_STRIDE, MAX_WORKERS, inst
 from sitl.processes import _pin_cpu
 from vocab import ports as link_ports
 
-# every port an instance N opens or is sent to, as its offset from N
-BASES = tuple(value for name, value in vars(link_ports).items() if name.isupper())
+def test_every_port_of_every_instance_is_distinct_and_below_the_ephemeral_range():
+    """The clash of #3 (instance N's API port was instance N+10's GCS port) is gone for 0..999."""
+    owner = {}
+    for n in range(link_ports.MAX_INSTANCE + 1):
+        for port in link_ports.udp_ports(n):
+            assert port not in owner, f"UDP {port}: instances {owner[port]} and {n}"
+            owner[port] = n
+    assert link_ports.GCS_SHARED not in owner
+    assert link_ports.api(0) == 14540 and link_ports.api(9) == 14549 and link_ports.local_gcs(0) == 18570
+    tcp = {link_ports.sim(n) for n in range(link_ports.MAX_INSTANCE + 1)}
+    assert len(tcp) == link_ports.MAX_INSTANCE + 1 and max(max(tcp), max(owner)) < 32768
+    with pytest.raises(ValueError):
+        link_ports.api(link_ports.MAX_INSTANCE + 1)
 
 
-def ports(worker: int) -> set:
-    return {base + n + INSTANCE_STRIDE * worker for base in BASES for n in range(100)}
+def test_workers_instances_are_distinct_and_inside_the_scheme():
+    taken = {inst_of(k, n) for k in range(MAX_WORKERS) for n in range(100)}
+    assert len(taken) == 100 * MAX_WORKERS and max(taken) <= link_ports.MAX_INSTANCE
 
 
-def test_workers_ports_are_disjoint_and_below_the_ephemeral_range():
-    taken = [ports(k) for k in range(MAX_WORKERS)]
-    for k in range(MAX_WORKERS):
-        for j in range(k):
-            assert not taken[k] & taken[j], (k, j, sorted(taken[k] & taken[j])[:5])
-    assert max(map(max, taken)) < 32768
+def inst_of(worker: int, n: int) -> int:
+    return n + INSTANCE_STRIDE * worker
 
 
 def test_inst_is_the_number_itself_outside_xdist_and_refuses_out_of_range(monkeypatch):

@@ -20,6 +20,7 @@ from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw  # no
 from mavsdk.plugins.offboard.offboard import AccelerationNed, Offboard, VelocityNedYaw  # noqa: E402
 from mavsdk.plugins.param.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
+from vocab import ports  # noqa: E402
 
 WAYPOINT, TAKEOFF, LAND = 16, 22, 21
 REL_ALT_INT = 6
@@ -41,7 +42,7 @@ class Client:
 
     def __init__(self, instance: int):
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        self.mavsdk.add_any_connection(f"udpin://0.0.0.0:{14540 + instance}")
+        self.mavsdk.add_any_connection(f"udpin://0.0.0.0:{ports.api(instance)}")
         self.system = self.mavsdk.first_autopilot(60.0)      # the FCC may take 20 s to boot on a busy machine
         assert self.system is not None, "MAVSDK found no autopilot"
         self.telemetry = Telemetry(self.system)

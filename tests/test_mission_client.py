@@ -2,7 +2,7 @@
 
 The fake speaks just enough of the mission protocol, with the faults the
 devguide's client must survive: a lost MISSION_COUNT, legacy
-MISSION_REQUEST, a NACK, silence. Port 14550 + 69 (instance 69).
+MISSION_REQUEST, a NACK, silence. Port ports.gcs(69) (instance 69).
 """
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ class FakeVehicle(threading.Thread):
 
     def __init__(self, drop_counts=0, nack=None, silent=False):
         super().__init__(daemon=True)
-        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{ports.GCS + INSTANCE}", source_system=1,
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{ports.gcs(INSTANCE)}", source_system=1,
                                                source_component=1)
         self.drop_counts, self.nack, self.silent = drop_counts, nack, silent
         self.counts_seen = 0

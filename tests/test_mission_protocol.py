@@ -72,8 +72,8 @@ GOOD = [item(0, C.MAV_CMD_NAV_TAKEOFF, p=(0.0, 0.0, 0.0, NAN), x=0, y=0, z=10.0)
 
 # -- client side of the protocol --
 
-def connect(instance: int, port_base: int = ports.API, sysid: int = 245):
-    conn = mavlink_client(instance, port_base, sysid)
+def connect(instance: int, port=ports.api, sysid: int = 245):
+    conn = mavlink_client(instance, port, sysid)
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=30), "no heartbeat from the FCC"
     return conn
 
@@ -194,7 +194,7 @@ def _request(conn, seq=None):
 
 
 def _denied_while_another_client_uploads(conn, instance):
-    other = connect(instance, ports.GCS, sysid=246)
+    other = connect(instance, ports.gcs, sysid=246)
     drain(conn)
     conn.mav.send(C.MAVLink_mission_count_message(1, 1, 2, 0))
     _request(conn, 0)
@@ -318,12 +318,12 @@ def test_corrupt_mission_file_warns_and_starts_empty(tmp_path, capsys):
 class LossyRelay:
     """UDP relay between a client and the FCC's API link that drops each
     datagram with probability ``loss``, each direction with its own seeded
-    random stream. It takes the port the FCC sends to (14540 + instance);
+    random stream. It takes the port the FCC sends to (ports.api(instance));
     the client talks to ``port``."""
 
     def __init__(self, instance: int, loss: float, seed: int = 1):
-        self.fcc_addr = ("127.0.0.1", ports.LOCAL_API + instance)
-        self.fcc_side = self._socket(ports.API + instance)
+        self.fcc_addr = ("127.0.0.1", ports.local_api(instance))
+        self.fcc_side = self._socket(ports.api(instance))
         self.client_side = self._socket(0)
         self.port = self.client_side.getsockname()[1]
         self.client_addr = None
@@ -449,7 +449,7 @@ def test_mavproxy_wp_load_and_list(sitl_factory, tmp_path):
     sitl_factory(n)
     wpl = tmp_path / "mission.waypoints"
     _wpl_file(wpl)
-    mp = MavProxy(ports.GCS + n, tmp_path)
+    mp = MavProxy(ports.gcs(n), tmp_path)
     try:
         mp.wait_for(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
         since = mp.send(f"wp load {wpl}")

@@ -340,7 +340,7 @@ def test_value_survives_an_fcc_restart(sitl_factory, tmp_path):
 
 def test_mavproxy_fetches_and_sets_a_parameter(sitl_factory, tmp_path):
     procs = sitl_factory(inst(39))
-    mp = MavProxy(ports.GCS + procs.cfg.instance, tmp_path)
+    mp = MavProxy(ports.gcs(procs.cfg.instance), tmp_path)
     try:
         mp.expect(r"online system 1", timeout_s=STARTUP_S)
         since = mp.send("param fetch")

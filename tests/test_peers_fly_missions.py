@@ -40,7 +40,7 @@ def mavproxy_flies(n: int, mission: Path, cwd, timeout_s: float = 120.0) -> None
     """MAVProxy loads ``mission``, arms and switches to AUTO.MISSION on the SITL of instance ``n``;
     returns once the vehicle has landed and disarmed (watched on the API port)."""
     watch = mavlink_client(n)                  # API port: watches the flight while MAVProxy flies it
-    mp = MavProxy(ports.GCS + n, cwd)
+    mp = MavProxy(ports.gcs(n), cwd)
     try:
         mp.expect(r"Detected vehicle 1:1", timeout_s=STARTUP_S)
         since = mp.send(f"wp load {mission}")

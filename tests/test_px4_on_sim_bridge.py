@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from sitl import px4_peer
+from vocab import ports
 
 
 BUILD = os.environ.get("PX4_BUILD")
@@ -73,7 +74,7 @@ def test_px4_flies_a_mavsdk_mission_on_sim_bridge_and_lands_where_told(px4_on_si
     from mavsdk.plugins.telemetry.telemetry import Telemetry
     pair = px4_on_sim
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    sdk.add_any_connection(f"udpin://0.0.0.0:{14540 + pair.n}")
+    sdk.add_any_connection(f"udpin://0.0.0.0:{ports.api(pair.n)}")
     system = sdk.first_autopilot(60.0)
     assert system is not None, "MAVSDK found no PX4"
     telemetry, action, mission = Telemetry(system), Action(system), MissionRaw(system)

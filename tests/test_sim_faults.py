@@ -235,7 +235,7 @@ def test_udp_fault_commands():
     server = SimServer(Simulation("quad_x"), instance=inst(80))
     srv = server.listen()
     try:
-        assert server.control_port == ports.SIM_CONTROL + inst(80)
+        assert server.control_port == ports.sim_control(inst(80))
         client = udp_request(server.control_port, {"fault": {"kind": "sensor_stop", "target": "mag"}})
         udp_request(server.control_port, b"{not json", client)
         udp_request(server.control_port, {"fault": {"kind": "gcs_link"}}, client)

@@ -36,6 +36,7 @@ from gcs_tools.cli import main
 from gcs_tools.tune import paramfile, pipeline
 from sitl import tune_truth as truth
 from sitl.cli import main as sitl_main
+from vocab import ports
 from vocab.params import collect
 
 DT = 0.004
@@ -356,7 +357,7 @@ def test_drag_only_without_excitation_and_push(tmp_path):
     one_line_error(rc, err, "no identification excitation", "DO_SYSID")
     rc, out, err = gcs("tune", str(tmp_path), "--drag-only", "--out", str(tmp_path / "drag.toml"), "--obs-bw-h", "15",
                        "--push", "--instance", str(inst(69)), "--timeout", "0.5")
-    one_line_error(rc, err, f"no vehicle heartbeat on udpin:127.0.0.1:{14550 + inst(69)} within 0.5 s")
+    one_line_error(rc, err, f"no vehicle heartbeat on udpin:127.0.0.1:{ports.gcs(inst(69))} within 0.5 s")
     params = paramfile.read_param_file(tmp_path / "drag.toml")           # an airframe [params] table
     assert {k for k in params if not k.startswith(("FL_", "POS_"))} == {
         "MDL_C_THR", "MDL_C_LON", "MDL_C_LAT", "MDL_C_DOWN", "OBS_L_H", "OBS_L_V"}

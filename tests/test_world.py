@@ -420,9 +420,9 @@ def test_fcc_puts_the_gripper_on_the_channel_after_the_motors():
 
 
 def test_server_sends_landing_target_over_udp():
-    """A fake autopilot answers 0.5 s of HIL_SENSOR; LANDING_TARGET arrives on UDP 4760 + 90."""
+    """A fake autopilot answers 0.5 s of HIL_SENSOR; LANDING_TARGET arrives on UDP ports.sim_vision(90)."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", ports.SIM_VISION + inst(90)))
+    rx.bind(("127.0.0.1", ports.sim_vision(inst(90))))
     rx.settimeout(5.0)
     sim = Simulation("quad_x", world={"platform": {"speed": 0.0}, "camera": {"dropout": 0.0}})
     sim.body.reset(position=(0.0, 0.0, -10.0))

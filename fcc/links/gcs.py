@@ -2,7 +2,10 @@
 
 Each endpoint binds a local UDP port and sends to a remote port on
 localhost until a ground station is heard, then to whoever spoke last
-(QGC/MAVProxy listen on 14550, MAVSDK on 14540; both shifted by instance).
+(vocab/ports.py: the vehicle's own GCS port 15550 + instance, MAVSDK's API
+port 14540 + instance). A vehicle of a fleet also sends its ground-station
+link to the shared port (14550, ``also_to``), as every PX4 instance does, so
+that one QGroundControl, MAVProxy or MAVSDK connection sees every vehicle.
 
 Each endpoint carries the *clock of the ground station behind it*
 (DESIGN.md, 'Time'): the wall clock for an external client, or the
@@ -60,8 +63,9 @@ class GcsEndpoint:
     """One UDP endpoint towards one kind of ground station."""
 
     def __init__(self, name: str, local_port: int, remote_port: int, mav: mavlink.MAVLink,
-                 clock, host: str = "127.0.0.1"):
+                 clock, host: str = "127.0.0.1", also_to: int = 0):
         self.name = name
+        self.also = (host, also_to) if also_to else None
         self.mav = mav
         self.clock = clock
         self.remote = (host, remote_port)
@@ -92,6 +96,8 @@ class GcsEndpoint:
             self.tlog.write(frame, to_vehicle=False)
         try:
             self.sock.sendto(frame, self.remote)
+            if self.also is not None and self.also != self.remote:
+                self.sock.sendto(frame, self.also)
             self.stats.tx_msgs += 1
         except OSError:
             pass  # nobody listening yet: UDP drops it, as on a radio link
@@ -176,15 +182,18 @@ def wall_clock_us() -> int:
     return int(time.monotonic() * 1e6)
 
 
-def default_endpoints(instance: int, mav: mavlink.MAVLink, sim_clock, gcs_on_sim_clock: bool):
-    """The two PX4-style links: ground stations (14550) and API clients (14540).
+def default_endpoints(instance: int, mav: mavlink.MAVLink, sim_clock, gcs_on_sim_clock: bool,
+                      gcs_shared_port: int = 0):
+    """The two PX4-style links: ground stations and API clients (vocab/ports.py).
 
     With ``gcs_on_sim_clock`` (``sitl fly``, tests) the API link faces a
     scripted ground station on the simulated clock; otherwise both face the
-    wall clock of real clients.
+    wall clock of real clients. ``gcs_shared_port``: the fleet's ground-station
+    port the GCS link also sends to (0: none).
     """
     api_clock = sim_clock if gcs_on_sim_clock else wall_clock_us
     return [
-        GcsEndpoint("gcs", ports.LOCAL_GCS + instance, ports.GCS + instance, mav, wall_clock_us),
-        GcsEndpoint("api", ports.LOCAL_API + instance, ports.API + instance, mav, api_clock),
+        GcsEndpoint("gcs", ports.local_gcs(instance), ports.gcs(instance), mav, wall_clock_us,
+                    also_to=gcs_shared_port),
+        GcsEndpoint("api", ports.local_api(instance), ports.api(instance), mav, api_clock),
     ]

@@ -59,7 +59,7 @@ class SimLink:
 
     def __init__(self, bus, instance: int = 0, host: str = "127.0.0.1", mav_type: int = 2):
         self.bus = bus
-        self.addr = (host, ports.SIM_TCP + instance)
+        self.addr = (host, ports.sim(instance))
         self.mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
         self.parser = hil_codec.StreamParser()
         self.mav_type = mav_type

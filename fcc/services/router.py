@@ -27,6 +27,12 @@ import traceback
 
 from fcc.links.gcs import GcsEndpoint
 from fcc.services.telemetry import statustext
+from vocab.params import Param
+
+PARAMS = (
+    Param("MAV_SYS_ID", 1, 1, 254, "MAVLink system ID of this vehicle (and its Zenoh fleet key); after a reboot",
+          integer=True),
+)
 
 
 class Router:
