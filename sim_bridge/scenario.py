@@ -34,6 +34,8 @@ Format (every key optional except as noted; unknown keys are errors)::
                                                the first take-off position (truth)
                    touchdown_from_fault_max_m  ... of the truth position at the first fault's at_s
                    touchdown_speed_max         the last touchdown's vertical speed (m/s, truth)
+                   land_error_max_m            the mission's touchdown within this horizontal
+                                               distance of its land item (m, truth)
                    unhealthy = ["MOTOR_OUTPUTS"]  SYS_STATUS bits (MAV_SYS_STATUS_[SENSOR_] names) the
                                                ground station last saw present but not healthy
                    disarmed = true             disarmed at the end
@@ -114,6 +116,7 @@ _EXPECT_READ = {
     "touchdown_from_home_max_m": lambda t: t.number("touchdown_from_home_max_m"),
     "touchdown_from_fault_max_m": lambda t: t.number("touchdown_from_fault_max_m"),
     "touchdown_speed_max": lambda t: t.number("touchdown_speed_max"),
+    "land_error_max_m": lambda t: t.number("land_error_max_m"),
     "unhealthy": lambda t: t.strings("unhealthy", SYS_STATUS_BITS),
     "disarmed": lambda t: t.boolean("disarmed"),
     "statustext": lambda t: t.string("statustext"),

@@ -3,6 +3,9 @@
     sitl run  [--speed 1|N|max] [--vehicle quad_x|x8|a37] [--instance N] [--count N]
         start sim_bridge + fcc in lockstep and leave them up for ground stations;
         --count N: a fleet of N (system IDs 1..N, instances N.., sitl/fleet.py)
+    sitl campaign FILE.toml [--workers N | --dask tcp://HOST:8786] [--out DIR] [--case ID]
+        fly a scenario over a grid or sample of its inputs and seeds, one results table and
+        plots (sitl/campaign.py); --case ID reruns one case alone
     sitl fault KIND [key=value ...] [--instance N]
         inject a fault into a running simulator now, e.g.
         `sitl fault motor_failure motor=1 thrust_factor=0.5`, `sitl fault sensor_stop target=gps`
@@ -19,6 +22,7 @@ import json
 import signal
 import socket
 import sys
+import time
 
 from gcs_tools import cli as gcs_cli
 from gcs_tools import missionfile
@@ -101,6 +105,14 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off altitude above home (m)")
     fly.add_argument("--hover", type=float, default=20.0, help="hover time (s, sim)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
+    campaign = sub.add_parser("campaign", help="a scenario over a grid or sample of its inputs and seeds",
+                              description="sitl/campaign.py: the file format, resuming, retries, the report")
+    campaign.add_argument("file", help="campaign file (missions/campaigns/*.toml)")
+    campaign.add_argument("--out", help="results folder (default runs/campaign-<name>); an unfinished one resumes")
+    campaign.add_argument("--workers", type=int, help="parallel runs on this machine (default: one per core)")
+    campaign.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786")
+    campaign.add_argument("--case", help="rerun this case alone and compare it with the campaign's row")
+    campaign.add_argument("--no-progress", action="store_true", help="no progress bar")
     fault = sub.add_parser("fault", help="inject a fault into a running simulator (sim_bridge's UDP control port)")
     fault.add_argument("kind", help="sensor_stop, sensor_freeze, gps_degrade, motor_failure, wind, battery_drain")
     fault.add_argument("fields", nargs="*", metavar="KEY=VALUE", help="the fault's fields (see sim_bridge/faults.py)")
@@ -216,6 +228,41 @@ def _fly_scenario(args) -> int:
     return 0 if summary["passed"] else 1
 
 
+def cmd_campaign(args) -> int:
+    from sitl import campaign as campaigns           # dask, tqdm, matplotlib: only here
+    try:
+        campaign = campaigns.load(args.file)
+    except ValueError as exc:
+        print(f"sitl campaign: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or f"runs/campaign-{campaign.path.stem}"
+    if args.case:
+        return _rerun_case(campaigns, campaign, args.case, out)
+    started = time.monotonic()
+    rows = campaigns.run(campaign, out, workers=args.workers, dask=args.dask, progress=not args.no_progress)
+    wall = time.monotonic() - started
+    print(campaigns.write_report(campaign, rows, out))
+    print(f"results: {out}/results.csv, plots: {out}/distributions.png, {out}/pass_rate.png; "
+          f"{wall:.0f} s wall this session, {campaigns.throughput(rows, wall):.1f} sim-s per wall-s")
+    return 0 if all(r["passed"] for r in rows) else 1
+
+
+def _rerun_case(campaigns, campaign, case_id: str, out: str) -> int:
+    try:
+        again, before = campaigns.rerun(campaign, case_id, out)
+    except ValueError as exc:
+        print(f"sitl campaign: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(again, indent=1, default=str))
+    if before is None:
+        print(f"case {case_id}: not in {out}/results.jsonl yet, nothing to compare")
+        return 0 if again["passed"] else 1
+    differ = campaigns.same_figures(again, before)
+    print(f"case {case_id} rerun alone: " + ("the same figures as in the campaign" if not differ else
+                                             f"DIFFERS from the campaign in {differ}"))
+    return 0 if not differ else 1
+
+
 def cmd_tune(args) -> int:
     """``gcs tune`` with the identified constants compared against the simulator's vehicle."""
     from sitl import tune_truth          # fcc, scipy and python-control: only here
@@ -231,7 +278,8 @@ def cmd_tune(args) -> int:
 def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     args = build_parser().parse_args(argv)
-    return {"run": cmd_run, "fly": cmd_fly, "fault": cmd_fault, "tune": cmd_tune}[args.command](args)
+    return {"run": cmd_run, "fly": cmd_fly, "fault": cmd_fault, "tune": cmd_tune,
+            "campaign": cmd_campaign}[args.command](args)
 
 
 if __name__ == "__main__":

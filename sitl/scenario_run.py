@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_tools import missionfile
 from sim_bridge.faults import FaultSchedule
-from sim_bridge.scenario import FIGURE_LIMITS, load_scenario
+from sim_bridge.scenario import FIGURE_LIMITS, Scenario, load_scenario
 from sitl import experiments
 from sitl.experiments import pick_place
 from sitl.flight import MissionPlan, fly_mission, run_flight
@@ -66,6 +66,9 @@ def judge(scenario, summary: dict, truth, events) -> dict:
     if "touchdown_speed_max" in exp:
         v = summary.get("touchdown_speed_mps", math.inf)
         out["touchdown_speed_max"] = {"ok": v <= exp["touchdown_speed_max"], "measured": round(v, 3)}
+    if "land_error_max_m" in exp:
+        v = summary.get("land_error_m", math.inf)
+        out["land_error_max_m"] = {"ok": v <= exp["land_error_max_m"], "measured": round(v, 3)}
     if "unhealthy" in exp:
         out["unhealthy"] = _unhealthy(exp["unhealthy"], summary.get("sys_status"))
     if "max_sim_s" in exp:
@@ -103,10 +106,10 @@ def judge_figures(exp: dict, figures: dict) -> dict:
 
 def run_scenario(path, instance: int = 0, run_dir: str | None = None, pin: bool = True,
                  gcs_heartbeat: bool = True, params: dict | None = None) -> dict:
-    """Fly a scenario; ``gcs_heartbeat`` False: a ground station that never
-    sends a HEARTBEAT (the link-loss failsafe must then never arm);
+    """Fly a scenario (a file, a bundled name, or a loaded Scenario); ``gcs_heartbeat`` False: a
+    ground station that never sends a HEARTBEAT (the link-loss failsafe must then never arm);
     ``params``: FCC parameters on top of the scenario's (e.g. ACC_CTRL=1)."""
-    scenario = load_scenario(path)
+    scenario = path if isinstance(path, Scenario) else load_scenario(path)
     if params:
         scenario = dataclasses.replace(scenario, params={**scenario.params, **params})
     plan = experiments.plan_for(scenario)
