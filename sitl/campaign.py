@@ -243,7 +243,9 @@ def run(campaign: Campaign, out_dir: str, workers: int | None = None, dask: str 
     cases = campaign.cases()
     rows = done_rows(out_dir)
     todo = [c for c in cases if c["id"] not in rows]
-    with open(os.path.join(out_dir, "results.jsonl"), "a") as log, _progress(len(cases), len(rows), progress) as bar:
+    path = os.path.join(out_dir, "results.jsonl")
+    _rewrite(path, rows.values())                     # without a torn last line, if a kill left one
+    with open(path, "a") as log, _progress(len(cases), len(rows), progress) as bar:
         for r in _execute(str(campaign.path), todo, out_dir, workers, dask):
             log.write(json.dumps(r, allow_nan=False, default=str) + "\n")
             log.flush()
@@ -251,6 +253,13 @@ def run(campaign: Campaign, out_dir: str, workers: int | None = None, dask: str 
             bar.update(1)
             bar.set_postfix(failed=sum(not x["passed"] for x in rows.values()))
     return [rows[c["id"]] for c in cases]
+
+
+def _rewrite(path: str, rows) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.writelines(json.dumps(r, allow_nan=False, default=str) + "\n" for r in rows)
+    os.replace(tmp, path)
 
 
 @contextmanager
@@ -295,9 +304,7 @@ def write_report(campaign: Campaign, rows: list[dict], out_dir: str) -> str:
         writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
         writer.writerows(rows)
-    worst = worst_cases(campaign, rows)
-    for w in worst:
-        w["rerun"] = f"sitl campaign {campaign.path} --case {w['id']}"
+    worst = [dict(w, rerun=f"sitl campaign {campaign.path} --case {w['id']}") for w in worst_cases(campaign, rows)]
     with open(os.path.join(out_dir, "worst.json"), "w") as f:
         json.dump(worst, f, indent=1, default=str)
     _plots(campaign, rows, out_dir)
