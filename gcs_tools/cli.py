@@ -33,11 +33,14 @@
     gcs design gainsched VEHICLE --speed V [--du U --dw W] [--free-theta] [-o FILE] [--png PNG]
                                  seed 000's gain schedule for a fixed-wing vehicle file:
                                  trims, LQR, stability radii, the grid, as JSON (and a figure)
+    gcs fleet [--once --json] [--expect N] [--send rtl|land|hold|mission_start|arm|disarm]
+                                 every vehicle on the fleet's Zenoh bus (vocab/fleet.py): a live
+                                 table, a snapshot, or a fleet command each vehicle acks
 
 Every command that talks to a vehicle takes ``--connect URL`` (pymavlink
-form, default ``udpin:127.0.0.1:14550``: where a PX4-style autopilot sends
-ground-station traffic), ``--instance N`` (shifts that default port by N, as
-``sitl run --instance N`` does) and ``--timeout S`` (how long to wait for the
+form, default ``udpin:127.0.0.1:15550 + N``: where vehicle instance N sends
+its own ground-station link, vocab/ports.py; a PX4 autopilot's is
+``udpin:0.0.0.0:14550``, where our fleets send too), ``--instance N`` and ``--timeout S`` (how long to wait for the
 vehicle) and ``--tlog FILE`` (record the link, as MAVProxy does); ``gcs log
 summary/plot/export`` read files only, and so does ``gcs tune`` unless
 asked to ``--push``. A user's error -- a bad file (with its line), no
@@ -125,7 +128,7 @@ def link_options(parser, with_defaults: bool) -> None:
     def default(value):
         return value if with_defaults else argparse.SUPPRESS
     parser.add_argument("--connect", default=default(None), metavar="URL",
-                        help="pymavlink connection (default udpin:127.0.0.1:14550 + instance)")
+                        help="pymavlink connection (default udpin:127.0.0.1:15550 + instance, the vehicle's own port)")
     parser.add_argument("--instance", type=int, default=default(0), metavar="N",
                         help="SITL instance: shifts the default port by N")
     parser.add_argument("--timeout", type=float, default=default(VEHICLE_TIMEOUT_S), metavar="S",

@@ -26,7 +26,8 @@ exception, or no ground truth: the simulator or the FCC died) is flown once
 more, then recorded with ``status = "error"``, its message and its log, and
 the campaign goes on. At the end ``OUT/results.csv`` holds every figure of
 every case with its pass/fail against the scenario's ``[expect]``, and
-``distributions.png``, ``pass_rate.png`` and ``worst.json`` (each worst
+``distributions.png``, ``pass_rate.png`` (the pass rate, and the ``rank``
+figure of every run, against each swept input) and ``worst.json`` (each worst
 case's seed, values and the command that reruns it alone:
 ``sitl campaign FILE --case ID``).
 
@@ -351,13 +352,19 @@ def _plots(campaign: Campaign, rows: list[dict], out_dir: str) -> None:
     fig.savefig(os.path.join(out_dir, "distributions.png"), dpi=90)
     plt.close(fig)
     keys = list(campaign.sweep)
-    fig, axes = plt.subplots(1, max(1, len(keys)), figsize=(3.6 * max(1, len(keys)), 3), squeeze=False)
-    for ax, key in zip(axes[0], keys):
+    fig, axes = plt.subplots(2, max(1, len(keys)), figsize=(3.6 * max(1, len(keys)), 5.5), squeeze=False)
+    for top, bottom, key in zip(axes[0], axes[1], keys):
         centres, rates = pass_rate(rows, key)
-        ax.plot(centres, rates, "o-")
-        ax.set_ylim(-0.05, 1.05)
-        ax.set_xlabel(key, fontsize=8)
-        ax.set_ylabel("pass rate")
+        top.plot(centres, rates, "o-")
+        top.set_ylim(-0.05, 1.05)
+        top.set_ylabel("pass rate")
+        ok = [r for r in rows if key in r and isinstance(r.get(campaign.rank), (int, float))]
+        bottom.scatter([r[key] for r in ok], [r[campaign.rank] for r in ok], s=6,
+                       c=["tab:blue" if r["passed"] else "tab:red" for r in ok])
+        bottom.set_xlabel(key, fontsize=8)
+        bottom.set_ylabel(campaign.rank, fontsize=8)
+    fig.suptitle(f"{campaign.scenario.stem}: pass rate and {campaign.rank} against each swept input (red: failed)",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "pass_rate.png"), dpi=90)
     plt.close(fig)

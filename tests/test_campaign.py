@@ -53,3 +53,20 @@ def test_a_campaign_on_a_dask_cluster_gives_the_local_figures(tmp_path):
     assert [r["passed"] for r in remote] == [True, True]
     assert [campaigns.same_figures(a, b) for a, b in zip(local, remote)] == [[], []]
     assert remote[1]["max_cross_track_m"] > remote[0]["max_cross_track_m"]        # 9 m/s blows it further off
+
+
+def test_a_grid_over_vehicle_fields_sensors_and_parameters_builds_checked_scenarios(tmp_path):
+    c = _file(tmp_path, '"vehicle.mass_kg" = {values = [1.5, 1.8]}\n"sensors.noise_scale" = {uniform = [0.5, 2.0]}\n'
+                        '"params.GDN_VEL_K" = {values = [1.0]}', seeds=2)
+    cases = c.cases()
+    assert len(cases) == 2 * 3 * 1 * 2 and cases == c.cases()
+    assert {x["values"]["sensors.noise_scale"] for x in cases} == {0.5, 1.25, 2.0}
+    heavy = next(x for x in cases if x["values"]["vehicle.mass_kg"] == 1.8 and x["seed"] == 1)
+    scenario = campaigns.scenario_for(c, heavy, str(tmp_path))
+    from sim_bridge.vehicle import load_vehicle
+    assert load_vehicle(scenario.vehicle).mass == 1.8 and scenario.airframe == "quad_x" and scenario.seed == 1
+    assert scenario.params["GDN_VEL_K"] == 1.0 and scenario.sensors["noise_scale"] in (0.5, 1.25, 2.0)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('scenario = "square_wind"\n[sweep]\n"vehicle.mass" = {values = [1.0]}\n')
+    with pytest.raises(ValueError, match="mass: unknown field"):
+        campaigns.load(bad)
