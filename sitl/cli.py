@@ -238,12 +238,13 @@ def cmd_campaign(args) -> int:
     out = args.out or f"runs/campaign-{campaign.path.stem}"
     if args.case:
         return _rerun_case(campaigns, campaign, args.case, out)
-    started = time.monotonic()
+    before, started = set(campaigns.done_rows(out)), time.monotonic()
     rows = campaigns.run(campaign, out, workers=args.workers, dask=args.dask, progress=not args.no_progress)
     wall = time.monotonic() - started
+    flown = [r for r in rows if r["id"] not in before]
     print(campaigns.write_report(campaign, rows, out))
-    print(f"results: {out}/results.csv, plots: {out}/distributions.png, {out}/pass_rate.png; "
-          f"{wall:.0f} s wall this session, {campaigns.throughput(rows, wall):.1f} sim-s per wall-s")
+    print(f"results: {out}/results.csv, plots: {out}/distributions.png, {out}/pass_rate.png; {len(flown)} runs flown "
+          f"now in {wall:.0f} s wall" + (f", {campaigns.throughput(flown, wall):.1f} sim-s per wall-s" if flown else ""))
     return 0 if all(r["passed"] for r in rows) else 1
 
 
