@@ -4,7 +4,7 @@
    simulator and FCC in it, pinned round robin over the cores; Zenoh on, as
    ``sitl run --count`` starts them) take off to 10 m and hover. One pymavlink
    connection on the fleet's shared ground-station port reads every vehicle's
-   ATTITUDE for ``--seconds``. A vehicle's pacing lag at a sample is the wall
+   ATTITUDE for ``--seconds`` (a raw socket: ``worst_lags``). A vehicle's pacing lag at a sample is the wall
    time since its first sample minus its FCC clock (ATTITUDE.time_boot_ms)
    since then: how far it fell behind real time; the figure is the worst over
    the window. N = 1, 2, ... until one vehicle's worst lag passes 10 ms
@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import socket
+import struct
 import sys
 import tempfile
 import time
@@ -35,6 +37,7 @@ from vocab.fleet import ZenohOptions  # noqa: E402
 
 BASE = 560                      # instances 560.. (the launcher's ad-hoc range)
 SHARED = ports.gcs(599)         # the fleet's ground-station port here: instance 599's own, unused
+ATTITUDE_ID = C.MAVLINK_MSG_ID_ATTITUDE.to_bytes(3, "little")
 
 
 def _take_off_all(conn, n: int, timeout_s: float = 90.0) -> None:
@@ -60,34 +63,47 @@ def _take_off_all(conn, n: int, timeout_s: float = 90.0) -> None:
             flying.add(sysid)
 
 
-def worst_lags(conn, n: int, seconds: float) -> dict:
-    """Each vehicle's worst pacing lag (s) over ``seconds`` of wall time."""
-    first, worst = {}, {k: 0.0 for k in range(1, n + 1)}
+def worst_lags(port: int, n: int, seconds: float) -> dict:
+    """Each vehicle's worst pacing lag (s) over ``seconds`` of wall time, from its ATTITUDE.
+
+    A raw socket and only the two fields needed (MAVLink 2 header: system ID at byte 5, message
+    ID at bytes 7-9; ATTITUDE's time_boot_ms first in its payload): parsing all of N vehicles'
+    streams in pymavlink would make this reader the laggard it measures."""
+    first, worst = {}, {}
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", port))
+    sock.settimeout(1.0)
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        m = conn.recv_match(type="ATTITUDE", blocking=True, timeout=1.0)
-        if m is None:
-            continue
-        now, sysid = time.monotonic(), m.get_srcSystem()
-        w0, f0 = first.setdefault(sysid, (now, m.time_boot_ms / 1000))
-        worst[sysid] = max(worst.get(sysid, 0.0), (now - w0) - (m.time_boot_ms / 1000 - f0))
+    try:
+        while time.monotonic() < end:
+            try:
+                data = sock.recv(2048)
+            except socket.timeout:
+                continue
+            now = time.monotonic()
+            if len(data) < 14 or data[0] != 0xFD or data[7:10] != ATTITUDE_ID:
+                continue
+            sysid, fcc_s = data[5], struct.unpack_from("<I", data, 10)[0] / 1000
+            w0, f0 = first.setdefault(sysid, (now, fcc_s))
+            worst[sysid] = max(worst.get(sysid, 0.0), (now - w0) - (fcc_s - f0))
+    finally:
+        sock.close()
     missing = [k for k in range(1, n + 1) if k not in first]
     if missing:
         raise RuntimeError(f"no ATTITUDE from vehicles {missing}")
-    return worst
+    return dict(sorted(worst.items()))
 
 
-def fleet_at_speed_1(n: int, seconds: float, run_dir: str) -> dict:
-    base = SitlConfig(instance=BASE, speed=1.0, run_dir=run_dir, gcs_shared_port=SHARED,
+def fleet_at_speed_1(n: int, seconds: float, run_dir: str, pin: bool) -> dict:
+    base = SitlConfig(instance=BASE, speed=1.0, run_dir=run_dir, gcs_shared_port=SHARED, pin=pin,
                       zenoh=ZenohOptions(prefix=f"bench{os.getpid()}"))
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{SHARED}", source_system=250)
     try:
         with fleet.Fleet(fleet.configs(base, n)):
             _take_off_all(conn, n)
+            conn.close()                      # the port is the raw reader's now
             time.sleep(2.0)                  # the climb's end
-            while conn.recv_match(blocking=False) is not None:
-                pass
-            return worst_lags(conn, n, seconds)
+            return worst_lags(SHARED, n, seconds)
     finally:
         conn.close()
 
@@ -112,13 +128,15 @@ def main() -> int:
     ap.add_argument("--max", type=int, default=12, help="the largest fleet tried")
     ap.add_argument("--runs", type=int, default=6, help="campaign runs per worker count")
     ap.add_argument("--skip-fleet", action="store_true")
+    ap.add_argument("--no-pin", action="store_true", help="let the OS place the vehicles (sitl run --no-pin)")
     args = ap.parse_args()
     cores = len(os.sched_getaffinity(0))
-    print(f"fleet_speed on {cores} cores, {time.strftime('%Y-%m-%d %H:%M')}")
+    print(f"fleet_speed on {cores} cores, {time.strftime('%Y-%m-%d %H:%M')}, vehicles "
+          + ("placed by the OS" if args.no_pin else "pinned round robin"))
     out = tempfile.mkdtemp(prefix="fleet-speed-")
     held = 0
     for n in [] if args.skip_fleet else range(1, args.max + 1):
-        lags = fleet_at_speed_1(n, args.seconds, os.path.join(out, f"fleet{n}"))
+        lags = fleet_at_speed_1(n, args.seconds, os.path.join(out, f"fleet{n}"), pin=not args.no_pin)
         worst = max(lags.values())
         print(f"  {n:2d} vehicles hovering at speed 1: worst pacing lag {1e3 * worst:6.1f} ms "
               f"(per vehicle: {' '.join(f'{1e3 * v:.1f}' for v in lags.values())})", flush=True)

@@ -29,7 +29,9 @@ every case with its pass/fail against the scenario's ``[expect]``, and
 ``distributions.png``, ``pass_rate.png`` (the pass rate, and the ``rank``
 figure of every run, against each swept input) and ``worst.json`` (each worst
 case's seed, values and the command that reruns it alone:
-``sitl campaign FILE --case ID``).
+``sitl campaign FILE --case ID``, which keeps that run's logs). A run's
+folder (logs, truth, tlog: about 5 MB) is kept only when it failed, unless
+``--keep-runs all``.
 
 Where runs go: locally, a process pool of one run per core (``--workers``);
 with ``--dask tcp://HOST:8786``, the tasks of a Dask distributed cluster
@@ -48,6 +50,7 @@ import json
 import math
 import os
 import random
+import shutil
 import tempfile
 import time
 import tomllib
@@ -183,8 +186,9 @@ def instance_slot(base: int = SLOT_BASE, count: int = SLOTS):
         time.sleep(0.2)          # every slot busy: another campaign fills the machine
 
 
-def run_case(campaign_path: str, case: dict, out_dir: str, slot_base: int = SLOT_BASE) -> dict:
-    """Fly one case (retried once if it crashes); its row for the results table. Runs in a worker."""
+def run_case(campaign_path: str, case: dict, out_dir: str, keep_runs: str = "failed") -> dict:
+    """Fly one case (retried once if it crashes); its row for the results table. Runs in a worker.
+    ``keep_runs``: whose run folder (logs, truth, tlog: about 5 MB a run) stays: 'all', 'failed' or 'none'."""
     from sitl.scenario_run import run_scenario
     campaign = load(campaign_path)
     run_dir = os.path.join(out_dir, "runs", case["id"])
@@ -193,12 +197,16 @@ def run_case(campaign_path: str, case: dict, out_dir: str, slot_base: int = SLOT
         started = time.monotonic()
         try:
             scenario = scenario_for(campaign, case, out_dir)
-            with instance_slot(slot_base) as instance:
+            with instance_slot() as instance:
                 cpus = sorted(os.sched_getaffinity(0))
                 os.environ["SITL_CPU"] = str(cpus[instance % len(cpus)])
                 summary = run_scenario(scenario, instance=instance, run_dir=run_dir)
             if "sim_time_s" in summary:
-                return row(case, summary, attempt, run_dir)
+                result = row(case, summary, attempt, run_dir)
+                if keep_runs == "none" or (keep_runs == "failed" and result["passed"]):
+                    shutil.rmtree(run_dir, ignore_errors=True)
+                    result["run_dir"] = ""
+                return result
             error = summary.get("error", "no ground truth")
         except Exception as exc:  # noqa: BLE001 -- a crashed run is recorded, the campaign goes on
             error = f"{type(exc).__name__}: {exc}"
@@ -238,7 +246,7 @@ def done_rows(out_dir: str) -> dict:
 
 
 def run(campaign: Campaign, out_dir: str, workers: int | None = None, dask: str | None = None,
-        progress: bool = True) -> list[dict]:
+        progress: bool = True, keep_runs: str = "failed") -> list[dict]:
     """Fly every case not yet in OUT/results.jsonl; every row, in case order."""
     os.makedirs(out_dir, exist_ok=True)
     cases = campaign.cases()
@@ -247,7 +255,7 @@ def run(campaign: Campaign, out_dir: str, workers: int | None = None, dask: str 
     path = os.path.join(out_dir, "results.jsonl")
     _rewrite(path, rows.values())                     # without a torn last line, if a kill left one
     with open(path, "a") as log, _progress(len(cases), len(rows), progress) as bar:
-        for r in _execute(str(campaign.path), todo, out_dir, workers, dask):
+        for r in _execute(str(campaign.path), todo, out_dir, workers, dask, keep_runs):
             log.write(json.dumps(r, allow_nan=False, default=str) + "\n")
             log.flush()
             rows[r["id"]] = r
@@ -270,22 +278,22 @@ def _progress(total: int, done: int, show: bool):
         yield bar
 
 
-def _execute(campaign_path: str, todo: list, out_dir: str, workers: int | None, dask: str | None):
+def _execute(campaign_path: str, todo: list, out_dir: str, workers: int | None, dask: str | None, keep: str):
     """Each case's row as it finishes, on a local process pool or a Dask cluster."""
     if not todo:
         return
     if dask:
         from dask.distributed import Client, as_completed
         with Client(dask) as client:
-            futures = [client.submit(run_case, campaign_path, c, out_dir, key=f"campaign-{c['id']}", pure=False)
-                       for c in todo]
+            futures = [client.submit(run_case, campaign_path, c, out_dir, keep, key=f"campaign-{c['id']}",
+                                     pure=False) for c in todo]
             for future in as_completed(futures):
                 yield future.result()
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
     workers = workers or len(os.sched_getaffinity(0))
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for future in as_completed([pool.submit(run_case, campaign_path, c, out_dir) for c in todo]):
+        for future in as_completed([pool.submit(run_case, campaign_path, c, out_dir, keep) for c in todo]):
             yield future.result()
 
 
@@ -389,7 +397,7 @@ def rerun(campaign: Campaign, case_id: str, out_dir: str) -> tuple[dict, dict | 
     case = next((c for c in campaign.cases() if c["id"] == case_id), None)
     if case is None:
         raise ValueError(f"{campaign.path}: no case {case_id!r}")
-    again = run_case(str(campaign.path), case, os.path.join(out_dir, "rerun"))
+    again = run_case(str(campaign.path), case, os.path.join(out_dir, "rerun"), keep_runs="all")
     return again, done_rows(out_dir).get(case_id)
 
 

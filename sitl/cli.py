@@ -113,6 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786")
     campaign.add_argument("--case", help="rerun this case alone and compare it with the campaign's row")
     campaign.add_argument("--no-progress", action="store_true", help="no progress bar")
+    campaign.add_argument("--keep-runs", choices=("failed", "all", "none"), default="failed",
+                          help="whose run folders (logs, truth: ~5 MB a run) stay (default: the failed runs')")
     fault = sub.add_parser("fault", help="inject a fault into a running simulator (sim_bridge's UDP control port)")
     fault.add_argument("kind", help="sensor_stop, sensor_freeze, gps_degrade, motor_failure, wind, battery_drain")
     fault.add_argument("fields", nargs="*", metavar="KEY=VALUE", help="the fault's fields (see sim_bridge/faults.py)")
@@ -239,7 +241,8 @@ def cmd_campaign(args) -> int:
     if args.case:
         return _rerun_case(campaigns, campaign, args.case, out)
     before, started = set(campaigns.done_rows(out)), time.monotonic()
-    rows = campaigns.run(campaign, out, workers=args.workers, dask=args.dask, progress=not args.no_progress)
+    rows = campaigns.run(campaign, out, workers=args.workers, dask=args.dask, progress=not args.no_progress,
+                         keep_runs=args.keep_runs)
     wall = time.monotonic() - started
     flown = [r for r in rows if r["id"] not in before]
     print(campaigns.write_report(campaign, rows, out))
