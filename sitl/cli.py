@@ -30,8 +30,6 @@ from gcs_tools.errors import GcsError
 from sitl import fleet as sitl_fleet
 from sitl.flight import HoverPlan, MissionPlan, fly_mission, run_flight
 from sitl.processes import SitlConfig
-from sitl.scenario_run import run_scenario
-from sitl.experiments.report import format_experiment
 from sitl.summary import format_summary
 from vocab import fleet, ports
 from vocab.pacing import parse_speed
@@ -210,6 +208,8 @@ def _terminate(signum, frame):
 
 
 def _fly_scenario(args) -> int:
+    from sitl.experiments.report import format_experiment    # the experiments load matplotlib, python-control
+    from sitl.scenario_run import run_scenario
     try:
         summary = run_scenario(args.scenario, instance=args.instance, run_dir=args.run_dir, pin=not args.no_pin)
     except (OSError, ValueError) as exc:
