@@ -183,7 +183,8 @@ def test_sitl_fly_prints_an_experiment_that_flew_no_mission(monkeypatch, capsys)
                "tune": {"truth": [{"quantity": "MDL_C_LON", "identified": 0.294, "true": 0.3, "error_pct": -2.1}],
                         "params_file": "r/params.json"},
                "expect": {"drag_error_max_pct": {"ok": True, "measured": 4.7}}}
-    monkeypatch.setattr(cli, "run_scenario", lambda *a, **k: summary)
+    from sitl import scenario_run
+    monkeypatch.setattr(scenario_run, "run_scenario", lambda *a, **k: summary)
     assert cli.main(["fly", "--scenario", "tune_x8"]) == 0
     out = capsys.readouterr().out
     assert "| MDL_C_LON | 0.294 | 0.3 | -2.1 % |" in out and "scenario tune_x8: PASSED" in out
