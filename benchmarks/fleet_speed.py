@@ -126,7 +126,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=20.0, help="hover window per fleet size (wall s)")
     ap.add_argument("--lag-ms", type=float, default=10.0)
     ap.add_argument("--max", type=int, default=12, help="the largest fleet tried")
-    ap.add_argument("--runs", type=int, default=6, help="campaign runs per worker count")
+    ap.add_argument("--runs", type=int, default=6, help="campaign runs per worker count (0: no campaign)")
     ap.add_argument("--skip-fleet", action="store_true")
     ap.add_argument("--no-pin", action="store_true", help="let the OS place the vehicles (sitl run --no-pin)")
     args = ap.parse_args()
@@ -145,6 +145,8 @@ def main() -> int:
         held = n
     if not args.skip_fleet:
         print(f"most vehicles at speed 1 with every pacing lag under {args.lag_ms:g} ms: {held}")
+    if args.runs < 1:
+        return 0
     one, wall1 = campaign_throughput(1, args.runs, out)
     two, wall2 = campaign_throughput(2, args.runs, out)
     print(f"campaign of {args.runs} square_wind runs: 1 worker {one:.1f} sim-s/wall-s ({wall1:.0f} s), "
