@@ -3,11 +3,14 @@
 Connects to a simulator speaking the PX4 simulator MAVLink API on TCP
 4560 + instance (ours, or any other), and serves ground stations on UDP
 (vocab/ports.py: 15550 + instance, 14540 + instance, and 14550 with
---gcs-shared-port); with --zenoh it joins the fleet's Zenoh bus.
+--gcs-shared-port); with --zenoh it joins the fleet's Zenoh bus. --signing
+KEYFILE signs those links (MAVLink 2 signing, fcc/links/signing.py); --bind
+opens them beyond localhost.
 """
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
 import signal
 import sys
@@ -15,6 +18,7 @@ import sys
 from fcc.app import FlightControlComputer, all_param_groups
 from vocab import fleet
 from vocab.params import collect, metadata
+from vocab.signing import read_keyfile
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,6 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="test hook: every run of TASK takes US microseconds longer (repeatable)")
     ap.add_argument("--gcs-shared-port", type=int, default=0, metavar="PORT",
                     help="also send the ground-station link to this UDP port, the fleet's (14550 as PX4; 0: none)")
+    ap.add_argument("--signing", metavar="KEYFILE",
+                    help="sign the ground-station links with the key of this passphrase file (vocab/signing.py); "
+                         "stored in the state folder")
+    ap.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                    help="address the ground-station links listen on (default 127.0.0.1; 0.0.0.0: every "
+                         "interface -- use --signing then)")
     fleet.add_arguments(ap, with_enable=True)
     ap.add_argument("--param-metadata", action="store_true",
                     help="print the parameter table as JSON metadata (vocab/fcc_parameters.json) and exit")
@@ -72,6 +82,13 @@ def _info(items) -> dict:
     return out
 
 
+def _loopback(addr: str) -> bool:
+    try:
+        return ipaddress.ip_address(addr).is_loopback
+    except ValueError:
+        return addr == "localhost"
+
+
 def terminate(signum, frame):
     raise SystemExit(0)
 
@@ -83,7 +100,11 @@ def build(args) -> FlightControlComputer:
                                 task_faults=_pairs(args.task_fault, "--task-fault", "@"),
                                 task_slow=_pairs(args.task_slow, "--task-slow"), log_info=_info(args.log_info),
                                 tlog=args.tlog, gcs_shared_port=args.gcs_shared_port,
-                                zenoh=fleet.options(args) if args.zenoh else None)
+                                zenoh=fleet.options(args) if args.zenoh else None,
+                                signing_key=read_keyfile(args.signing) if args.signing else None, bind=args.bind)
+    if not _loopback(args.bind) and not fcc.signing.enabled:
+        print(f"fcc: WARNING: listening on {args.bind} without signing: anyone who can reach these ports "
+              "can arm the vehicle (--signing KEYFILE)", file=sys.stderr, flush=True)
     if args.task_times:
         fcc.scheduler.record_run_times()
     return fcc

@@ -30,6 +30,8 @@ from fcc.fixedwing import vehicle as fixedwing  # noqa: E402
 from fcc.links import fleet as fleet_link  # noqa: E402
 from fcc.links.gcs import default_endpoints  # noqa: E402
 from fcc.links.hil import SimLink  # noqa: E402
+from fcc.links import signing as signing_link  # noqa: E402
+from fcc.links.signing import Signing  # noqa: E402
 from fcc.mission import protocol as mission_protocol  # noqa: E402
 from fcc.mission.protocol import MissionService  # noqa: E402
 from fcc.mission.store import MissionStore  # noqa: E402
@@ -46,6 +48,7 @@ from fcc.services.params import CAPABILITY_BITS as PARAM_CAPABILITIES  # noqa: E
 from fcc.services.params import ParamService  # noqa: E402
 from fcc.services import router as router_service  # noqa: E402
 from fcc.services.router import Router  # noqa: E402
+from fcc.services.signing import SigningService  # noqa: E402
 from fcc.services.telemetry import Telemetry  # noqa: E402
 from fcc.task_faults import Reaction, TaskFaultMonitor, inject  # noqa: E402
 from fcc.topics import Bus  # noqa: E402
@@ -59,7 +62,8 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
 
 CLASSES = {"multirotor": multirotor, "fixedwing": fixedwing}     # the airframe's class -> its modules
 SHARED_PARAMS = (model.PARAMS, scheduler.PARAMS, commander.PARAMS, health.PARAMS, logger.PARAMS, offboard.PARAMS,
-                 mission_protocol.PARAMS, router_service.PARAMS, fleet_link.PARAMS, *estimator.PARAM_GROUPS)
+                 mission_protocol.PARAMS, router_service.PARAMS, fleet_link.PARAMS, signing_link.PARAMS,
+                 *estimator.PARAM_GROUPS)
 PARAM_GROUPS = SHARED_PARAMS + multirotor.PARAM_GROUPS       # the default airframe's (quad_x) table
 
 
@@ -91,12 +95,15 @@ class FlightControlComputer:
     def __init__(self, airframe: str = "quad_x", instance: int = 0, state_dir: str = "state/0",
                  gcs_sync_hz: float = 0.0, overrides: dict | None = None, task_faults: dict | None = None,
                  task_slow: dict | None = None, log_info: dict | None = None, tlog: str | None = None,
-                 gcs_shared_port: int = 0, zenoh=None):
+                 gcs_shared_port: int = 0, zenoh=None, signing_key: bytes | None = None,
+                 bind: str = "127.0.0.1"):
         """``task_faults`` {task: sim s} / ``task_slow`` {task: us}: test hooks,
         fcc.task_faults.inject; ``log_info``: more keys for the ULog's info block (the launcher's
         simulator seed); ``tlog``: record the ground-station links there (vocab/tlog.py);
         ``gcs_shared_port``: the fleet's ground-station port (fcc/links/gcs.py); ``zenoh``: a
-        vocab.fleet.ZenohOptions to join the fleet's Zenoh bus with (fcc/links/fleet.py)."""
+        vocab.fleet.ZenohOptions to join the fleet's Zenoh bus with (fcc/links/fleet.py);
+        ``signing_key``: sign the ground-station links with this key (stored; fcc/links/signing.py);
+        ``bind``: the address the ground-station links listen on."""
         self.airframe = load_airframe(airframe)
         self.vehicle_class = CLASSES[self.airframe.vehicle_class]
         self.state_dir = state_dir
@@ -107,8 +114,12 @@ class FlightControlComputer:
         self.injected = (dict(task_faults or {}), dict(task_slow or {}))
         self.link = SimLink(None, instance, mav_type=self.airframe.mav_type)
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.signing = Signing(os.path.join(state_dir, "signing.key"))
+        if signing_key is not None:
+            self.signing.set_key(signing_key)
+        mav.signing = self.signing.state
         self.endpoints = default_endpoints(instance, mav, self.clock, gcs_on_sim_clock=gcs_sync_hz > 0,
-                                           gcs_shared_port=gcs_shared_port)
+                                           gcs_shared_port=gcs_shared_port, signing=self.signing, bind=bind)
         self.zenoh = zenoh
         self.fleet = None
         if gcs_sync_hz > 0:
@@ -163,7 +174,8 @@ class FlightControlComputer:
             setattr(self, name, module)
         self.logger = logger.TopicLogger(bus, log_dir=self.log_dir, info=self.log_info)
         self.logger.configure(p)
-        self.modules = (self.estimator, self.health, self.commander, *self.class_modules.values(), self.logger)
+        self.modules = (self.estimator, self.health, self.commander, *self.class_modules.values(), self.logger,
+                        self.signing)
 
     def _join_fleet(self, sysid: int) -> None:
         """MAV_SYS_ID names the vehicle on every link: MAVLink's source system and, with Zenoh,
@@ -176,6 +188,9 @@ class FlightControlComputer:
 
     def _build_gcs(self) -> None:
         self.router = Router(self.endpoints, self.bus, sysid=int(self.params["MAV_SYS_ID"]))
+        self.signing.emit = self.bus.emit
+        self.signing.configure(self.params)
+        SigningService(self.signing, self.bus).register(self.router)
         if self.fleet is not None:
             self.fleet.bind(self.bus, self.router)
         self.telemetry = Telemetry(self.bus, self.airframe.mav_type, self.clock, load=lambda: self.scheduler.load,
@@ -233,8 +248,8 @@ class FlightControlComputer:
         return min(silences) if silences else None
 
     def comm_errors(self) -> int:
-        """Malformed frames on every link (SYS_STATUS.errors_comm)."""
-        return self.link.bad_frames + sum(ep.stats.bad_frames for ep in self.endpoints)
+        """Malformed frames on every link, and frames refused by signing (SYS_STATUS.errors_comm)."""
+        return self.link.bad_frames + sum(ep.stats.bad_frames + ep.stats.signing_refused for ep in self.endpoints)
 
     def _tick(self, now_us: int):
         self.scheduler.tick(now_us)

@@ -65,6 +65,7 @@ from gcs_tools.mission_client import MissionClient, command_name
 from gcs_tools.param_client import ParamClient, ParamFileError, read_file, write_file
 from gcs_tools.mission_eval import expected_reached
 from vocab import modes
+from vocab.signing import read_keyfile
 
 VEHICLE_TIMEOUT_S = 10.0
 HOME_TIMEOUT_S = 1.0
@@ -135,11 +136,17 @@ def link_options(parser, with_defaults: bool) -> None:
                         help=f"seconds to wait for the vehicle (default {VEHICLE_TIMEOUT_S:g})")
     parser.add_argument("--tlog", default=default(None), metavar="FILE",
                         help="record the link as a .tlog (MAVProxy's format: mavlogdump.py, MAVExplorer)")
+    parser.add_argument("--signing", default=default(None), metavar="KEYFILE",
+                        help="sign the link with the key of this passphrase file (as sitl run --signing)")
 
 
 @contextlib.contextmanager
 def _connected(args):
-    link = Link.connect(args.connect or default_url(args.instance), args.timeout, tlog=args.tlog)
+    try:
+        key = read_keyfile(args.signing) if args.signing else None
+    except ValueError as exc:
+        raise GcsError(str(exc)) from None
+    link = Link.connect(args.connect or default_url(args.instance), args.timeout, tlog=args.tlog, key=key)
     try:
         yield link
     finally:

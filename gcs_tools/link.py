@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_tools.errors import GcsError  # noqa: E402
 from vocab import ports  # noqa: E402
+from vocab.signing import timestamp_now  # noqa: E402
 from vocab.tlog import TlogWriter  # noqa: E402
 
 BACKLOG = 1000
@@ -77,19 +78,24 @@ class Link:
         return m
 
     @classmethod
-    def connect(cls, url: str, timeout_s: float, tlog: str | None = None) -> "Link":
-        """Open ``url`` (pymavlink form) and wait for a vehicle on it; with ``tlog``, recording from the start."""
+    def connect(cls, url: str, timeout_s: float, tlog: str | None = None, key: bytes | None = None) -> "Link":
+        """Open ``url`` (pymavlink form) and wait for a vehicle on it; with ``tlog``, recording from the start;
+        with ``key``, MAVLink 2 signing: every frame sent signed, only frames signed with it heard."""
         try:
             conn = mavutil.mavlink_connection(url, source_system=SOURCE_SYSTEM, source_component=SOURCE_COMPONENT)
         except Exception as exc:  # noqa: BLE001 -- pymavlink raises OSError, ValueError or its own
             raise GcsError(f"cannot open {url}: {exc}") from None
+        if key is not None:
+            conn.setup_signing(key, sign_outgoing=True, initial_timestamp=timestamp_now())
         link = cls(conn)
         if tlog:
             link.record(tlog)
         try:
             link.wait_vehicle(url, timeout_s)
-        except GcsError:
+        except GcsError as exc:
             link.close()
+            if key is not None and conn.mav.signing.badsig_count + conn.mav.signing.reject_count:
+                raise GcsError(f"{exc}; frames were heard but refused by signing (another key, or none?)") from None
             raise
         return link
 

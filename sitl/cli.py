@@ -2,7 +2,9 @@
 
     sitl run  [--speed 1|N|max] [--vehicle quad_x|x8|a37] [--instance N] [--count N]
         start sim_bridge + fcc in lockstep and leave them up for ground stations;
-        --count N: a fleet of N (system IDs 1..N, instances N.., sitl/fleet.py)
+        --count N: a fleet of N (system IDs 1..N, instances N.., sitl/fleet.py);
+        --signing KEYFILE: MAVLink 2 signing (a passphrase file, as MAVProxy's);
+        --bind 0.0.0.0: ground stations on other machines
     sitl campaign FILE.toml [--workers N | --dask tcp://HOST:8786] [--out DIR] [--case ID]
         fly a scenario over a grid or sample of its inputs and seeds, one results table and
         plots (sitl/campaign.py); --case ID reruns one case alone
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import socket
 import sys
@@ -33,6 +36,7 @@ from sitl.processes import SitlConfig
 from sitl.summary import format_summary
 from vocab import fleet, ports
 from vocab.pacing import parse_speed
+from vocab.signing import TRUST_BITS, read_keyfile
 
 
 def _gust(text: str) -> dict:
@@ -96,6 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="start SITL for ground stations")
     _common(run)
     run.add_argument("--speed", type=parse_speed, default=1.0, help="real-time factor, or 'max'")
+    run.add_argument("--signing", metavar="KEYFILE",
+                     help="MAVLink 2 signing: the key of this passphrase file (as MAVProxy's 'signing setup "
+                          "PASSPHRASE'); unsigned commands are then refused")
+    run.add_argument("--trusted-link", action="append", choices=("gcs", "api"), default=[],
+                     help="a link on which SETUP_SIGNING may set the key (MAV_SIGN_TRUST; repeatable)")
+    run.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                     help="address the ground-station links listen on (0.0.0.0 for a remote GCS: use --signing)")
     fly = sub.add_parser("fly", help="fly a mission file, or a scripted take-off, hover and landing")
     _common(fly)
     fly.add_argument("mission", nargs="*", help="mission file(s) (.waypoints or .plan); omit to hover")
@@ -155,8 +166,18 @@ def cmd_fault(args) -> int:
 
 def cmd_run(args) -> int:
     cfgs = _fleet(args, "run")
+    trust = sum(TRUST_BITS[name] for name in set(args.trusted_link))
+    link_args = ["--bind", args.bind, *(["--signing", os.path.abspath(args.signing)] if args.signing else []),
+                 *(["--param", f"MAV_SIGN_TRUST={trust}"] if trust else [])]
+    if args.signing:
+        try:
+            read_keyfile(args.signing)
+        except ValueError as exc:
+            print(f"sitl run: {exc}", file=sys.stderr)
+            return 2
     for cfg in cfgs:
         cfg.speed = args.speed
+        cfg.fcc_args = [*link_args, *cfg.fcc_args]
     try:
         with sitl_fleet.Fleet(cfgs) as vehicles:
             _announce(args, cfgs)

@@ -22,7 +22,16 @@ applied at exactly that instant, which makes scripted flights reproducible.
 
 With a ``tlog`` (vocab/tlog.py's TlogWriter, shared by the endpoints) every frame an endpoint
 sends, and every good frame it receives, is recorded: the ground-station link as MAVProxy
-records it.
+records it -- except SETUP_SIGNING, whose payload is the signing key.
+
+With signing (fcc/links/signing.py, one state shared by the endpoints) each
+endpoint signs what it sends with its own link ID and refuses what its
+policy refuses; only frames that pass as signed -- or every good frame,
+with signing off -- count as the ground station's: they move the address
+the endpoint replies to and its HEARTBEATs time the link-loss failsafe.
+
+Endpoints bind ``host`` (127.0.0.1 unless ``--bind``) and send to
+``remote_host`` (127.0.0.1) until a ground station is heard.
 """
 from __future__ import annotations
 
@@ -33,6 +42,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from fcc.links.signing import REFUSED, Signing, SignedParser  # noqa: E402
 from vocab import ports  # noqa: E402
 
 SYNC_RESEND_S = 0.5
@@ -44,35 +54,40 @@ class _Sink:
         pass
 
 
-def _fresh_parser() -> mavlink.MAVLink:
-    parser = mavlink.MAVLink(_Sink())
+def _fresh_parser(signing: Signing | None) -> mavlink.MAVLink:
+    parser = SignedParser(_Sink())
     parser.robust_parsing = True
+    if signing is not None:
+        parser.signing = signing.state
     return parser
 
 
 class LinkStats:
     """Counters of what arrived on an endpoint, for telemetry."""
 
-    __slots__ = ("rx_msgs", "tx_msgs", "bad_frames", "foreign_target")
+    __slots__ = ("rx_msgs", "tx_msgs", "bad_frames", "foreign_target", "signing_refused")
 
     def __init__(self):
-        self.rx_msgs = self.tx_msgs = self.bad_frames = self.foreign_target = 0
+        self.rx_msgs = self.tx_msgs = self.bad_frames = self.foreign_target = self.signing_refused = 0
 
 
 class GcsEndpoint:
     """One UDP endpoint towards one kind of ground station."""
 
     def __init__(self, name: str, local_port: int, remote_port: int, mav: mavlink.MAVLink,
-                 clock, host: str = "127.0.0.1", also_to: int = 0):
+                 clock, host: str = "127.0.0.1", also_to: int = 0, signing: Signing | None = None,
+                 link_id: int = 0, remote_host: str = "127.0.0.1"):
         self.name = name
-        self.also = (host, also_to) if also_to else None
+        self.also = (remote_host, also_to) if also_to else None
         self.mav = mav
         self.clock = clock
-        self.remote = (host, remote_port)
+        self.remote = (remote_host, remote_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, local_port))
         self.sock.setblocking(False)
-        self.parser = _fresh_parser()
+        self.signing = signing
+        self.link_id = link_id
+        self.parser = _fresh_parser(signing)
         self.stats = LinkStats()
         self.heard = False
         self.gcs_heartbeat_us = None      # last GCS HEARTBEAT, in this endpoint's clock (link-loss timing)
@@ -91,6 +106,9 @@ class GcsEndpoint:
         return None if self.gcs_heartbeat_us is None else self.clock() - self.gcs_heartbeat_us
 
     def send(self, msg) -> None:
+        if self.signing is not None and self.signing.enabled:
+            self.signing.refresh()
+            self.signing.state.link_id = self.link_id
         frame = msg.pack(self.mav)
         if self.tlog is not None:
             self.tlog.write(frame, to_vehicle=False)
@@ -105,6 +123,8 @@ class GcsEndpoint:
     def poll(self) -> list:
         """Every complete message waiting on the socket (non-blocking)."""
         msgs = []
+        if self.signing is not None and self.signing.enabled:
+            self.signing.refresh()
         while True:
             try:
                 data, addr = self.sock.recvfrom(65536)
@@ -119,24 +139,37 @@ class GcsEndpoint:
             msgs = self.parser.parse_buffer(data) or []
         except Exception:  # noqa: BLE001 -- MAVError, or struct/index errors on mangled payloads
             self.stats.bad_frames += 1
-            self.parser = _fresh_parser()
+            self.parser = _fresh_parser(self.signing)
             return []
         good = []
+        trusted = False
+        signed_only = self.signing is not None and self.signing.enabled
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
-                self.stats.bad_frames += 1
+                self._bad(msg)
                 continue
+            if signed_only and not msg._signed:
+                good.append(msg)          # a radio's RADIO_STATUS, or a HEARTBEAT with MAV_SIGN_HB 1
+                continue
+            trusted = True
             if kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
                 self.gcs_heartbeat_us = self.clock()
-            if self.tlog is not None:
+            if self.tlog is not None and kind != "SETUP_SIGNING":
                 self.tlog.write(msg.get_msgbuf(), to_vehicle=True)
             good.append(msg)
-        if good:
+        if trusted:
             self.remote = addr
             self.heard = True
-            self.stats.rx_msgs += len(good)
+        self.stats.rx_msgs += len(good)
         return good
+
+    def _bad(self, msg) -> None:
+        if msg.reason == REFUSED:
+            self.stats.signing_refused += 1
+            self.signing.refused(self.name)
+        else:
+            self.stats.bad_frames += 1
 
     def sync_due(self, sim_now_us: int) -> bool:
         return self.sync_period_us > 0 and sim_now_us >= self._next_sync_us
@@ -183,17 +216,19 @@ def wall_clock_us() -> int:
 
 
 def default_endpoints(instance: int, mav: mavlink.MAVLink, sim_clock, gcs_on_sim_clock: bool,
-                      gcs_shared_port: int = 0):
+                      gcs_shared_port: int = 0, signing: Signing | None = None, bind: str = "127.0.0.1"):
     """The two PX4-style links: ground stations and API clients (vocab/ports.py).
 
     With ``gcs_on_sim_clock`` (``sitl fly``, tests) the API link faces a
     scripted ground station on the simulated clock; otherwise both face the
     wall clock of real clients. ``gcs_shared_port``: the fleet's ground-station
-    port the GCS link also sends to (0: none).
+    port the GCS link also sends to (0: none). ``signing``: the vehicle's
+    signing state (link IDs 0 and 1); ``bind``: the address both listen on.
     """
     api_clock = sim_clock if gcs_on_sim_clock else wall_clock_us
     return [
         GcsEndpoint("gcs", ports.local_gcs(instance), ports.gcs(instance), mav, wall_clock_us,
-                    also_to=gcs_shared_port),
-        GcsEndpoint("api", ports.local_api(instance), ports.api(instance), mav, api_clock),
+                    host=bind, also_to=gcs_shared_port, signing=signing, link_id=0),
+        GcsEndpoint("api", ports.local_api(instance), ports.api(instance), mav, api_clock,
+                    host=bind, signing=signing, link_id=1),
     ]
