@@ -15,7 +15,9 @@ A scheduler task samples the latest message of each logged topic at LOG_RATE_HZ.
   every change in flight, and every event the FCC announces (STATUSTEXT) as a logged string at
   its severity. Written through a buffer flushed every LOG_FLUSH_S of flight: a ``kill -9``
   loses at most that much.
-- **Columns**: at shutdown the whole run (boot to shutdown, whatever SDLOG_MODE) as one
+- **Columns**: at shutdown the whole run (boot to shutdown, whatever SDLOG_MODE; a session
+  longer than MEMORY_ROWS samples keeps its newest, vocab/sample_window.py: 2 h at the highest
+  LOG_RATE_HZ of 50 Hz a flight needs, 4 h at the default 25) as one
   ``.npz`` with an array per topic field, named ``<Topic>.<field>`` (``VehicleLocalPosition.x``),
   plus ``<Topic>.t_us`` and the parameters in force as 0-d arrays ``param.<NAME>``, for numpy
   and the tools that read it.
@@ -26,7 +28,6 @@ import operator
 import os
 import re
 import struct
-from array import array
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from fcc.topics import (AccelEstimate, AccelSetpoint, ActuatorControls, AirData,
                         FlightPathSetpoint, HealthStatus, SensorBattery, SysIdStatus, TaskFault, TrajectorySetpoint,
                         VehicleAttitude, VehicleLocalPosition, VehicleStatus)
 from vocab.params import Param
+from vocab.sample_window import SampleWindow
 from vocab.ulog import ULogWriter
 
 PARAMS = (
@@ -44,6 +46,7 @@ PARAMS = (
     Param("LOG_FLUSH_S", 0.5, 0.05, 10.0, "The ULog is written to its file at least this often (s of flight): "
           "what a crash can lose"),
 )
+MEMORY_ROWS = 2 * 3600 * 50         # per topic in the columnar copy: 2 h of samples at 50 Hz
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
           AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault,
@@ -75,11 +78,11 @@ class _Column:
         self.topic, self.fields, self.name = topic, fields(topic), ulog_name(topic)
         self.read = operator.attrgetter("t_us", *self.fields)
         self.row = struct.Struct(f"<{len(self.fields) + 1}d")
-        self.rows = array("d")
+        self.rows = SampleWindow(len(self.fields) + 1, MEMORY_ROWS)
 
 
 class TopicLogger:
-    """Rows go into one flat ``array('d')`` per topic, not a list per row: a
+    """Rows go into flat ``array('d')`` chunks per topic (a SampleWindow), not a list per row: a
     list is an object the garbage collector must visit, and a flight's worth
     of them made every full collection slower (32 ms pauses, counted as
     overruns of whichever task they fell in). A sample is packed once and
@@ -119,7 +122,7 @@ class TopicLogger:
             except struct.error:
                 values = [_number(v) for v in values]
                 packed = column.row.pack(*values)
-            column.rows.frombytes(packed)
+            column.rows.append(packed)
             if ulog is not None:
                 t_us = values[0]
                 ulog.data(column.name, t_us if isinstance(t_us, int) and t_us >= 0 else now_us, values[1:])
@@ -166,7 +169,7 @@ class TopicLogger:
             if not c.rows:                # never published this flight (e.g. no identification run)
                 continue
             names = ("t_us",) + c.fields
-            data = np.frombuffer(c.rows, dtype=float).reshape(-1, len(names))
+            data = c.rows.to_numpy()
             for i, field in enumerate(names):
                 arrays[f"{c.topic.__name__}.{field}"] = data[:, i]
         folder = os.path.dirname(os.path.abspath(path))

@@ -9,7 +9,8 @@ the wind ``wn, we, wd`` m/s NED at the vehicle, the acceleration ``an, ae, ad`` 
 string; the info block holds the vehicle and the seed. The world's arrays (below) are in the
 ``.npz`` only.
 
-The simulator also writes one ``.npz`` when the run ends: ``t`` (s), ``pos``/``vel`` (NED, m and m/s), ``quat``
+The simulator also writes one ``.npz`` when the run ends (its newest KEEP_S, 2 h, of samples;
+a longer session's whole record is the ULog): ``t`` (s), ``pos``/``vel`` (NED, m and m/s), ``quat``
 (w, x, y, z body->NED), ``euler`` (roll, pitch, yaw rad), ``on_ground``, and
 ``touchdowns`` (rows of sim time s, vertical speed m/s). ``sitl fly`` and the
 tests compute accuracy figures from it. Battery, at the same instants:
@@ -31,14 +32,19 @@ channel's command; > 0.5 = magnet on).
 from __future__ import annotations
 
 import os
+import struct
+from collections import deque
 
 import numpy as np
 
 from vocab import truth_format
 from vocab.frames import quats_to_euler
+from vocab.sample_window import SampleWindow
 from vocab.ulog import ULogWriter
 
 FLUSH_S = 0.5
+KEEP_S = 2 * 3600.0           # the .npz holds the newest 2 h of samples (the ULog all: vocab/sample_window.py)
+ROW = struct.Struct("<22d")   # t s, then the truth fields (record)
 
 
 class TruthLog:
@@ -48,8 +54,8 @@ class TruthLog:
         self.path = path
         self.sim = sim
         self.every = max(1, int(round(sim.rate_hz / rate_hz)))
-        self.rows = []
-        self.world_rows = []
+        self.rows = SampleWindow(ROW.size // 8, int(KEEP_S * rate_hz))
+        self.world_rows = deque(maxlen=self.rows.max_rows)     # aligned with the window's rows
         self._n = 0
         self._touchdowns = self._faults = 0
         self.ulog = ULogWriter(os.path.splitext(path)[0] + ".ulg", sim.time_usec,
@@ -66,7 +72,7 @@ class TruthLog:
         bat = self.sim.battery
         row = (*body.p, *body.v, *body.q, float(body.on_ground), bat.voltage, bat.current, bat.soc,
                self.sim.airspeed(), *self.sim.wind, *body.accel_ned)
-        self.rows.append((t / 1e6, *row))
+        self.rows.append(ROW.pack(t / 1e6, *row))
         self.ulog.data(truth_format.TOPIC, t, row)
         self._stream_events()
         self.ulog.tick(t)
@@ -85,7 +91,7 @@ class TruthLog:
     def write(self) -> None:
         self._stream_events()
         self.ulog.close()
-        data = np.array(self.rows, dtype=float).reshape(-1, 22)
+        data = self.rows.to_numpy()
         events = self.sim.fault_events
         touchdowns = np.array([(t, vz) for t, vz in self.sim.body.touchdowns], dtype=float).reshape(-1, 2)
         folder = os.path.dirname(os.path.abspath(self.path))
