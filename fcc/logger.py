@@ -16,8 +16,7 @@ A scheduler task samples the latest message of each logged topic at LOG_RATE_HZ.
   its severity. Written through a buffer flushed every LOG_FLUSH_S of flight: a ``kill -9``
   loses at most that much.
 - **Columns**: at shutdown the whole run (boot to shutdown, whatever SDLOG_MODE; a session
-  longer than MEMORY_ROWS samples keeps its newest, vocab/sample_window.py: 2 h at the highest
-  LOG_RATE_HZ of 50 Hz a flight needs, 4 h at the default 25) as one
+    longer than MEMORY_S, an hour, keeps its newest hour: vocab/sample_window.py) as one
   ``.npz`` with an array per topic field, named ``<Topic>.<field>`` (``VehicleLocalPosition.x``),
   plus ``<Topic>.t_us`` and the parameters in force as 0-d arrays ``param.<NAME>``, for numpy
   and the tools that read it.
@@ -46,7 +45,7 @@ PARAMS = (
     Param("LOG_FLUSH_S", 0.5, 0.05, 10.0, "The ULog is written to its file at least this often (s of flight): "
           "what a crash can lose"),
 )
-MEMORY_ROWS = 2 * 3600 * 50         # per topic in the columnar copy: 2 h of samples at 50 Hz
+MEMORY_S = 3600.0                   # the columnar copy holds the newest hour of samples
 
 LOGGED = (VehicleLocalPosition, VehicleAttitude, TrajectorySetpoint, AccelSetpoint, AccelEstimate,
           AttitudeSetpoint, ActuatorControls, VehicleStatus, HealthStatus, SensorBattery, SysIdStatus, TaskFault,
@@ -78,7 +77,7 @@ class _Column:
         self.topic, self.fields, self.name = topic, fields(topic), ulog_name(topic)
         self.read = operator.attrgetter("t_us", *self.fields)
         self.row = struct.Struct(f"<{len(self.fields) + 1}d")
-        self.rows = SampleWindow(len(self.fields) + 1, MEMORY_ROWS)
+        self.rows = SampleWindow(len(self.fields) + 1, 1)          # sized by TopicLogger.configure
 
 
 class TopicLogger:
@@ -101,6 +100,10 @@ class TopicLogger:
         """Parameters: the ULog's mode and flush period; a change is logged in the open ULog."""
         self._params = p
         self.mode, self.flush_us = int(p["SDLOG_MODE"]), int(p["LOG_FLUSH_S"] * 1e6)
+        rows = max(1, int(MEMORY_S * p["LOG_RATE_HZ"]))
+        for c in self.columns:
+            if c.rows.max_rows != rows and not c.rows:           # before the first sample (a boot)
+                c.rows = SampleWindow(len(c.fields) + 1, rows)
         if self.ulog is not None:
             values = _values(p)
             for name, value in values.items():

@@ -9,7 +9,7 @@ the wind ``wn, we, wd`` m/s NED at the vehicle, the acceleration ``an, ae, ad`` 
 string; the info block holds the vehicle and the seed. The world's arrays (below) are in the
 ``.npz`` only.
 
-The simulator also writes one ``.npz`` when the run ends (its newest KEEP_S, 2 h, of samples;
+The simulator also writes one ``.npz`` when the run ends (its newest KEEP_S, an hour, of samples;
 a longer session's whole record is the ULog): ``t`` (s), ``pos``/``vel`` (NED, m and m/s), ``quat``
 (w, x, y, z body->NED), ``euler`` (roll, pitch, yaw rad), ``on_ground``, and
 ``touchdowns`` (rows of sim time s, vertical speed m/s). ``sitl fly`` and the
@@ -43,7 +43,7 @@ from vocab.sample_window import SampleWindow
 from vocab.ulog import ULogWriter
 
 FLUSH_S = 0.5
-KEEP_S = 2 * 3600.0           # the .npz holds the newest 2 h of samples (the ULog all: vocab/sample_window.py)
+KEEP_S = 3600.0               # the .npz holds the newest hour of samples (the ULog all: vocab/sample_window.py)
 ROW = struct.Struct("<22d")   # t s, then the truth fields (record)
 
 

@@ -6,7 +6,7 @@ streamed to disk as the run goes and hold everything. Kept whole, the
 memory copies grew without bound in a long session (about 40 KB per
 simulated second between them: gigabytes in a day of ``sitl run``). A
 window keeps the newest ``max_rows`` (a flight's worth, by default
-hours) in chunks of flat ``array('d')``: memory stays within one chunk of
+an hour) in chunks of flat ``array('d')``: memory stays within one chunk of
 the bound, and a flat array is one object the garbage collector never
 visits (fcc/logger.py's reason to pack rows).
 """
