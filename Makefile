@@ -12,7 +12,7 @@ STAMP  := $(VENV)/.installed
 UV     := .uv/bin/uv
 PYTEST := -m pytest -q -n auto --maxprocesses 8 --dist worksteal
 
-.PHONY: fly test test-latest lock bench clean
+.PHONY: fly test test-latest lock bench fuzz clean
 
 $(UV): requirements-uv.txt
 	$(PYTHON) -m venv .uv
@@ -38,6 +38,11 @@ test-latest: $(UV)
 
 lock: $(UV)
 	$(UV) lock --upgrade
+
+# Coverage-guided fuzzing of the FCC's input paths (fuzz/): every target for SECONDS each.
+SECONDS ?= 60
+fuzz: $(STAMP)
+	for t in mavlink messages signing hil; do $(BIN)/python -m fuzz.run $$t --seconds $(SECONDS) || exit 1; done
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/lockstep_speed.py

@@ -4,7 +4,7 @@ The FCC connects to the simulator on TCP 4560 + instance (retrying while it
 starts), sends one HEARTBEAT, then for every HIL_SENSOR runs one loop tick
 and answers with HIL_ACTUATOR_CONTROLS stamped with the sensor's time: the
 simulator's ``time_usec`` *is* the FCC clock. HIL_GPS is turned into a GPS
-topic; HIL_STATE_QUATERNION (ground truth) is never read for control. A
+topic (a position off the Earth, |lat| > 90 or |lon| > 180 deg, is dropped and counted); HIL_STATE_QUATERNION (ground truth) is never read for control. A
 pitot's differential pressure (bit 0x400) becomes the airspeed sensor topic.
 
 ``fields_updated`` decides which sensor topics a HIL_SENSOR carries, group
@@ -120,6 +120,9 @@ class SimLink:
         if mid == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
             return self._sensor(msg)
         if mid == mavlink.MAVLINK_MSG_ID_HIL_GPS:
+            if not (abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000):
+                self.bad_samples += 1        # no place on Earth: a driver drops it (found by fuzzing)
+                return False
             self.bus.publish(SensorGps(
                 t_us=msg.time_usec, lat_deg=msg.lat * 1e-7, lon_deg=msg.lon * 1e-7, alt_m=msg.alt * 1e-3,
                 vn=msg.vn * 0.01, ve=msg.ve * 0.01, vd=msg.vd * 0.01, fix_type=msg.fix_type,

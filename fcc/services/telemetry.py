@@ -205,9 +205,8 @@ class Telemetry:
         lat, lon, alt = self._global(p.x, p.y, p.z)
         home_z = st.home_z if st and st.home_valid else 0.0
         return mavlink.MAVLink_global_position_int_message(
-            self.boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-            int(round((home_z - p.z) * 1000)), int(round(p.vx * 100)), int(round(p.vy * 100)),
-            int(round(p.vz * 100)), _cdeg(a.yaw))
+            self.boot_ms(), _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000), _i32((home_z - p.z) * 1000),
+            _i16(p.vx * 100), _i16(p.vy * 100), _i16(p.vz * 100), _cdeg(a.yaw))
 
     def gps_raw(self):
         g = self.bus.get(SensorGps)
@@ -216,9 +215,8 @@ class Telemetry:
         speed = math.hypot(g.vn, g.ve)
         cog = _cdeg(math.atan2(g.ve, g.vn)) if speed > 0.2 else UINT16_MAX
         return mavlink.MAVLink_gps_raw_int_message(
-            g.t_us, int(g.fix_type), int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
-            int(round(g.alt_m * 1000)), min(UINT16_MAX, int(g.eph * 100)), min(UINT16_MAX, int(g.epv * 100)),
-            int(round(speed * 100)), cog, int(g.satellites))
+            g.t_us, int(g.fix_type), _i32(g.lat_deg * 1e7), _i32(g.lon_deg * 1e7), _i32(g.alt_m * 1000),
+            _u16(g.eph * 100), _u16(g.epv * 100), _u16(speed * 100), cog, int(g.satellites))
 
     def vfr_hud(self):
         have = self._position()
@@ -230,8 +228,8 @@ class Telemetry:
         _, _, alt = self._global(p.x, p.y, p.z)
         speed = math.hypot(p.vx, p.vy)
         air = self.bus.get(AirData)         # a fixed-wing's pitot; a multirotor reports its ground speed
-        throttle = int(round(100 * (ctl.thrust if ctl else 0.0)))
-        return mavlink.MAVLink_vfr_hud_message(air.tas if air is not None and air.valid else speed, speed, int(round(math.degrees(a.yaw))) % 360, throttle,
+        throttle = _fit(100 * (ctl.thrust if ctl else 0.0), 0, UINT16_MAX)
+        return mavlink.MAVLink_vfr_hud_message(air.tas if air is not None and air.valid else speed, speed, _fit(math.degrees(a.yaw), -10**6, 10**6) % 360, throttle,
                                                alt, -p.vz)
 
     def home_position(self):
@@ -243,7 +241,7 @@ class Telemetry:
         yaw = st.home_yaw
         q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         return mavlink.MAVLink_home_position_message(
-            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+            _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000),
             st.home_x, st.home_y, st.home_z, q, 0.0, 0.0, 0.0, self.clock())
 
     def nav_controller_output(self):
@@ -281,9 +279,33 @@ class Telemetry:
             capabilities, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, UID, [0] * 18)
 
 
+def _fit(value: float, lo: int, hi: int, unknown: int = 0) -> int:
+    """A value for an integer field: rounded and held in the field's range, NaN as ``unknown``.
+    An estimate driven far off by bad sensor data must not make a stream's packing raise (the
+    streams task would fault and the vehicle land): found by fuzzing the simulator link."""
+    if math.isnan(value):
+        return unknown
+    return lo if value <= lo else hi if value >= hi else int(round(value))
+
+
+def _i32(value: float) -> int:
+    return _fit(value, -2**31, 2**31 - 1)
+
+
+def _i16(value: float) -> int:
+    return _fit(value, -2**15, 2**15 - 1)
+
+
+def _u16(value: float) -> int:
+    return _fit(value, 0, UINT16_MAX, unknown=UINT16_MAX)
+
+
 def _or(value: float, unknown: int) -> int:
     return unknown if math.isnan(value) else int(round(value))
 
 
 def _cdeg(angle_rad: float) -> int:
+    """A heading in centidegrees 0..35999; UINT16_MAX (unknown) when it is not a number."""
+    if not math.isfinite(angle_rad):
+        return UINT16_MAX
     return int(round(math.degrees(angle_rad) % 360.0 * 100)) % 36000
