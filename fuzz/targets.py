@@ -42,8 +42,8 @@ MESSAGES = [getattr(M, f"MAVLink_{n}_message") for n in (
     "log_request_end", "heartbeat", "setup_signing", "request_data_stream", "radio_status")]
 COMMANDS = [16, 17, 20, 21, 22, 176, 178, 179, 183, 192, 193, 300, 400, 410, 511, 512, 520, 246, 241, 189, 201,
             211, 252]
-PARAM_NAMES = ["MPC_XY_VEL_MAX", "MIS_MAX_ITEMS", "NAV_DLL_ACT", "MAV_SYS_ID", "SCHED_JITTER_US", "LOG_RATE_HZ",
-               "MAV_SIGN_TRUST", "COM_RC_LOSS_T", "FL_H_KP"]
+PARAM_NAMES = ["NAV_ACC_RAD", "MIS_MAX_ITEMS", "GF_ENABLE", "MAV_SYS_ID", "SCHED_JITTER_US", "LOG_RATE_HZ",
+               "MAV_SIGN_TRUST", "BAT_LOW_CELL", "FL_H_KP", "SDLOG_MODE", "NAV_RTL_ALT"]
 INT_RANGES = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-2**15, 2**15 - 1), "uint16_t": (0, 2**16 - 1),
               "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
               "uint64_t": (0, 2**64 - 1)}
