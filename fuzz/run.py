@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     seeds = os.path.join(ROOT, "fuzz", "corpus", args.target)
     corpora = [work] + ([seeds] if os.path.isdir(seeds) else [])
     libfuzzer = [sys.argv[0], *corpora, f"-seed={args.seed}", f"-max_total_time={args.seconds}",
-                 f"-runs={args.runs}", "-print_final_stats=1", "-max_len=2048",
+                 f"-runs={args.runs}", "-print_final_stats=1", "-max_len=2048", "-len_control=0",
                  f"-artifact_prefix={os.path.join(args.work, '')}"]
     atheris.Setup(libfuzzer, TARGETS[args.target])
     atheris.Fuzz()

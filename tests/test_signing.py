@@ -262,3 +262,16 @@ def test_mavproxy_signing_setup_on_a_trusted_link_then_arms_signed(sitl_factory,
     assert plain.wait_heartbeat(timeout=20) is not None
     assert _acks(plain, lambda: _arm_frame(plain.mav, arm=0), 3.0) is None     # an unsigned DISARM: refused
     assert _armed(plain)
+
+
+def test_bind_beyond_localhost_without_signing_warns(tmp_path, capsys):
+    from fcc import __main__ as fcc_main
+    args = fcc_main.build_parser().parse_args(["--instance", str(inst(21)), "--bind", "0.0.0.0",
+                                               "--state-dir", str(tmp_path)])
+    fcc = fcc_main.build(args)
+    try:
+        assert all(ep.sock.getsockname()[0] == "0.0.0.0" for ep in fcc.endpoints)
+        assert "without signing" in capsys.readouterr().err
+    finally:
+        fcc.shutdown()
+    assert fcc_main._loopback("127.0.0.1") and fcc_main._loopback("localhost") and not fcc_main._loopback("10.0.0.2")
