@@ -355,15 +355,22 @@ class LossyRelay:
             for sock in ready:
                 self._forward(sock)
 
-    def _forward(self, sock) -> None:
+    def _receive(self, sock):
+        """(datagram, the socket to send it on, where to) -- None if nothing could be read."""
         try:
             data, addr = sock.recvfrom(65536)
         except OSError:
-            return
+            return None
         if sock is self.client_side:
-            self.client_addr, out, dest = addr, self.fcc_side, self.fcc_addr
-        else:
-            out, dest = self.client_side, self.client_addr
+            self.client_addr = addr
+            return data, self.fcc_side, self.fcc_addr
+        return data, self.client_side, self.client_addr
+
+    def _forward(self, sock) -> None:
+        got = self._receive(sock)
+        if got is None:
+            return
+        data, out, dest = got
         if dest is None or self.rng[sock].random() < self.loss:
             self.dropped += 1
             return

@@ -34,14 +34,10 @@ class ChaosRelay(LossyRelay):
         self._held = {}
 
     def _forward(self, sock) -> None:
-        try:
-            data, addr = sock.recvfrom(65536)
-        except OSError:
+        got = self._receive(sock)
+        if got is None:
             return
-        if sock is self.client_side:
-            self.client_addr, out, dest = addr, self.fcc_side, self.fcc_addr
-        else:
-            out, dest = self.client_side, self.client_addr
+        data, out, dest = got
         rng = self.rng[sock]
         draw = rng.random()
         if dest is None or draw < LOSS:
