@@ -111,7 +111,7 @@ class Signing:
         state = self.state
         state.timestamp = max(state.timestamp, timestamp_now(self.clock))
         if self.clock() - self._saved_at >= SAVE_EVERY_S:
-            self.save()
+            self.save(durable=False)      # in the loop: no fsync (the rename is atomic against a kill)
 
     def refused(self, link: str) -> None:
         """A frame was refused on ``link``: the first there is announced."""
@@ -125,7 +125,7 @@ class Signing:
 
     # -- storage --
 
-    def save(self) -> None:
+    def save(self, durable: bool = True) -> None:
         if not self.enabled:
             return
         self._saved_at = self.clock()
@@ -136,8 +136,9 @@ class Signing:
             os.fchmod(fd, 0o600)
             with os.fdopen(fd, "wb") as f:
                 f.write(self.state.secret_key + self.state.timestamp.to_bytes(8, "little"))
-                f.flush()
-                os.fsync(f.fileno())
+                if durable:
+                    f.flush()
+                    os.fsync(f.fileno())
             os.replace(tmp, self.path)
         except BaseException:
             if os.path.exists(tmp):
