@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 import tempfile
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -154,7 +155,7 @@ class FlyingVehicle:
         if after["mission"] != before["mission"] and not any(
                 m.get_type() == "MISSION_ACK" and m.type == mavlink.MAV_MISSION_ACCEPTED for m in sent):
             raise InvariantError("the stored mission changed without MISSION_ACK ACCEPTED")
-        echoed = {m.param_id: m.param_value for m in sent if m.get_type() == "PARAM_VALUE"}
+        echoed = {m.param_id: _echoed_value(m) for m in sent if m.get_type() == "PARAM_VALUE"}
         for name, value in after["params"].items():
             old = before["params"][name]
             if value != old and not (name in echoed and _close(echoed[name], value)):
@@ -181,6 +182,13 @@ def _accepted(sent: list) -> bool:
         if kind in ("MISSION_ACK", "PARAM_VALUE"):
             return True
     return False
+
+
+def _echoed_value(m) -> float:
+    """A PARAM_VALUE's value: integers travel bytewise in the float's bits (fcc/services/params.py)."""
+    if m.param_type in (mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_REAL64):
+        return m.param_value
+    return float(struct.unpack("<i", struct.pack("<f", m.param_value))[0])
 
 
 def _close(a: float, b: float) -> bool:
