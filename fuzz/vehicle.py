@@ -11,9 +11,10 @@ The oracle (:meth:`FlyingVehicle.check`) is more than "no exception". After
 each input, compared with the state before it:
 
 - the vehicle is still armed and in the air, and in the same mode -- unless
-  the FCC accepted something that may change them during that input (a
-  COMMAND_ACK ACCEPTED, an accepted SET_MODE, a parameter set, a mission
-  accepted: each leaves its trace in what the FCC sent);
+  the FCC has accepted something that may change them (a command ACCEPTED
+  other than a request for a message, a SET_MODE, a changed parameter);
+  from then on the vehicle is *steered*, those invariants are off, and the
+  next input starts on a fresh vehicle;
 - the stored mission (items and version) changed only if the FCC sent
   MISSION_ACK ACCEPTED for a mission upload or clear;
 - each parameter changed only if the FCC echoed it with its new value in
@@ -42,6 +43,8 @@ from vocab import modes  # noqa: E402
 TICKS_PER_INPUT = 5                 # one run of the 50 Hz gcs task (protocol timers, deferred answers)
 BATTERY = {"capacity_ah": 5.1 * 10_000}
 ACCEPTED_KINDS = ("COMMAND_ACK", "MISSION_ACK", "PARAM_VALUE")
+ASKING = (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE,
+          mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink.MAV_CMD_REQUEST_PROTOCOL_VERSION)
 
 
 class InvariantError(AssertionError):
@@ -86,7 +89,7 @@ class FlyingVehicle:
         self.fcc.link.sock = _SimSocket()
         self._data = self.server._outgoing()
         self.ep = self.fcc.endpoints[0]
-        self.params0 = dict(self.fcc.params)
+        self.steered = False
         self.reader = mavlink.MAVLink(None)
         if signing_key is not None:
             self.reader.signing.secret_key = signing_key
@@ -148,10 +151,12 @@ class FlyingVehicle:
             raise InvariantError("a message handler raised")
         if after["ticks"] <= before["ticks"]:
             raise InvariantError("the loop stopped ticking")
-        accepted = _accepted(sent) or any(m.get_type() == "SET_MODE" for m in delivered)   # no ACK exists
+        accepted = (_accepted(sent) or after["params"] != before["params"]
+                    or any(m.get_type() == "SET_MODE" for m in delivered))        # SET_MODE has no ACK
         for key in ("armed", "mode", "in_air"):
-            if after[key] != before[key] and not accepted:
+            if after[key] != before[key] and not (accepted or self.steered):
                 raise InvariantError(f"{key} changed {before[key]} -> {after[key]} with nothing accepted")
+        self.steered |= accepted
         if after["mission"] != before["mission"] and not any(
                 m.get_type() == "MISSION_ACK" and m.type == mavlink.MAV_MISSION_ACCEPTED for m in sent):
             raise InvariantError("the stored mission changed without MISSION_ACK ACCEPTED")
@@ -162,11 +167,12 @@ class FlyingVehicle:
                 raise InvariantError(f"parameter {name} changed {old} -> {value} without its PARAM_VALUE")
 
     def reset_if_needed(self) -> None:
-        """A fuzzer may legitimately land, disarm or reconfigure the vehicle, and an accepted
-        request may take effect inputs later (a landing ends in a disarm): unless the vehicle is
-        back in its hover with its first parameters, fly a fresh one from the start."""
-        c = self.fcc.commander
-        if not (c.armed and self.sim.body.p[2] < -2.0 and c.mode == modes.LOITER) or dict(self.fcc.params) != self.params0:
+        """A fuzzer may legitimately land, disarm, move or reconfigure the vehicle, and an accepted
+        request takes effect over the inputs after it (a reposition descends for seconds, a
+        landing ends in a disarm): once the vehicle has been ``steered`` -- anything accepted that
+        may change its flight -- the state invariants hold no more, and the next input gets a
+        fresh vehicle, flown to its hover from the start."""
+        if self.steered:
             self.close()
             self.__init__(self.instance, self.key)
 
@@ -175,13 +181,9 @@ class FlyingVehicle:
 
 
 def _accepted(sent: list) -> bool:
-    for m in sent:
-        kind = m.get_type()
-        if kind == "COMMAND_ACK" and m.result == mavlink.MAV_RESULT_ACCEPTED:
-            return True
-        if kind in ("MISSION_ACK", "PARAM_VALUE"):
-            return True
-    return False
+    """Did the FCC accept a command that may change the flight (not a request for a message)?"""
+    return any(m.get_type() == "COMMAND_ACK" and m.result == mavlink.MAV_RESULT_ACCEPTED
+               and m.command not in ASKING for m in sent)
 
 
 def _echoed_value(m) -> float:
