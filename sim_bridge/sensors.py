@@ -195,7 +195,7 @@ class _GaussMarkov:
 
     __slots__ = ("x", "phi", "kick", "rng")
 
-    def __init__(self, sigmas, tau: float, dt: float, rng: NormalStream):
+    def __init__(self, sigmas, tau: float, dt: float, rng: NormalStream | random.Random):
         self.phi = math.exp(-dt / tau)
         self.kick = tuple(s * math.sqrt(1.0 - self.phi * self.phi) for s in sigmas)
         self.x = [0.0] * len(sigmas)
