@@ -72,3 +72,35 @@ def test_a_gps_fix_off_the_earth_is_dropped_and_telemetry_never_fails_to_pack():
             ep.close()
     assert telemetry._i32(300e7) == 2**31 - 1 and telemetry._i16(-1e9) == -2**15
     assert telemetry._u16(math.nan) == 65535 and telemetry._cdeg(math.nan) == 65535
+
+
+def test_an_absurd_imu_sample_is_dropped_and_an_unpackable_message_never_faults_a_task():
+    """hil-float32-overflow.bin: HIL_SENSOR accelerations of ~3e38 m/s^2 (finite) drove the position
+    estimate past float32's range, and packing LOCAL_POSITION_NED raised OverflowError in the streams
+    task. Now a sensor group with a magnitude of 1e6 or more is dropped and counted like a NaN, and a
+    message whose value its field cannot hold is dropped and counted, not raised."""
+    from fcc.links.gcs import GcsEndpoint
+    from fuzz.vehicle import Capture, FlyingVehicle
+    from pymavlink.dialects.v20 import common as M
+    from vocab import hil_codec
+    v = FlyingVehicle(instance=inst(65))
+    try:
+        link = v.fcc.link
+        values = [3e38, 0.0, -9.8, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 1013.0, 0.0, 0.0, 20.0]
+        frame = hil_codec.HIL_SENSOR.encode(1, 1, 51, link.now_us + 4000, *values, 0x1FFF, 0)
+        before = link.bad_samples
+        for msg in link.parser.parse(frame):
+            link._handle(msg)
+        v.run(50)
+        assert link.bad_samples == before + 1 and v.fcc.commander.armed
+        assert sum(t.errors for t in v.fcc.scheduler.tasks) == 0
+    finally:
+        v.close()
+        for ep in v.fcc.endpoints:
+            ep.close()
+    ep = GcsEndpoint("gcs", 0, 9, M.MAVLink(None, srcSystem=1, srcComponent=1), lambda: 0)
+    ep.sock.close()
+    ep.sock = Capture()
+    ep.send(M.MAVLink_local_position_ned_message(0, 1e39, 0.0, 0.0, 0.0, 0.0, 0.0))
+    ep.send(M.MAVLink_local_position_ned_message(0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert ep.stats.unpackable == 1 and len(ep.sock.sent) == 1

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import os
 import socket
+import struct
 import time
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -65,10 +66,11 @@ def _fresh_parser(signing: Signing | None) -> mavlink.MAVLink:
 class LinkStats:
     """Counters of what arrived on an endpoint, for telemetry."""
 
-    __slots__ = ("rx_msgs", "tx_msgs", "bad_frames", "foreign_target", "signing_refused")
+    __slots__ = ("rx_msgs", "tx_msgs", "bad_frames", "foreign_target", "signing_refused", "unpackable")
 
     def __init__(self):
         self.rx_msgs = self.tx_msgs = self.bad_frames = self.foreign_target = self.signing_refused = 0
+        self.unpackable = 0          # messages with a value their field cannot hold (dropped, counted)
 
 
 class GcsEndpoint:
@@ -109,7 +111,11 @@ class GcsEndpoint:
         if self.signing is not None and self.signing.enabled:
             self.signing.refresh()
             self.signing.state.link_id = self.link_id
-        frame = msg.pack(self.mav)
+        try:
+            frame = msg.pack(self.mav)
+        except (struct.error, OverflowError):   # a field out of its type's range: that message is lost, not the task
+            self.stats.unpackable += 1
+            return
         if self.tlog is not None:
             self.tlog.write(frame, to_vehicle=False)
         try:

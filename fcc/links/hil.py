@@ -12,7 +12,7 @@ by group, as PX4 does: a group counts only if all its bits are set. Every
 HIL_SENSOR is a tick, IMU bits or not: the simulator waits for our answer,
 and a sample without accelerometer and gyro (a failed IMU) must still get
 one -- the estimator sees the IMU topic go stale instead of the loop
-stopping. A group with a NaN or inf value (a broken simulator) is dropped
+stopping. A group with a NaN, inf or absurd value (a magnitude of 1e6 or more: a broken simulator; found by fuzzing) is dropped
 and counted (``bad_samples``), as a sensor driver drops an invalid sample:
 the topic goes stale and the health monitor's timeouts judge it.
 BATTERY_STATUS from the simulator becomes the battery topic.
@@ -46,6 +46,7 @@ DIFF_PRESSURE = 0x400        # a pitot's (fixed-wing); the temperature bit of BA
 MODE_ARMED = 1 | 128
 FLAG_LOCKSTEP = 1
 UINT16_MAX = 65535
+SENSOR_LIMIT = 1e6           # no sensor reads this (m/s^2, rad/s, gauss, hPa, m, degC): a broken sample
 GRIPPER_GRAB = 1             # GRIPPER_ACTIONS: 0 release, 1 grab
 
 
@@ -147,23 +148,23 @@ class SimLink:
         bits = msg.fields_updated
         t = msg.time_usec
         self.now_us = t
-        # one isfinite per group: NaN and inf propagate through the sum (so does an overflow)
-        if bits & MAG == MAG and self._valid(msg.xmag + msg.ymag + msg.zmag):
+        # one check per group: NaN and inf propagate through the sum of magnitudes (so does an overflow)
+        if bits & MAG == MAG and self._valid(abs(msg.xmag) + abs(msg.ymag) + abs(msg.zmag)):
             self.bus.publish(SensorMag(t_us=t, x=msg.xmag, y=msg.ymag, z=msg.zmag))
-        if bits & BARO == BARO and self._valid(msg.abs_pressure + msg.pressure_alt + msg.temperature):
+        if bits & BARO == BARO and self._valid(abs(msg.abs_pressure) + abs(msg.pressure_alt) + abs(msg.temperature)):
             self.bus.publish(SensorBaro(t_us=t, pressure_hpa=msg.abs_pressure, alt_m=msg.pressure_alt,
                                         temperature_c=msg.temperature))
-        if bits & DIFF_PRESSURE and self._valid(msg.diff_pressure + msg.temperature):
+        if bits & DIFF_PRESSURE and self._valid(abs(msg.diff_pressure) + abs(msg.temperature)):
             self.bus.publish(SensorAirspeed(t_us=t, diff_pressure_hpa=msg.diff_pressure, temperature_c=msg.temperature))
-        if bits & ACCEL_GYRO == ACCEL_GYRO and self._valid(msg.xacc + msg.yacc + msg.zacc + msg.xgyro
-                                                            + msg.ygyro + msg.zgyro):
+        if bits & ACCEL_GYRO == ACCEL_GYRO and self._valid(abs(msg.xacc) + abs(msg.yacc) + abs(msg.zacc)
+                                                            + abs(msg.xgyro) + abs(msg.ygyro) + abs(msg.zgyro)):
             self.bus.publish(SensorImu(t_us=t, ax=msg.xacc, ay=msg.yacc, az=msg.zacc,
                                        gx=msg.xgyro, gy=msg.ygyro, gz=msg.zgyro))
         self.ticks += 1
         return True
 
     def _valid(self, total: float) -> bool:
-        if math.isfinite(total):
+        if total < SENSOR_LIMIT:          # False for NaN and inf too
             return True
         self.bad_samples += 1
         return False
