@@ -122,7 +122,7 @@ def _size(folder: str) -> int:
     return sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(folder) for f in files)
 
 
-def fly_one(gcs: SimClockGcs, items, rng: random.Random, procs: SitlProcesses, rec: Recorder) -> str:
+def fly_one(gcs: SimClockGcs, items, rng: random.Random, procs: SitlProcesses) -> str:
     """One mission with one fault; its outcome ('completed', 'failsafe' or 'lost')."""
     for kept in (gcs.reached, gcs.statustexts, gcs.acks):     # the script's own lists: a day of them
         kept.clear()
@@ -172,7 +172,7 @@ def soak(args) -> dict:
         dropping.start()
         while gcs.sim_s < args.hours * 3600:
             try:
-                outcome = fly_one(gcs, items, rng, procs, rec)
+                outcome = fly_one(gcs, items, rng, procs)
             except (GcsTimeout, RuntimeError) as exc:
                 outcome = "lost"
                 print(f"mission lost at {gcs.sim_s / 3600:.2f} h: {exc}", flush=True)

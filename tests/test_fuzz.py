@@ -43,8 +43,6 @@ def test_regression_inputs_replay_clean(path, monkeypatch):
     targets.TARGETS[path.name.split("-")[0]](path.read_bytes())
     for v in targets._vehicles.values():
         v.close()
-        for ep in v.fcc.endpoints:
-            ep.close()
     targets._vehicles.clear()
 
 
@@ -68,8 +66,6 @@ def test_a_gps_fix_off_the_earth_is_dropped_and_telemetry_never_fails_to_pack():
         assert sum(t.errors for t in v.fcc.scheduler.tasks) == 0 and v.fcc.commander.armed
     finally:
         v.close()
-        for ep in v.fcc.endpoints:
-            ep.close()
     assert telemetry._i32(300e7) == 2**31 - 1 and telemetry._i16(-1e9) == -2**15
     assert telemetry._u16(math.nan) == 65535 and telemetry._cdeg(math.nan) == 65535
 
@@ -96,8 +92,6 @@ def test_an_absurd_imu_sample_is_dropped_and_an_unpackable_message_never_faults_
         assert sum(t.errors for t in v.fcc.scheduler.tasks) == 0
     finally:
         v.close()
-        for ep in v.fcc.endpoints:
-            ep.close()
     ep = GcsEndpoint("gcs", 0, 9, M.MAVLink(None, srcSystem=1, srcComponent=1), lambda: 0)
     ep.sock.close()
     ep.sock = Capture()

@@ -148,7 +148,7 @@ class GcsEndpoint:
             self.parser = _fresh_parser(self.signing)
             return []
         good = []
-        trusted = False
+        genuine = False
         signed_only = self.signing is not None and self.signing.enabled
         for msg in msgs:
             kind = msg.get_type()
@@ -158,13 +158,13 @@ class GcsEndpoint:
             if signed_only and not msg._signed:
                 good.append(msg)          # a radio's RADIO_STATUS, or a HEARTBEAT with MAV_SIGN_HB 1
                 continue
-            trusted = True
+            genuine = True
             if kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
                 self.gcs_heartbeat_us = self.clock()
             if self.tlog is not None and kind != "SETUP_SIGNING":
                 self.tlog.write(msg.get_msgbuf(), to_vehicle=True)
             good.append(msg)
-        if trusted:
+        if genuine:
             self.remote = addr
             self.heard = True
         self.stats.rx_msgs += len(good)
